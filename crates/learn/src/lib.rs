@@ -1,4 +1,40 @@
 //! # autoreach-learn
 //!
-//! Online locally weighted regression for robot learning: RFWR (Schaal &
-//! Atkeson 1998) and LWPR (Vijayakumar, D'Souza & Schaal 2005).
+//! Online locally weighted regression for robot learning, the learners on
+//! which every map of autoreach stands (Jamone et al. 2012, section 5: the
+//! arm-head forward map, the visuo-arm inverse map, the initialization map and
+//! the reachable-space map).
+//!
+//! - [`Rfwr`]: Receptive Field Weighted Regression (Schaal & Atkeson 1998),
+//!   the learner the paper used; receptive fields shared across outputs.
+//! - [`Lwpr`]: Locally Weighted Projection Regression (Vijayakumar, D'Souza &
+//!   Schaal 2005); incremental PLS per field, one field set per output,
+//!   confidence bounds.
+//!
+//! Both implement [`OnlineRegressor`]: `update(x, y)` returns the prediction
+//! made before the update, `predict(x)` returns `None` when no trustworthy
+//! receptive field is active (the paper's "null output"), and
+//! `predict_with_jacobian(x)` gives the analytic d y / d x. Both save and
+//! load as JSON or postcard through [`Persist`]. Parameters live in one
+//! [`Params`] struct with each reference's defaults.
+//!
+//! Modules: `params` (parameters and their ranges), `kernel` and `metric`
+//! (activation, distance metric and its gradient adaptation, shared),
+//! `rfwr`, `lwpr` (the learners), `persist` (file formats), `error`.
+// Small dense linear algebra reads best with explicit indices.
+#![allow(clippy::needless_range_loop)]
+
+mod error;
+mod kernel;
+mod metric;
+mod params;
+mod persist;
+mod regressor;
+mod rfwr;
+pub mod workloads;
+
+pub use error::{LearnError, Result};
+pub use params::{Kernel, MetricKind, Params};
+pub use persist::{Persist, FORMAT_TAG, FORMAT_VERSION};
+pub use regressor::OnlineRegressor;
+pub use rfwr::Rfwr;

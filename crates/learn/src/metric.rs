@@ -1,0 +1,233 @@
+//! The distance metric D = M^T M of a receptive field and its adaptation by
+//! stochastic gradient descent on the penalised leave-one-out cost, with the
+//! optional IDBD meta learning of the rates (Schaal & Atkeson 1998, eqs. 7-14;
+//! Vijayakumar et al. 2005, section 3.2). Shared by RFWR and LWPR.
+
+use serde::{Deserialize, Serialize};
+
+/// How an element whose step is too large is treated (the references differ).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum SafetyStyle {
+    /// `rfwr.m`: halve that rate and still take the (halved) step.
+    HalveAndStep,
+    /// LWPR library: halve that rate and skip the element this time.
+    #[allow(dead_code)] // until LWPR lands
+    HalveAndSkip,
+}
+
+/// One gradient step's inputs, computed by the learner from its local
+/// regression statistics.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct MetricStep {
+    /// Derivatives of the activation by q at the sample.
+    pub dwdq: f64,
+    pub d2wdq2: f64,
+    /// dJ1/dw, the derivative of the leave-one-out cost by the activation.
+    pub dj1dw: f64,
+    /// w / W, weight of the penalty term.
+    pub w_over_sum_w: f64,
+    /// penalty / n_in.
+    pub penalty: f64,
+    /// Transient multiplier (sum_e2 / sum_e_cv2)^4 (clipped or not by caller).
+    pub transient: f64,
+    pub meta: Option<f64>,
+    pub safety: SafetyStyle,
+}
+
+/// Distance metric: M (upper triangular), D = M^T M, and per-element
+/// learning rates alpha, with IDBD state (b = ln alpha, h).
+///
+/// Diagonal metrics store n elements; full ones n*n row-major, of which only
+/// the upper triangle of M is used.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub(crate) struct Metric {
+    pub full: bool,
+    pub n: usize,
+    pub m: Vec<f64>,
+    pub d: Vec<f64>,
+    pub alpha: Vec<f64>,
+    pub b: Vec<f64>,
+    pub h: Vec<f64>,
+}
+
+impl Metric {
+    /// A metric with diagonal `init_d` and all rates `init_alpha`.
+    pub fn new(init_d: &[f64], init_alpha: f64, full: bool) -> Self {
+        let n = init_d.len();
+        let len = if full { n * n } else { n };
+        let mut m = vec![0.0; len];
+        let mut d = vec![0.0; len];
+        for (i, &di) in init_d.iter().enumerate() {
+            let k = if full { i * n + i } else { i };
+            m[k] = di.sqrt();
+            d[k] = di;
+        }
+        let b0 = (init_alpha + 1e-10).ln();
+        Self {
+            full,
+            n,
+            m,
+            d,
+            alpha: vec![init_alpha; len],
+            b: vec![b0; len],
+            h: vec![0.0; len],
+        }
+    }
+
+    /// Number of stored elements per array.
+    pub fn len(&self) -> usize {
+        if self.full {
+            self.n * self.n
+        } else {
+            self.n
+        }
+    }
+
+    /// True when all arrays have the length the shape asks for.
+    pub fn is_consistent(&self) -> bool {
+        let len = self.len();
+        [&self.m, &self.d, &self.alpha, &self.b, &self.h]
+            .iter()
+            .all(|v| v.len() == len && v.iter().all(|x| x.is_finite()))
+    }
+
+    /// q = dx^T D dx. O(n) for a diagonal metric.
+    #[inline]
+    pub fn q(&self, dx: &[f64]) -> f64 {
+        if self.full {
+            let n = self.n;
+            let mut q = 0.0;
+            for r in 0..n {
+                let row = &self.m[r * n..(r + 1) * n];
+                let z: f64 = (r..n).map(|l| row[l] * dx[l]).sum();
+                q += z * z;
+            }
+            q
+        } else {
+            self.d.iter().zip(dx).map(|(d, x)| d * x * x).sum()
+        }
+    }
+
+    /// out = D dx (for the Jacobian of the activation).
+    pub fn d_times(&self, dx: &[f64], out: &mut [f64]) {
+        if self.full {
+            let n = self.n;
+            for (i, o) in out.iter_mut().enumerate() {
+                *o = self.d[i * n..(i + 1) * n]
+                    .iter()
+                    .zip(dx)
+                    .map(|(a, b)| a * b)
+                    .sum();
+            }
+        } else {
+            for ((o, d), x) in out.iter_mut().zip(&self.d).zip(dx) {
+                *o = d * x;
+            }
+        }
+    }
+
+    /// trace(D): larger means a narrower receptive field.
+    pub fn trace(&self) -> f64 {
+        if self.full {
+            (0..self.n).map(|i| self.d[i * self.n + i]).sum()
+        } else {
+            self.d.iter().sum()
+        }
+    }
+
+    /// One gradient step on M, then D = M^T M. `dx` = x - c (normalised).
+    pub fn step(&mut self, dx: &[f64], s: &MetricStep) {
+        let n = self.n;
+        let limit = 0.1 * self.m.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
+        if self.full {
+            // Gradients first: each element's depends on the others' old values.
+            let z: Vec<f64> = (0..n)
+                .map(|r| (r..n).map(|l| self.m[r * n + l] * dx[l]).sum())
+                .collect();
+            let mut grads = Vec::with_capacity(n * (n + 1) / 2);
+            for r in 0..n {
+                let row_sq: f64 = (r..n).map(|j| self.m[r * n + j].powi(2)).sum();
+                for l in r..n {
+                    let k = r * n + l;
+                    let md: f64 = (r..n).map(|j| self.m[r * n + j] * self.d[j * n + l]).sum();
+                    let dq = 2.0 * z[r] * dx[l];
+                    let d2q = 2.0 * dx[l] * dx[l];
+                    let dj2 = 4.0 * s.penalty * md;
+                    let d2j2 = 4.0 * s.penalty * (self.d[l * n + l] + self.m[k].powi(2) + row_sq);
+                    grads.push((k, grad(s, dq, d2q, dj2, d2j2)));
+                }
+            }
+            for (k, g) in grads {
+                self.apply(k, g, limit, s);
+            }
+        } else {
+            for k in 0..n {
+                let mk = self.m[k];
+                let dq = 2.0 * mk * dx[k] * dx[k];
+                let d2q = 2.0 * dx[k] * dx[k];
+                let dj2 = 4.0 * s.penalty * mk * self.d[k];
+                let d2j2 = 12.0 * s.penalty * mk * mk;
+                let g = grad(s, dq, d2q, dj2, d2j2);
+                self.apply(k, g, limit, s);
+            }
+        }
+        self.recompute_d();
+    }
+
+    /// Applies one element's step with the meta update and the safety rule.
+    #[inline]
+    fn apply(&mut self, k: usize, (djdm, d2jdm2): (f64, f64), limit: f64, s: &MetricStep) {
+        let tm = s.transient;
+        if let Some(rate) = s.meta {
+            let step = (rate * tm * djdm * self.h[k]).clamp(-0.1, 0.1);
+            self.b[k] = (self.b[k] - step).clamp(-10.0, 10.0);
+            self.alpha[k] = self.b[k].exp();
+        }
+        let mut delta = self.alpha[k] * tm * djdm;
+        if delta.abs() > limit {
+            self.alpha[k] *= 0.5;
+            if s.meta.is_some() {
+                self.b[k] = self.alpha[k].ln();
+            }
+            delta = match s.safety {
+                SafetyStyle::HalveAndStep => self.alpha[k] * tm * djdm,
+                SafetyStyle::HalveAndSkip => 0.0,
+            };
+        }
+        self.m[k] -= delta;
+        if s.meta.is_some() {
+            self.h[k] = self.h[k] * (1.0 - self.alpha[k] * d2jdm2 * tm).max(0.0)
+                - self.alpha[k] * djdm * tm;
+        }
+    }
+
+    fn recompute_d(&mut self) {
+        let n = self.n;
+        if self.full {
+            for i in 0..n {
+                for j in i..n {
+                    // D_ij = sum_k M_ki M_kj, M upper triangular: k <= min(i, j) = i.
+                    let v: f64 = (0..=i).map(|k| self.m[k * n + i] * self.m[k * n + j]).sum();
+                    self.d[i * n + j] = v;
+                    self.d[j * n + i] = v;
+                }
+            }
+        } else {
+            for (d, m) in self.d.iter_mut().zip(&self.m) {
+                *d = m * m;
+            }
+        }
+    }
+}
+
+/// dJ/dM and its diagonal second derivative for one element, from
+/// dq/dM, d2q/dM2 and the penalty term's derivatives.
+#[inline]
+fn grad(s: &MetricStep, dq: f64, d2q: f64, dj2: f64, d2j2: f64) -> (f64, f64) {
+    let dwdm = s.dwdq * dq;
+    let d2wdm2 = s.d2wdq2 * dq * dq + s.dwdq * d2q;
+    (
+        dwdm * s.dj1dw + s.w_over_sum_w * dj2,
+        d2wdm2 * s.dj1dw + s.w_over_sum_w * d2j2,
+    )
+}

@@ -1,0 +1,550 @@
+//! RFWR, Receptive Field Weighted Regression (Schaal & Atkeson 1998, "Constructive
+//! incremental learning from only local information", the paper's ref. 53, the
+//! learner the paper validates its behaviour with).
+//!
+//! Each receptive field holds a linear model over *all* outputs, fitted by
+//! recursive weighted least squares with an annealed forgetting factor, and a
+//! distance metric adapted on its penalised leave-one-out error. Follows
+//! Schaal's `rfwr.m` (see `reference/learners.md` section 2) except where the
+//! reference has a latent bug (the first field's offset ignores `norm_out`).
+
+use nalgebra::DMatrix;
+use serde::{Deserialize, Serialize};
+
+use crate::error::{check_sample, Result};
+use crate::kernel::{activation, gaussian_q_for, weight};
+use crate::metric::{Metric, MetricStep, SafetyStyle};
+use crate::params::{MetricKind, Params, UPDATE_THRESHOLD};
+use crate::persist::Persist;
+use crate::regressor::OnlineRegressor;
+
+/// BiSquare support in RFWR: w = (1 - q/2)^2 for q < 2 (`rfwr.m`).
+const BISQUARE_SUPPORT: f64 = 2.0;
+/// A field is trustworthy once max(diag(P) var_x) is below this (`rfwr.m`).
+const TRUST_VIF: f64 = 10.0;
+/// The metric is left alone while every vif exceeds this (`rfwr.m`).
+const SKIP_VIF: f64 = 5.0;
+
+/// One receptive field of RFWR: centre c, metric D, weighted means, the
+/// regression B (n_in x n_out), its inverse covariance P and the
+/// leave-one-out traces H and R of Schaal & Atkeson (1998), section 2.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+struct Field {
+    c: Vec<f64>,
+    metric: Metric,
+    mean_x: Vec<f64>,
+    var_x: Vec<f64>,
+    b0: Vec<f64>,
+    /// B, row-major n_in x n_out.
+    beta: Vec<f64>,
+    /// P, n_in x n_in.
+    p: Vec<f64>,
+    /// H trace, n_in x n_out.
+    h: Vec<f64>,
+    /// R trace, n_in x n_in.
+    r: Vec<f64>,
+    sum_w: f64,
+    sum_e_cv2: f64,
+    sum_e2: f64,
+    n_data: f64,
+    lambda: f64,
+    trustworthy: bool,
+}
+
+impl Field {
+    fn new(params: &Params, c: &[f64], metric: Metric, b0: Vec<f64>) -> Self {
+        let (n, m) = (params.n_in, params.n_out);
+        let mut p = vec![0.0; n * n];
+        for i in 0..n {
+            p[i * n + i] = params.init_p;
+        }
+        Self {
+            c: c.to_vec(),
+            metric,
+            mean_x: c.to_vec(),
+            var_x: vec![0.0; n],
+            b0,
+            beta: vec![0.0; n * m],
+            p,
+            h: vec![0.0; n * m],
+            r: vec![0.0; n * n],
+            sum_w: 0.0,
+            sum_e_cv2: 0.0,
+            sum_e2: 0.0,
+            n_data: 0.0,
+            lambda: params.init_lambda,
+            trustworthy: false,
+        }
+    }
+
+    /// Local prediction b0 + B^T (x - mean_x), normalised units, added to `out`
+    /// with weight w.
+    #[inline]
+    fn accumulate(&self, xn: &[f64], w: f64, n_out: usize, out: &mut [f64]) {
+        for (o, acc) in out.iter_mut().enumerate() {
+            let mut y = self.b0[o];
+            for (i, (x, mx)) in xn.iter().zip(&self.mean_x).enumerate() {
+                y += self.beta[i * n_out + o] * (x - mx);
+            }
+            *acc += w * y;
+        }
+    }
+
+    fn heap_bytes(&self) -> usize {
+        let m = &self.metric;
+        8 * (self.c.len()
+            + m.m.len()
+            + m.d.len()
+            + m.alpha.len()
+            + m.b.len()
+            + m.h.len()
+            + self.mean_x.len()
+            + self.var_x.len()
+            + self.b0.len()
+            + self.beta.len()
+            + self.p.len()
+            + self.h.len()
+            + self.r.len())
+            + std::mem::size_of::<Self>()
+    }
+}
+
+/// Reusable buffers of one update, so the hot path does not allocate.
+#[derive(Debug, Clone, Default)]
+struct Scratch {
+    xn: Vec<f64>,
+    yn: Vec<f64>,
+    w: Vec<f64>,
+    xt: Vec<f64>,
+    px: Vec<f64>,
+    e_cv: Vec<f64>,
+    e: Vec<f64>,
+    dx: Vec<f64>,
+}
+
+/// Receptive Field Weighted Regression (Schaal & Atkeson 1998).
+///
+/// ```
+/// use autoreach_learn::{OnlineRegressor, Params, Rfwr};
+/// let mut model = Rfwr::new(Params::rfwr(1, 1)).unwrap();
+/// for i in 0..2000 {
+///     let x = (i % 200) as f64 / 100.0 - 1.0;
+///     model.update(&[x], &[x.sin()]).unwrap();
+/// }
+/// let y = model.predict(&[0.3]).unwrap().expect("trained region");
+/// assert!((y[0] - 0.3_f64.sin()).abs() < 0.02);
+/// ```
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Rfwr {
+    params: Params,
+    fields: Vec<Field>,
+    n_updates: u64,
+    #[serde(skip)]
+    scratch: Scratch,
+}
+
+impl Rfwr {
+    /// A model with no receptive fields, after validating `params`.
+    pub fn new(params: Params) -> Result<Self> {
+        params.validate()?;
+        Ok(Self {
+            params,
+            fields: Vec::new(),
+            n_updates: 0,
+            scratch: Scratch::default(),
+        })
+    }
+
+    /// The checked parameters.
+    pub fn params(&self) -> &Params {
+        &self.params
+    }
+
+    /// Centres of the receptive fields, in user units.
+    pub fn centers(&self) -> Vec<Vec<f64>> {
+        self.fields
+            .iter()
+            .map(|f| {
+                f.c.iter()
+                    .zip(&self.params.norm_in)
+                    .map(|(c, s)| c * s)
+                    .collect()
+            })
+            .collect()
+    }
+
+    /// Activations below this q cannot matter to any rule.
+    fn q_skip(&self) -> f64 {
+        let p = &self.params;
+        gaussian_q_for(
+            p.cutoff
+                .min(UPDATE_THRESHOLD)
+                .min(0.1 * p.w_gen)
+                .min(p.w_prune),
+        )
+    }
+
+    fn normalise(&self, x: &[f64], out: &mut Vec<f64>) {
+        out.clear();
+        out.extend(x.iter().zip(&self.params.norm_in).map(|(x, s)| x / s));
+    }
+
+    fn dx(c: &[f64], xn: &[f64], out: &mut [f64]) {
+        for ((o, x), c) in out.iter_mut().zip(xn).zip(c) {
+            *o = x - c;
+        }
+    }
+
+    /// Weighted mean of trustworthy fields above the cutoff, normalised
+    /// units. `weights` gives each field's activation.
+    fn blend(&self, xn: &[f64], weights: impl Iterator<Item = f64>) -> Option<Vec<f64>> {
+        let m = self.params.n_out;
+        let mut acc = vec![0.0; m];
+        let mut sum_w = 0.0;
+        for (f, w) in self.fields.iter().zip(weights) {
+            if w > self.params.cutoff && f.trustworthy {
+                f.accumulate(xn, w, m, &mut acc);
+                sum_w += w;
+            }
+        }
+        (sum_w > 0.0).then(|| {
+            acc.iter()
+                .zip(&self.params.norm_out)
+                .map(|(a, s)| a / sum_w * s)
+                .collect()
+        })
+    }
+
+    fn weight_at(&self, f: &Field, xn: &[f64], dx: &mut [f64], q_skip: f64) -> f64 {
+        Self::dx(&f.c, xn, dx);
+        weight(self.params.kernel, f.metric.q(dx), BISQUARE_SUPPORT, q_skip)
+    }
+
+    /// The recursive-least-squares and metric update of one field
+    /// (Schaal & Atkeson 1998, eqs. 4-14).
+    fn update_field(params: &Params, f: &mut Field, s: &mut Scratch, w: f64) {
+        let (n, m) = (params.n_in, params.n_out);
+        let lambda = f.lambda;
+        let lw = lambda * f.sum_w;
+        let denom = lw + w;
+        for i in 0..n {
+            f.mean_x[i] = (lw * f.mean_x[i] + w * s.xn[i]) / denom;
+            let d = s.xn[i] - f.mean_x[i];
+            f.var_x[i] = (lw * f.var_x[i] + w * d * d) / denom;
+            s.xt[i] = d;
+        }
+        for o in 0..m {
+            f.b0[o] = (lw * f.b0[o] + w * s.yn[o]) / denom;
+        }
+        // e_cv = (y - b0) - B^T x~ with the old B.
+        for o in 0..m {
+            let mut pred = 0.0;
+            for i in 0..n {
+                pred += f.beta[i * m + o] * s.xt[i];
+            }
+            s.e_cv[o] = s.yn[o] - f.b0[o] - pred;
+        }
+        // P <- (P - P x x^T P / (lambda / w + x^T P x)) / lambda.
+        for i in 0..n {
+            s.px[i] = (0..n).map(|j| f.p[i * n + j] * s.xt[j]).sum();
+        }
+        let xpx: f64 = s.xt.iter().zip(&s.px).map(|(a, b)| a * b).sum();
+        let k = 1.0 / (lambda / w + xpx);
+        for i in 0..n {
+            for j in 0..n {
+                f.p[i * n + j] = (f.p[i * n + j] - s.px[i] * s.px[j] * k) / lambda;
+            }
+        }
+        // B <- B + w P x e_cv^T with the new P.
+        for i in 0..n {
+            s.px[i] = (0..n).map(|j| f.p[i * n + j] * s.xt[j]).sum();
+        }
+        for i in 0..n {
+            for o in 0..m {
+                f.beta[i * m + o] += w * s.px[i] * s.e_cv[o];
+            }
+        }
+        for o in 0..m {
+            let pred: f64 = (0..n).map(|i| f.beta[i * m + o] * s.xt[i]).sum();
+            s.e[o] = s.yn[o] - f.b0[o] - pred;
+        }
+        let max_vif = (0..n)
+            .map(|i| f.p[i * n + i] * f.var_x[i])
+            .fold(f64::NEG_INFINITY, f64::max);
+        let min_vif = (0..n)
+            .map(|i| f.p[i * n + i] * f.var_x[i])
+            .fold(f64::INFINITY, f64::min);
+        if max_vif < TRUST_VIF && f.n_data > 2.0 * n as f64 {
+            f.trustworthy = true;
+        }
+        if params.update_d && min_vif <= SKIP_VIF {
+            Self::update_metric(params, f, s, w);
+        }
+        f.sum_w = lambda * f.sum_w + w;
+        f.n_data = lambda * f.n_data + 1.0;
+        f.lambda = params.tau_lambda * lambda + params.final_lambda * (1.0 - params.tau_lambda);
+    }
+
+    /// Gradient step on the penalised leave-one-out cost (`rfwr.m`
+    /// `update_distance_metric`); s.px holds P x~ with the new P.
+    fn update_metric(params: &Params, f: &mut Field, s: &mut Scratch, w: f64) {
+        let (n, m) = (params.n_in, params.n_out);
+        let lambda = f.lambda;
+        let h = w * s.xt.iter().zip(&s.px).map(|(a, b)| a * b).sum::<f64>();
+        let sum_w = lambda * f.sum_w + w;
+        let e_cv2: f64 = s.e_cv.iter().map(|e| e * e).sum();
+        let e2: f64 = s.e.iter().map(|e| e * e).sum();
+        f.sum_e_cv2 = lambda * f.sum_e_cv2 + w * e_cv2;
+        f.sum_e2 = lambda * f.sum_e2 + w * e2;
+        let transient = (f.sum_e2 / (f.sum_e_cv2 + 1e-10)).powi(4);
+        // sum(2 P x e^T o H) and sum(2 P x x^T P o R).
+        let mut peh = 0.0;
+        for i in 0..n {
+            for o in 0..m {
+                peh += s.px[i] * s.e[o] * f.h[i * m + o];
+            }
+        }
+        let mut pxrpx = 0.0;
+        for i in 0..n {
+            for j in 0..n {
+                pxrpx += s.px[i] * f.r[i * n + j] * s.px[j];
+            }
+        }
+        let dj1dw = -f.sum_e_cv2 / (sum_w * sum_w) + (e_cv2 - 2.0 * peh - 2.0 * pxrpx) / sum_w;
+        Self::dx(&f.c, &s.xn, &mut s.dx);
+        let q = f.metric.q(&s.dx);
+        let a = activation(params.kernel, q, BISQUARE_SUPPORT);
+        let step = MetricStep {
+            dwdq: a.dwdq,
+            d2wdq2: a.d2wdq2,
+            dj1dw: dj1dw / m as f64,
+            w_over_sum_w: w / sum_w,
+            penalty: params.penalty / n as f64,
+            transient,
+            meta: params.meta.then_some(params.meta_rate),
+            safety: SafetyStyle::HalveAndStep,
+        };
+        f.metric.step(&s.dx, &step);
+        // Leave-one-out traces, with the old ones used above.
+        let one_minus_h = 1.0 - h;
+        let hk = w / one_minus_h * transient;
+        let rk = w * w * e_cv2 / one_minus_h * transient;
+        for i in 0..n {
+            for o in 0..m {
+                f.h[i * m + o] = lambda * f.h[i * m + o] + hk * s.xt[i] * s.e_cv[o];
+            }
+            for j in 0..n {
+                f.r[i * n + j] = lambda * f.r[i * n + j] + rk * s.xt[i] * s.xt[j];
+            }
+        }
+    }
+
+    fn check_x(&self, x: &[f64]) -> Result<()> {
+        check_sample("x", x, self.params.n_in)
+    }
+}
+
+impl OnlineRegressor for Rfwr {
+    fn name(&self) -> &'static str {
+        "rfwr"
+    }
+
+    fn n_in(&self) -> usize {
+        self.params.n_in
+    }
+
+    fn n_out(&self) -> usize {
+        self.params.n_out
+    }
+
+    fn n_receptive_fields(&self) -> usize {
+        self.fields.len()
+    }
+
+    fn n_updates(&self) -> u64 {
+        self.n_updates
+    }
+
+    fn update(&mut self, x: &[f64], y: &[f64]) -> Result<Option<Vec<f64>>> {
+        self.check_x(x)?;
+        check_sample("y", y, self.params.n_out)?;
+        let mut s = std::mem::take(&mut self.scratch);
+        let (n, m) = (self.params.n_in, self.params.n_out);
+        self.normalise(x, &mut s.xn);
+        s.yn.clear();
+        s.yn.extend(y.iter().zip(&self.params.norm_out).map(|(y, s)| y / s));
+        for v in [&mut s.xt, &mut s.px, &mut s.dx] {
+            v.resize(n, 0.0);
+        }
+        for v in [&mut s.e_cv, &mut s.e] {
+            v.resize(m, 0.0);
+        }
+        // Activations of all fields, with the two largest.
+        let q_skip = self.q_skip();
+        s.w.clear();
+        let mut best = (f64::NEG_INFINITY, usize::MAX);
+        let mut second = (f64::NEG_INFINITY, usize::MAX);
+        for (k, f) in self.fields.iter().enumerate() {
+            let w = self.weight_at(f, &s.xn, &mut s.xt, q_skip);
+            s.w.push(w);
+            if w > best.0 {
+                second = best;
+                best = (w, k);
+            } else if w > second.0 {
+                second = (w, k);
+            }
+        }
+        let before = self.blend(&s.xn, s.w.iter().copied());
+        let params = &self.params;
+        let weights = std::mem::take(&mut s.w);
+        for (f, &w) in self.fields.iter_mut().zip(&weights) {
+            if w > UPDATE_THRESHOLD {
+                Self::update_field(params, f, &mut s, w);
+            }
+        }
+        s.w = weights;
+        let w_max = best.0.max(0.0);
+        if w_max <= params.w_gen {
+            if params.max_rfs.is_none_or(|cap| self.fields.len() < cap) {
+                let template = (w_max > 0.1 * params.w_gen)
+                    .then(|| &self.fields[best.1])
+                    .filter(|f| f.trustworthy);
+                let field = match template {
+                    Some(t) => Field::new(params, &s.xn, t.metric.clone(), t.b0.clone()),
+                    None => Field::new(
+                        params,
+                        &s.xn,
+                        Metric::new(
+                            &params.init_d,
+                            params.init_alpha,
+                            params.metric == MetricKind::Full,
+                        ),
+                        s.yn.clone(),
+                    ),
+                };
+                self.fields.push(field);
+            }
+        } else if second.0 > params.w_prune {
+            // Two fields overlap too much: remove the narrower (larger trace D).
+            let (a, b) = (best.1, second.1);
+            let narrower = if self.fields[a].metric.trace() > self.fields[b].metric.trace() {
+                a
+            } else {
+                b
+            };
+            self.fields.remove(narrower);
+        }
+        self.n_updates += 1;
+        self.scratch = s;
+        Ok(before)
+    }
+
+    fn predict(&self, x: &[f64]) -> Result<Option<Vec<f64>>> {
+        self.check_x(x)?;
+        let mut xn = Vec::with_capacity(x.len());
+        self.normalise(x, &mut xn);
+        let mut dx = vec![0.0; x.len()];
+        let q_skip = gaussian_q_for(self.params.cutoff);
+        let weights: Vec<f64> = self
+            .fields
+            .iter()
+            .map(|f| self.weight_at(f, &xn, &mut dx, q_skip))
+            .collect();
+        Ok(self.blend(&xn, weights.into_iter()))
+    }
+
+    fn predict_with_jacobian(&self, x: &[f64]) -> Result<Option<(Vec<f64>, DMatrix<f64>)>> {
+        self.check_x(x)?;
+        let (n, m) = (self.params.n_in, self.params.n_out);
+        let mut xn = Vec::with_capacity(n);
+        self.normalise(x, &mut xn);
+        let mut dx = vec![0.0; n];
+        let mut ddx = vec![0.0; n];
+        // Per field: w, dw/dx and the local prediction, normalised units.
+        let mut sum_w = 0.0;
+        let mut sum_wy = vec![0.0; m];
+        let mut sum_dw = vec![0.0; n];
+        let mut sum_dw_y = DMatrix::<f64>::zeros(m, n);
+        let mut sum_w_b = DMatrix::<f64>::zeros(m, n);
+        let mut y_local = vec![0.0; m];
+        for f in &self.fields {
+            if !f.trustworthy {
+                continue;
+            }
+            Self::dx(&f.c, &xn, &mut dx);
+            let a = activation(self.params.kernel, f.metric.q(&dx), BISQUARE_SUPPORT);
+            if a.w <= self.params.cutoff {
+                continue;
+            }
+            // dw/dx = dw/dq * 2 D (x - c).
+            f.metric.d_times(&dx, &mut ddx);
+            y_local.iter_mut().for_each(|v| *v = 0.0);
+            f.accumulate(&xn, 1.0, m, &mut y_local);
+            sum_w += a.w;
+            for o in 0..m {
+                sum_wy[o] += a.w * y_local[o];
+                for j in 0..n {
+                    let dw = 2.0 * a.dwdq * ddx[j];
+                    sum_dw_y[(o, j)] += dw * y_local[o];
+                    sum_w_b[(o, j)] += a.w * f.beta[j * m + o];
+                }
+            }
+            for j in 0..n {
+                sum_dw[j] += 2.0 * a.dwdq * ddx[j];
+            }
+        }
+        if sum_w <= 0.0 {
+            return Ok(None);
+        }
+        let yhat: Vec<f64> = sum_wy.iter().map(|v| v / sum_w).collect();
+        let mut jac = DMatrix::<f64>::zeros(m, n);
+        for o in 0..m {
+            for j in 0..n {
+                let jn = (sum_dw_y[(o, j)] - yhat[o] * sum_dw[j] + sum_w_b[(o, j)]) / sum_w;
+                jac[(o, j)] = jn * self.params.norm_out[o] / self.params.norm_in[j];
+            }
+        }
+        let y = yhat
+            .iter()
+            .zip(&self.params.norm_out)
+            .map(|(v, s)| v * s)
+            .collect();
+        Ok(Some((y, jac)))
+    }
+
+    fn rf_bytes(&self) -> usize {
+        self.fields.iter().map(Field::heap_bytes).sum()
+    }
+}
+
+impl Persist for Rfwr {
+    const LEARNER: &'static str = "rfwr";
+
+    fn check(&self) -> std::result::Result<(), String> {
+        self.params.validate().map_err(|e| e.to_string())?;
+        let (n, m) = (self.params.n_in, self.params.n_out);
+        let full = self.params.metric == MetricKind::Full;
+        for (k, f) in self.fields.iter().enumerate() {
+            let lens = [
+                (f.c.len(), n),
+                (f.mean_x.len(), n),
+                (f.var_x.len(), n),
+                (f.b0.len(), m),
+                (f.beta.len(), n * m),
+                (f.p.len(), n * n),
+                (f.h.len(), n * m),
+                (f.r.len(), n * n),
+            ];
+            if lens.iter().any(|(a, b)| a != b)
+                || f.metric.n != n
+                || f.metric.full != full
+                || !f.metric.is_consistent()
+            {
+                return Err(format!(
+                    "receptive field {k} does not match n_in {n}, n_out {m}"
+                ));
+            }
+        }
+        Ok(())
+    }
+}
