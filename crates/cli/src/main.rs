@@ -2,14 +2,28 @@
 //! dispatches; the work lives in the library crates.
 
 use anyhow::Result;
-use clap::Parser;
+use clap::{Parser, Subcommand};
+
+mod robot_cmd;
 
 /// A humanoid robot that learns to reach for what it sees, online.
 #[derive(Debug, Parser)]
 #[command(name = "autoreach", version, about)]
-struct Cli {}
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+/// The subcommands.
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Inspect a body description and what the robot sees.
+    Robot(robot_cmd::RobotArgs),
+}
 
 fn main() -> Result<()> {
-    let _cli = Cli::parse();
-    Ok(())
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Robot(args) => robot_cmd::run(args),
+    }
 }

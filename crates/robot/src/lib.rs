@@ -1,8 +1,32 @@
 //! # autoreach-robot
 //!
-//! The body the learning runs on: body description (kinematic chains, joint
-//! ranges, stereo cameras), the `Body` trait that a real robot implements,
-//! the simulated James-like humanoid, its perturbations, vision and ground
-//! truth (Jamone et al. 2012, section 4; `DESIGN.md` sections 2-3).
+//! The body the learning runs on (Jamone et al. 2012, section 4; DESIGN.md
+//! sections 2-3):
 //!
-//! Filled by the robot issue; this crate holds only its documentation so far.
+//! - [`body_file`]: the TOML body description and its validation;
+//! - [`kinematics`], [`head`], [`camera`]: arm DH chain, closed-form head
+//!   fixation geometry and encoders, pinhole cameras;
+//! - [`body`]: the [`Body`] trait, the hardware interface a lab implements;
+//! - [`sim`]: [`SimHumanoid`], the simulated James-like humanoid;
+//! - [`vision`]: oracle projection, rendering and colour segmentation;
+//! - [`perturb`]: the paper's perturbations;
+//! - [`ground_truth`]: fixation, reachability, box fractions (tests and
+//!   metrics only; the agent never sees them).
+
+pub mod body;
+pub mod body_file;
+pub mod camera;
+pub mod ground_truth;
+pub mod head;
+pub mod kinematics;
+pub mod perturb;
+pub mod range;
+pub mod sim;
+pub mod vision;
+
+pub use body::{Body, BodyError, BodyInfo, Command, Observation, StereoPoint, VisionFrame};
+pub use body_file::{BodyDescription, BodyFileError, VisionMode, JAMES_TOML};
+pub use head::{HeadAngles, HeadGeometry};
+pub use perturb::{Link, Perturbation};
+pub use range::Range;
+pub use sim::SimHumanoid;

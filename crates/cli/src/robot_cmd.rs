@@ -1,0 +1,207 @@
+//! `autoreach robot ...`: inspect a body description (`check`) and look at
+//! what the simulated robot sees (`render`).
+
+use anyhow::{Context, Result};
+use autoreach_robot::ground_truth::{self, ReachOptions, Reacher};
+use autoreach_robot::{Body, BodyDescription, SimHumanoid, JAMES_TOML};
+use clap::{Args, Subcommand};
+use nalgebra::Vector3;
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+
+/// Arguments of `autoreach robot`.
+#[derive(Debug, Args)]
+pub struct RobotArgs {
+    #[command(subcommand)]
+    command: RobotCommand,
+}
+
+#[derive(Debug, Subcommand)]
+enum RobotCommand {
+    /// Validate a body file and print its summary and ground-truth numbers.
+    Check {
+        /// Body file (TOML); default: the embedded `james` body.
+        #[arg(long)]
+        robot: Option<PathBuf>,
+        /// Print JSON instead of text.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Write the stereo pair the robot sees (left.png, right.png) to a folder.
+    Render {
+        /// Output folder (created if missing).
+        #[arg(long)]
+        out: PathBuf,
+        /// Body file (TOML); default: the embedded `james` body.
+        #[arg(long)]
+        robot: Option<PathBuf>,
+    },
+}
+
+/// Run `autoreach robot ...`.
+pub fn run(args: RobotArgs) -> Result<()> {
+    match args.command {
+        RobotCommand::Check { robot, json } => check(robot.as_deref(), json),
+        RobotCommand::Render { out, robot } => render(&out, robot.as_deref()),
+    }
+}
+
+fn load(path: Option<&Path>) -> Result<BodyDescription> {
+    let text = match path {
+        None => JAMES_TOML.to_string(),
+        Some(p) => std::fs::read_to_string(p)
+            .with_context(|| format!("reading body file {}", p.display()))?,
+    };
+    let name = path.map_or_else(|| "embedded james".to_string(), |p| p.display().to_string());
+    BodyDescription::from_toml(&text).with_context(|| format!("invalid body file {name}"))
+}
+
+#[derive(Serialize)]
+struct JointJson {
+    name: String,
+    min_deg: f64,
+    max_deg: f64,
+    max_velocity_deg_s: f64,
+}
+
+#[derive(Serialize)]
+struct CheckJson {
+    name: String,
+    arm_joints: Vec<JointJson>,
+    head_joints: Vec<JointJson>,
+    reaching_box_reachable_fraction: f64,
+    reachable_space_box_reachable_fraction: f64,
+    table1_reachable: Vec<bool>,
+    table1_residual_m: Vec<f64>,
+    fixation_roundtrip_max_error: f64,
+    reach_tolerance_m: f64,
+    grid_reaching_box: [usize; 3],
+    grid_reachable_space_box: [usize; 3],
+}
+
+/// Grids (vergence, yaw, pitch points): 0.5 / 1 deg in vergence (its span is
+/// small), 2 deg in yaw and pitch.
+const REACHING_GRID: [usize; 3] = [9, 21, 21];
+const SPACE_GRID: [usize; 3] = [11, 41, 31];
+
+fn joints(limits: &[autoreach_robot::body_file::JointLimits]) -> Vec<JointJson> {
+    limits
+        .iter()
+        .map(|l| JointJson {
+            name: l.name.clone(),
+            min_deg: l.range.min().to_degrees(),
+            max_deg: l.range.max().to_degrees(),
+            max_velocity_deg_s: l.max_velocity.to_degrees(),
+        })
+        .collect()
+}
+
+fn check(path: Option<&Path>, json: bool) -> Result<()> {
+    let body = load(path)?;
+    let opts = ReachOptions::default();
+    let reacher = Reacher::new(&body, opts);
+    let (rmin, rmax) = ground_truth::reaching_box();
+    let (smin, smax) = ground_truth::reachable_space_box();
+    let table: Vec<_> = ground_truth::table1()
+        .iter()
+        .map(|q| reacher.reach_head(q))
+        .collect();
+    let out = CheckJson {
+        name: body.name.clone(),
+        arm_joints: joints(&body.arm_limits),
+        head_joints: joints(&body.head_limits),
+        reaching_box_reachable_fraction: reacher.box_fraction(&rmin, &rmax, REACHING_GRID),
+        reachable_space_box_reachable_fraction: reacher.box_fraction(&smin, &smax, SPACE_GRID),
+        table1_reachable: table.iter().map(|r| r.reachable).collect(),
+        table1_residual_m: table.iter().map(|r| r.residual).collect(),
+        fixation_roundtrip_max_error: ground_truth::fixation_roundtrip_max_error(&body, 15),
+        reach_tolerance_m: opts.tolerance,
+        grid_reaching_box: REACHING_GRID,
+        grid_reachable_space_box: SPACE_GRID,
+    };
+    if json {
+        println!("{}", serde_json::to_string_pretty(&out)?);
+        return Ok(());
+    }
+    println!("body {}", out.name);
+    let c = &body.cameras;
+    println!(
+        "  control {:.0} Hz, vision {:.1} Hz {:?}, pixel noise {} px",
+        1.0 / body.control_dt,
+        body.vision_rate_hz,
+        body.vision_mode,
+        body.pixel_noise
+    );
+    for (eye, c) in ["left", "right"].iter().zip(c.iter()) {
+        println!(
+            "  camera {eye}: {}x{} fx {} fy {} cx {} cy {} k1 {} k2 {}",
+            c.width, c.height, c.fx, c.fy, c.cx, c.cy, c.k1, c.k2
+        );
+    }
+    println!("  joints (encoder frame, deg):");
+    for j in out.arm_joints.iter().chain(out.head_joints.iter()) {
+        println!(
+            "    {:16} [{:8.2}, {:8.2}]  max {:6.1} deg/s",
+            j.name, j.min_deg, j.max_deg, j.max_velocity_deg_s
+        );
+    }
+    println!(
+        "  marker offset {:?} m, radius {} m",
+        body.marker_offset.as_slice(),
+        body.marker_radius
+    );
+    println!("  elasticity: {:?}", body.elasticity.map(f64::to_degrees));
+    println!(
+        "reaching box reachable fraction:        {:.4}",
+        out.reaching_box_reachable_fraction
+    );
+    println!(
+        "reachable-space box reachable fraction: {:.4}",
+        out.reachable_space_box_reachable_fraction
+    );
+    println!("table 1 reachable: {:?}", out.table1_reachable);
+    println!(
+        "fixation round-trip max error: {:.3e} rad",
+        out.fixation_roundtrip_max_error
+    );
+    Ok(())
+}
+
+fn render(out: &Path, path: Option<&Path>) -> Result<()> {
+    let body = load(path)?;
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    // Scene: the arm reaching the point of Table 1 configuration 3, the head
+    // fixating it, the target 8 deg of yaw further to the robot's right.
+    let q_head = ground_truth::table1()[2];
+    let (q_arm, target) = {
+        let reacher = Reacher::new(&body, ReachOptions::default());
+        let r = reacher.reach_head(&q_head);
+        let t = body
+            .head
+            .fixation_point(
+                &body.decode_head(&(q_head + Vector3::new(0.0, 8f64.to_radians(), 0.0))),
+            )
+            .ok();
+        (r.q_arm, t)
+    };
+    let mut sim = SimHumanoid::new(body, 0);
+    sim.set_arm(&q_arm);
+    sim.set_head(&q_head);
+    sim.set_target(target);
+    let images = sim
+        .render_images()
+        .context("the head configuration fixates no point")?;
+    for (img, name) in images.iter().zip(["left.png", "right.png"]) {
+        let file = out.join(name);
+        img.write_png(&file)?;
+        println!("wrote {}", file.display());
+    }
+    if let Some(x) = sim.hand_visual_state() {
+        println!(
+            "hand visual state x = [{:.2}, {:.2}, {:.2}] px",
+            x[0], x[1], x[2]
+        );
+    }
+    let _ = sim.sense();
+    Ok(())
+}

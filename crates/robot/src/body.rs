@@ -1,0 +1,118 @@
+//! The `Body` trait: the hardware interface a lab implements for its robot
+//! (DESIGN.md sections 1-2). The simulator [`crate::SimHumanoid`] is one
+//! implementation. Everything crossing it is in the robot's *encoder* frame
+//! (radians, rad/s) and in pixels relative to each camera's principal point
+//! (u right, v down).
+
+use crate::range::Range;
+use nalgebra::{Vector2, Vector3, Vector4};
+
+/// Detections of one ball in the two images; None where it is not seen.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct StereoPoint {
+    /// Left image (px from the principal point).
+    pub left: Option<Vector2<f64>>,
+    /// Right image (px from the principal point).
+    pub right: Option<Vector2<f64>>,
+}
+
+impl StereoPoint {
+    /// The visual state `x = [uL - uR, (uL + uR)/2, (vL + vR)/2]` (paper eq. 2,
+    /// matrix form; DESIGN.md section 2) when both images see the point.
+    pub fn visual_state(&self) -> Option<Vector3<f64>> {
+        let (l, r) = (self.left?, self.right?);
+        Some(Vector3::new(
+            l.x - r.x,
+            0.5 * (l.x + r.x),
+            0.5 * (l.y + r.y),
+        ))
+    }
+}
+
+/// One stereo vision frame: what the attention system found.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct VisionFrame {
+    /// Capture time on the body's clock (s).
+    pub time: f64,
+    /// Frame counter, increasing by one per frame (to tell new frames apart).
+    pub seq: u64,
+    /// The hand marker (green ball).
+    pub hand: StereoPoint,
+    /// The target object (red ball).
+    pub target: StereoPoint,
+}
+
+/// What the body reports each control tick.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Observation {
+    /// Body clock (s).
+    pub time: f64,
+    /// Arm encoders `q_arm` = [shoulder pitch, roll, yaw, elbow] (rad).
+    pub q_arm: Vector4<f64>,
+    /// Head encoders `q_head` = [vergence, yaw, pitch] (rad).
+    pub q_head: Vector3<f64>,
+    /// The latest vision frame, None before the first one.
+    pub vision: Option<VisionFrame>,
+}
+
+/// Joint velocity command (encoder frame, rad/s), held for one control tick.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Command {
+    /// Arm joint velocities.
+    pub qdot_arm: Vector4<f64>,
+    /// Head joint velocities.
+    pub qdot_head: Vector3<f64>,
+}
+
+/// Static facts about a body the controller needs.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BodyInfo {
+    /// Body name.
+    pub name: String,
+    /// Control period (s).
+    pub control_dt: f64,
+    /// Arm joint names.
+    pub arm_names: [String; 4],
+    /// Arm ranges (encoder frame, rad).
+    pub arm_ranges: [Range; 4],
+    /// Arm velocity limits (rad/s).
+    pub arm_max_velocity: Vector4<f64>,
+    /// Head ranges (encoder frame, rad), [vergence, yaw, pitch].
+    pub head_ranges: [Range; 3],
+    /// Head velocity limits (rad/s).
+    pub head_max_velocity: Vector3<f64>,
+    /// Image width and height (px), both cameras.
+    pub image_size: (u32, u32),
+}
+
+/// A command the body refused; the body then holds still for that tick.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum BodyError {
+    /// NaN or infinite velocity.
+    #[error("command {joint} velocity must be finite, got {value}")]
+    NonFiniteCommand {
+        /// Joint name.
+        joint: String,
+        /// The value sent.
+        value: f64,
+    },
+    /// A hardware driver failure (not produced by the simulator).
+    #[error("body driver: {0}")]
+    Driver(String),
+}
+
+/// The hardware interface: read encoders and detections, send velocities,
+/// one control tick at a time. A driver for a real robot implements these
+/// four methods; the experiment loop is `sense -> agent -> act`.
+pub trait Body {
+    /// Names, ranges, velocity limits, tick and image size.
+    fn info(&self) -> BodyInfo;
+    /// Current encoders and the latest vision frame.
+    fn sense(&self) -> Observation;
+    /// Send joint velocities and advance one control tick. Velocities are
+    /// clamped to the velocity limits and the motion to the joint ranges.
+    /// A non-finite command is refused (the body holds still this tick).
+    fn act(&mut self, command: &Command) -> Result<(), BodyError>;
+    /// Body clock (s).
+    fn time(&self) -> f64;
+}
