@@ -175,8 +175,9 @@ pub const ROBOT_SAMPLES: usize = 15_000;
 /// postures drawn uniformly in [-1, 1] rad; at every sample a displacement
 /// command dx is drawn uniformly in [-1, 1]^3. The target is
 /// dq = A(q) dx + 0.01 N(0, 1), with A_ij(q) = c_ij + 0.5 sin(a_ij . q + p_ij),
-/// a smooth configuration-dependent linear map whose constants c, a, p are
-/// drawn once from the same generator. Scored prequentially: each sample is
+/// a smooth configuration-dependent linear map whose constants are drawn once
+/// from the same generator: c_ij and a_ij,k uniform in [-1, 1] and [-0.5, 0.5]
+/// (an arm's Jacobian changes over about a radian, not faster), p_ij in [-pi, pi]. Scored prequentially: each sample is
 /// predicted, then learned.
 pub fn robot_stream(seed: u64) -> Workload {
     const SEGMENT: usize = 400;
@@ -184,7 +185,7 @@ pub fn robot_stream(seed: u64) -> Workload {
     let mut coef = Vec::with_capacity(12);
     for _ in 0..12 {
         let c = rng.range(-1.0, 1.0);
-        let a: Vec<f64> = (0..7).map(|_| rng.range(-1.0, 1.0)).collect();
+        let a: Vec<f64> = (0..7).map(|_| rng.range(-0.5, 0.5)).collect();
         let p = rng.range(-std::f64::consts::PI, std::f64::consts::PI);
         coef.push((c, a, p));
     }

@@ -2,7 +2,7 @@
 //! `OnlineRegressor` trait and `Persist`, on properties a user relies on.
 
 use autoreach_learn::workloads::{self, SplitMix64, Workload};
-use autoreach_learn::{LearnError, MetricKind, OnlineRegressor, Params, Persist};
+use autoreach_learn::{Kernel, LearnError, MetricKind, OnlineRegressor, Params, Persist};
 
 /// nMSE of a trained model on a workload's test set; a null prediction
 /// counts as 0, as in the reference library.
@@ -114,6 +114,64 @@ macro_rules! learner_tests {
                     let y = m.predict(&[x]).expect("valid").expect("trained region");
                     assert!((y[0] - (3.0 * x).sin()).abs() < 0.04, "x {x}: {y:?}");
                 }
+            }
+
+            #[test]
+            fn bisquare_kernel_learns_too() {
+                // Compact support needs a narrower start than the Gaussian
+                // (the rfwr.m test script's comment suggests 7 I against 25 I
+                // at its scale); the bound is the Gaussian test's, relaxed 1.5x.
+                let p = Params {
+                    kernel: Kernel::BiSquare,
+                    w_gen: 0.2,
+                    ..$defaults(1, 1).with_init_d(100.0)
+                };
+                let m = trained_1d(build(p), 0.0);
+                for i in 0..=36 {
+                    let x = -0.9 + 0.05 * i as f64;
+                    let y = m.predict(&[x]).expect("valid").expect("trained region");
+                    assert!((y[0] - (3.0 * x).sin()).abs() < 0.06, "x {x}: {y:?}");
+                }
+            }
+
+            #[test]
+            fn receptive_field_cap_is_respected() {
+                let p = Params {
+                    max_rfs: Some(7),
+                    ..$defaults(1, 1)
+                };
+                let m = trained_1d(build(p), 0.0);
+                let per_output = m.n_receptive_fields() / m.n_out();
+                assert!(per_output <= 7, "{per_output} fields, cap 7");
+                assert!(m.predict(&[0.0]).expect("valid").is_some());
+            }
+
+            #[test]
+            fn input_scaling_is_undone_by_norm_in() {
+                // Learning x * 100 with norm_in = 100 must be the same model as
+                // learning x: normalisation makes the learner unit-free.
+                let a = trained_1d(build($defaults(1, 1)), 0.0);
+                let mut b = build(Params {
+                    norm_in: vec![100.0],
+                    ..$defaults(1, 1)
+                });
+                let mut rng = SplitMix64::new(3);
+                for _ in 0..3000 {
+                    let x = rng.range(-1.0, 1.0);
+                    b.update(&[100.0 * x], &[(3.0 * x).sin()]).expect("valid");
+                }
+                for i in 0..=20 {
+                    let x = -1.0 + 0.1 * i as f64;
+                    let ya = a.predict(&[x]).expect("valid").expect("trained");
+                    let yb = b.predict(&[100.0 * x]).expect("valid").expect("trained");
+                    assert!((ya[0] - yb[0]).abs() < 1e-9, "x {x}: {ya:?} vs {yb:?}");
+                }
+            }
+
+            #[test]
+            fn models_are_clone_send_sync() {
+                fn check<T: Clone + Send + Sync + 'static>() {}
+                check::<$ty>();
             }
 
             #[test]
