@@ -26,6 +26,8 @@
 
 mod error;
 mod kernel;
+mod learner;
+mod lwpr;
 mod metric;
 mod params;
 mod persist;
@@ -34,6 +36,8 @@ mod rfwr;
 pub mod workloads;
 
 pub use error::{LearnError, Result};
+pub use learner::{Learner, LearnerKind};
+pub use lwpr::Lwpr;
 pub use params::{Kernel, MetricKind, Params};
 pub use persist::{Persist, FORMAT_TAG, FORMAT_VERSION};
 pub use regressor::OnlineRegressor;

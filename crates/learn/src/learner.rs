@@ -1,0 +1,139 @@
+//! [`Learner`]: any of the crate's learners behind one concrete, serialisable
+//! type, for code that picks the method at run time (per map, from a config
+//! file) and must save it with the rest of its state.
+
+use nalgebra::DMatrix;
+use serde::{Deserialize, Serialize};
+
+use crate::error::Result;
+use crate::params::Params;
+use crate::persist::Persist;
+use crate::regressor::OnlineRegressor;
+use crate::rfwr::Rfwr;
+
+/// Which learning method.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum LearnerKind {
+    /// Receptive Field Weighted Regression, the paper's learner.
+    #[default]
+    Rfwr,
+}
+
+impl LearnerKind {
+    /// All kinds, in a stable order.
+    pub const ALL: [LearnerKind; 1] = [LearnerKind::Rfwr];
+
+    /// Lower-case name (`rfwr`).
+    pub fn name(self) -> &'static str {
+        match self {
+            LearnerKind::Rfwr => "rfwr",
+        }
+    }
+
+    /// The reference defaults of this method.
+    pub fn default_params(self, n_in: usize, n_out: usize) -> Params {
+        match self {
+            LearnerKind::Rfwr => Params::rfwr(n_in, n_out),
+        }
+    }
+}
+
+impl std::fmt::Display for LearnerKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for LearnerKind {
+    type Err = String;
+
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        Self::ALL
+            .into_iter()
+            .find(|k| k.name() == s)
+            .ok_or_else(|| {
+                let names: Vec<_> = Self::ALL.iter().map(|k| k.name()).collect();
+                format!("learner must be one of {}, got `{s}`", names.join(", "))
+            })
+    }
+}
+
+/// A learner of any kind.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(tag = "kind", content = "model", rename_all = "snake_case")]
+pub enum Learner {
+    /// An RFWR model.
+    Rfwr(Rfwr),
+}
+
+impl Learner {
+    /// A new learner of `kind` with `params` (validated).
+    pub fn new(kind: LearnerKind, params: Params) -> Result<Self> {
+        Ok(match kind {
+            LearnerKind::Rfwr => Learner::Rfwr(Rfwr::new(params)?),
+        })
+    }
+
+    /// Its kind.
+    pub fn kind(&self) -> LearnerKind {
+        match self {
+            Learner::Rfwr(_) => LearnerKind::Rfwr,
+        }
+    }
+
+    fn inner(&self) -> &dyn OnlineRegressor {
+        match self {
+            Learner::Rfwr(m) => m,
+        }
+    }
+
+    fn inner_mut(&mut self) -> &mut dyn OnlineRegressor {
+        match self {
+            Learner::Rfwr(m) => m,
+        }
+    }
+}
+
+impl OnlineRegressor for Learner {
+    fn name(&self) -> &'static str {
+        self.inner().name()
+    }
+    fn n_in(&self) -> usize {
+        self.inner().n_in()
+    }
+    fn n_out(&self) -> usize {
+        self.inner().n_out()
+    }
+    fn n_receptive_fields(&self) -> usize {
+        self.inner().n_receptive_fields()
+    }
+    fn n_updates(&self) -> u64 {
+        self.inner().n_updates()
+    }
+    fn update(&mut self, x: &[f64], y: &[f64]) -> Result<Option<Vec<f64>>> {
+        self.inner_mut().update(x, y)
+    }
+    fn predict(&self, x: &[f64]) -> Result<Option<Vec<f64>>> {
+        self.inner().predict(x)
+    }
+    fn predict_with_jacobian(&self, x: &[f64]) -> Result<Option<(Vec<f64>, DMatrix<f64>)>> {
+        self.inner().predict_with_jacobian(x)
+    }
+    fn predict_with_confidence(&self, x: &[f64]) -> Result<Option<(Vec<f64>, Vec<f64>)>> {
+        self.inner().predict_with_confidence(x)
+    }
+    fn rf_bytes(&self) -> usize {
+        self.inner().rf_bytes()
+    }
+}
+
+impl Persist for Learner {
+    const LEARNER: &'static str = "any";
+
+    fn check(&self) -> std::result::Result<(), String> {
+        match self {
+            Learner::Rfwr(m) => m.check(),
+        }
+    }
+}
