@@ -4,6 +4,7 @@
 use anyhow::Result;
 use clap::{Parser, Subcommand};
 
+mod bench;
 mod robot_cmd;
 
 /// A humanoid robot that learns to reach for what it sees, online.
@@ -19,11 +20,18 @@ struct Cli {
 enum Command {
     /// Inspect a body description and what the robot sees.
     Robot(robot_cmd::RobotArgs),
+    /// Benchmarks.
+    Bench {
+        /// What to benchmark.
+        #[command(subcommand)]
+        target: bench::BenchTarget,
+    },
 }
 
 fn main() -> Result<()> {
     let cli = Cli::parse();
     match cli.command {
         Command::Robot(args) => robot_cmd::run(args),
+        Command::Bench { target } => bench::run(target),
     }
 }

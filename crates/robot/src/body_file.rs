@@ -9,8 +9,8 @@ use crate::range::Range;
 use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
 use serde::Deserialize;
 
-/// The default body `james` (DESIGN.md section 3), the same text as `bodies/james.toml`.
-pub const JAMES_TOML: &str = include_str!("../../../bodies/james.toml");
+/// The default body `james` (DESIGN.md section 3), shipped in the crate and, for users to copy, as `bodies/james.toml` at the workspace root (a test keeps the two identical).
+pub const JAMES_TOML: &str = include_str!("../bodies/james.toml");
 
 /// A body file that cannot be used, naming the field and the value.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

@@ -328,10 +328,16 @@ impl Body for SimHumanoid {
     }
 
     fn sense(&self) -> Observation {
+        // Clamp to the reported ranges: the decode/encode round trip of a
+        // state at a bound can differ from the bound by one ulp.
+        let (a, h) = (
+            self.body.encode_arm(&self.arm),
+            self.body.encode_head(&self.head),
+        );
         Observation {
             time: self.time(),
-            q_arm: self.body.encode_arm(&self.arm),
-            q_head: self.body.encode_head(&self.head),
+            q_arm: Vector4::from_fn(|i, _| self.body.arm_limits[i].range.clamp(a[i])),
+            q_head: Vector3::from_fn(|i, _| self.body.head_limits[i].range.clamp(h[i])),
             vision: self.latest,
         }
     }

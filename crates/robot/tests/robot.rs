@@ -1,0 +1,12 @@
+//! Integration tests of `autoreach-robot` (one entry point, modules by topic).
+#![allow(missing_docs, clippy::unwrap_used)]
+
+mod robot {
+    pub mod body_file;
+    pub mod common;
+    pub mod ground_truth;
+    pub mod head;
+    pub mod perturb;
+    pub mod sim;
+    pub mod vision;
+}
