@@ -11,7 +11,6 @@ pub(crate) enum SafetyStyle {
     /// `rfwr.m`: halve that rate and still take the (halved) step.
     HalveAndStep,
     /// LWPR library: halve that rate and skip the element this time.
-    #[allow(dead_code)] // until LWPR lands
     HalveAndSkip,
 }
 
