@@ -7,6 +7,8 @@ use autoreach_robot::{Body, BodyDescription, SimHumanoid, JAMES_TOML};
 use clap::{Args, Subcommand};
 use nalgebra::Vector3;
 use serde::Serialize;
+use std::fmt::Write as _;
+use std::io::Write as _;
 use std::path::{Path, PathBuf};
 
 /// Arguments of `autoreach robot`.
@@ -74,6 +76,7 @@ struct CheckJson {
     table1_reachable: Vec<bool>,
     table1_residual_m: Vec<f64>,
     fixation_roundtrip_max_error: f64,
+    camera_triangulation_max_error_m: f64,
     reach_tolerance_m: f64,
     grid_reaching_box: [usize; 3],
     grid_reachable_space_box: [usize; 3],
@@ -84,14 +87,19 @@ struct CheckJson {
 const REACHING_GRID: [usize; 3] = [9, 21, 21];
 const SPACE_GRID: [usize; 3] = [11, 41, 31];
 
+/// Degrees rounded to 1e-9 so 60 prints as 60, not 59.99999999999999.
+fn round9(x: f64) -> f64 {
+    (x * 1e9).round() / 1e9
+}
+
 fn joints(limits: &[autoreach_robot::body_file::JointLimits]) -> Vec<JointJson> {
     limits
         .iter()
         .map(|l| JointJson {
             name: l.name.clone(),
-            min_deg: l.range.min().to_degrees(),
-            max_deg: l.range.max().to_degrees(),
-            max_velocity_deg_s: l.max_velocity.to_degrees(),
+            min_deg: round9(l.range.min().to_degrees()),
+            max_deg: round9(l.range.max().to_degrees()),
+            max_velocity_deg_s: round9(l.max_velocity.to_degrees()),
         })
         .collect()
 }
@@ -115,17 +123,19 @@ fn check(path: Option<&Path>, json: bool) -> Result<()> {
         table1_reachable: table.iter().map(|r| r.reachable).collect(),
         table1_residual_m: table.iter().map(|r| r.residual).collect(),
         fixation_roundtrip_max_error: ground_truth::fixation_roundtrip_max_error(&body, 15),
+        camera_triangulation_max_error_m: ground_truth::camera_triangulation_max_error(&body, 15),
         reach_tolerance_m: opts.tolerance,
         grid_reaching_box: REACHING_GRID,
         grid_reachable_space_box: SPACE_GRID,
     };
     if json {
-        println!("{}", serde_json::to_string_pretty(&out)?);
-        return Ok(());
+        return emit(&(serde_json::to_string_pretty(&out)? + "\n"));
     }
-    println!("body {}", out.name);
+    let mut text = String::new();
+    let _ = writeln!(text, "body {}", out.name);
     let c = &body.cameras;
-    println!(
+    let _ = writeln!(
+        text,
         "  control {:.0} Hz, vision {:.1} Hz {:?}, pixel noise {} px",
         1.0 / body.control_dt,
         body.vision_rate_hz,
@@ -133,38 +143,53 @@ fn check(path: Option<&Path>, json: bool) -> Result<()> {
         body.pixel_noise
     );
     for (eye, c) in ["left", "right"].iter().zip(c.iter()) {
-        println!(
+        let _ = writeln!(
+            text,
             "  camera {eye}: {}x{} fx {} fy {} cx {} cy {} k1 {} k2 {}",
             c.width, c.height, c.fx, c.fy, c.cx, c.cy, c.k1, c.k2
         );
     }
-    println!("  joints (encoder frame, deg):");
+    let _ = writeln!(text, "  joints (encoder frame, deg):");
     for j in out.arm_joints.iter().chain(out.head_joints.iter()) {
-        println!(
+        let _ = writeln!(
+            text,
             "    {:16} [{:8.2}, {:8.2}]  max {:6.1} deg/s",
             j.name, j.min_deg, j.max_deg, j.max_velocity_deg_s
         );
     }
-    println!(
+    let _ = writeln!(
+        text,
         "  marker offset {:?} m, radius {} m",
         body.marker_offset.as_slice(),
         body.marker_radius
     );
-    println!("  elasticity: {:?}", body.elasticity.map(f64::to_degrees));
-    println!(
+    let _ = writeln!(
+        text,
+        "  elasticity: {:?}",
+        body.elasticity.map(f64::to_degrees)
+    );
+    let _ = writeln!(
+        text,
         "reaching box reachable fraction:        {:.4}",
         out.reaching_box_reachable_fraction
     );
-    println!(
+    let _ = writeln!(
+        text,
         "reachable-space box reachable fraction: {:.4}",
         out.reachable_space_box_reachable_fraction
     );
-    println!("table 1 reachable: {:?}", out.table1_reachable);
-    println!(
+    let _ = writeln!(text, "table 1 reachable: {:?}", out.table1_reachable);
+    let _ = writeln!(
+        text,
         "fixation round-trip max error: {:.3e} rad",
         out.fixation_roundtrip_max_error
     );
-    Ok(())
+    let _ = writeln!(
+        text,
+        "camera triangulation max error: {:.3e} m",
+        out.camera_triangulation_max_error_m
+    );
+    emit(&text)
 }
 
 fn render(out: &Path, path: Option<&Path>) -> Result<()> {
@@ -204,4 +229,12 @@ fn render(out: &Path, path: Option<&Path>) -> Result<()> {
     }
     let _ = sim.sense();
     Ok(())
+}
+
+/// Write to stdout; a closed pipe (`| head`) is not an error.
+fn emit(text: &str) -> Result<()> {
+    match std::io::stdout().lock().write_all(text.as_bytes()) {
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
+        r => Ok(r?),
+    }
 }

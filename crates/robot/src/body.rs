@@ -6,9 +6,10 @@
 
 use crate::range::Range;
 use nalgebra::{Vector2, Vector3, Vector4};
+use serde::{Deserialize, Serialize};
 
 /// Detections of one ball in the two images; None where it is not seen.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct StereoPoint {
     /// Left image (px from the principal point).
     pub left: Option<Vector2<f64>>,
@@ -30,7 +31,7 @@ impl StereoPoint {
 }
 
 /// One stereo vision frame: what the attention system found.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct VisionFrame {
     /// Capture time on the body's clock (s).
     pub time: f64,
@@ -43,7 +44,7 @@ pub struct VisionFrame {
 }
 
 /// What the body reports each control tick.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Observation {
     /// Body clock (s).
     pub time: f64,
@@ -56,7 +57,7 @@ pub struct Observation {
 }
 
 /// Joint velocity command (encoder frame, rad/s), held for one control tick.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct Command {
     /// Arm joint velocities.
     pub qdot_arm: Vector4<f64>,
@@ -65,7 +66,7 @@ pub struct Command {
 }
 
 /// Static facts about a body the controller needs.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct BodyInfo {
     /// Body name.
     pub name: String,

@@ -277,3 +277,44 @@ pub fn fixation_roundtrip_max_error(body: &BodyDescription, n: usize) -> f64 {
     }
     worst
 }
+
+/// Largest distance (m) between the closed-form fixation point and the
+/// stereo triangulation (common perpendicular midpoint) of the simulator's
+/// two camera optical axes, over an `n^3` grid of the head ranges: checks
+/// that the cameras the simulator renders with look where the formula says.
+pub fn camera_triangulation_max_error(body: &BodyDescription, n: usize) -> f64 {
+    let r = body.head_physical_ranges();
+    let n = n.max(2);
+    let at =
+        |k: usize, i: usize| r[k].min() + 1e-6 + (r[k].span() - 2e-6) * i as f64 / (n - 1) as f64;
+    let mut worst = 0.0f64;
+    for a in 0..n {
+        for b in 0..n {
+            for c in 0..n {
+                let h = HeadAngles {
+                    vergence: at(0, a),
+                    yaw: at(1, b),
+                    pitch: at(2, c),
+                };
+                let err = body
+                    .head
+                    .frames(&h)
+                    .ok()
+                    .and_then(|f| {
+                        let [l, rr] = f.eyes;
+                        let z = |t: &nalgebra::Isometry3<f64>| t.rotation * Vector3::z();
+                        let p = crate::head::triangulate(
+                            &l.translation.vector,
+                            &z(&l),
+                            &rr.translation.vector,
+                            &z(&rr),
+                        )?;
+                        Some((p - f.fixation).norm())
+                    })
+                    .unwrap_or(f64::INFINITY);
+                worst = worst.max(err);
+            }
+        }
+    }
+    worst
+}

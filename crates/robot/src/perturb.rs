@@ -16,7 +16,8 @@ pub enum Link {
 }
 
 /// One perturbation of the simulated body.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum Perturbation {
     /// Hand marker moved by this vector in the forearm frame (m), from its
     /// position in the body file (paper: 6 cm at trial 500). Sets, not adds:

@@ -2,7 +2,8 @@
 
 use super::common::{fixate_hand, noiseless, scene};
 use autoreach_robot::ground_truth::{
-    fixation_roundtrip_max_error, reachable_space_box, reaching_box, table1, ReachOptions, Reacher,
+    camera_triangulation_max_error, fixation_roundtrip_max_error, reachable_space_box,
+    reaching_box, table1, ReachOptions, Reacher,
 };
 use autoreach_robot::{BodyDescription, VisionMode};
 use nalgebra::{Vector3, Vector4};
@@ -61,6 +62,8 @@ fn paper_boxes_are_mostly_reachable_and_table1_fully() {
 fn fixation_round_trip_is_exact() {
     // closed form both ways: only float rounding remains
     assert!(fixation_roundtrip_max_error(&BodyDescription::james(), 12) < 1e-9);
+    // the simulator's cameras triangulate onto the closed-form point
+    assert!(camera_triangulation_max_error(&BodyDescription::james(), 12) < 1e-9);
 }
 
 #[test]
