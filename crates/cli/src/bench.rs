@@ -1,0 +1,759 @@
+//! `autoreach bench learners`: accuracy, speed and memory of the online
+//! learners on the exact workloads of DESIGN.md section 7 (`cross2d_m`,
+//! `cross2d_c`) and the prequential 10-input robot stream (`robot10x4`), or on
+//! a user's CSV data (custom mode).
+//!
+//! Scoring: nMSE = MSE / population variance of the scored targets, per
+//! output, averaged over outputs; a null prediction (`None`) counts as 0, as
+//! the reference LWPR library returns 0 there. A workload with a test set is
+//! trained on its whole stream, then scored on the test set; a prequential
+//! workload (empty test set) is scored on its own stream, each sample
+//! predicted before it is learned.
+//!
+//! Timings are thread CPU time (`CLOCK_THREAD_CPUTIME_ID`, so other processes
+//! on the machine do not count) per call: read around the whole update loop
+//! and the whole predict loop, divided by the number of calls. In a
+//! prequential run predict and update alternate, so each call is timed alone
+//! and the measured cost of one clock read is subtracted per call.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use anyhow::{bail, Context, Result};
+use autoreach_learn::workloads::{self, Sample, SplitMix64, Workload};
+use autoreach_learn::{OnlineRegressor, Params, Rfwr};
+use clap::{Args, Subcommand, ValueEnum};
+use serde::Serialize;
+
+/// What `autoreach bench` measures.
+#[derive(Debug, Subcommand)]
+pub enum BenchTarget {
+    /// Online learners (RFWR, LWPR): nMSE, receptive fields, CPU time per
+    /// update and per predict, bytes per receptive field.
+    Learners(LearnersArgs),
+}
+
+/// Arguments of `autoreach bench learners`.
+#[derive(Debug, Args)]
+pub struct LearnersArgs {
+    /// Built-in workload (DESIGN.md section 7).
+    #[arg(long, value_enum, default_value_t = WorkloadChoice::All, conflicts_with = "train")]
+    workload: WorkloadChoice,
+    /// Learner to run.
+    #[arg(long, value_enum, default_value_t = LearnerChoice::All)]
+    learner: LearnerChoice,
+    /// Workload seeds: `a..b` (inclusive) or a single number.
+    #[arg(long, default_value = "1..5", value_parser = parse_seeds, conflicts_with = "train")]
+    seeds: Seeds,
+    /// One JSON object per line per (workload, learner, seed) instead of a table.
+    #[arg(long)]
+    json: bool,
+    /// Custom mode: training data, CSV with a header row; the first
+    /// `--inputs` columns are inputs, the rest outputs.
+    #[arg(long, value_name = "FILE.csv", requires_all = ["test", "inputs"])]
+    train: Option<PathBuf>,
+    /// Custom mode: test data, same columns as `--train`.
+    #[arg(long, value_name = "FILE.csv", requires = "train")]
+    test: Option<PathBuf>,
+    /// Custom mode: number of input columns.
+    #[arg(long, value_name = "N", requires = "train")]
+    inputs: Option<usize>,
+    /// Custom mode: passes over the training data [default: 1].
+    #[arg(long, value_name = "E", requires = "train")]
+    epochs: Option<usize>,
+    /// Custom mode: shuffle the training data afresh every epoch with this
+    /// seed (splitmix64, Fisher-Yates); default: file order.
+    #[arg(long, value_name = "S", requires = "train")]
+    shuffle_seed: Option<u64>,
+    /// Custom mode: TOML file whose keys override the learner's default
+    /// parameters (`n_in`, `n_out` come from the data).
+    #[arg(long, value_name = "FILE.toml", requires = "train")]
+    params: Option<PathBuf>,
+}
+
+/// `--workload` values.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum WorkloadChoice {
+    /// 500 noisy points, 20 shuffled epochs, full metric, meta learning.
+    #[value(name = "cross2d_m")]
+    Cross2dM,
+    /// 20,000 fresh noisy samples, diagonal metric.
+    #[value(name = "cross2d_c")]
+    Cross2dC,
+    /// 15,000-sample 10-input/4-output robot-like stream, prequential.
+    #[value(name = "robot10x4")]
+    Robot10x4,
+    /// All three.
+    All,
+}
+
+impl WorkloadChoice {
+    /// The workload generators selected, in report order.
+    fn generators(self) -> Vec<fn(u64) -> Workload> {
+        match self {
+            Self::Cross2dM => vec![workloads::cross2d_m],
+            Self::Cross2dC => vec![workloads::cross2d_c],
+            Self::Robot10x4 => vec![workloads::robot_stream],
+            Self::All => vec![
+                workloads::cross2d_m,
+                workloads::cross2d_c,
+                workloads::robot_stream,
+            ],
+        }
+    }
+}
+
+/// `--learner` values.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum LearnerChoice {
+    /// Receptive Field Weighted Regression.
+    Rfwr,
+    /// Locally Weighted Projection Regression.
+    Lwpr,
+    /// Every learner.
+    All,
+}
+
+impl LearnerChoice {
+    fn kinds(self) -> Vec<LearnerKind> {
+        match self {
+            Self::Rfwr => vec![LearnerKind::Rfwr],
+            Self::Lwpr => vec![LearnerKind::Lwpr],
+            Self::All => LearnerKind::AVAILABLE.to_vec(),
+        }
+    }
+}
+
+/// A learner the benchmark can build.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LearnerKind {
+    /// [`Rfwr`].
+    Rfwr,
+    /// LWPR.
+    Lwpr,
+}
+
+impl LearnerKind {
+    /// The learners `--learner all` runs.
+    // LWPR joins once autoreach_learn exports it.
+    const AVAILABLE: [LearnerKind; 1] = [LearnerKind::Rfwr];
+
+    /// The learner's reference default parameters.
+    fn default_params(self, n_in: usize, n_out: usize) -> Params {
+        match self {
+            Self::Rfwr => Params::rfwr(n_in, n_out),
+            Self::Lwpr => Params::lwpr(n_in, n_out),
+        }
+    }
+
+    /// A fresh model; fails on invalid parameters.
+    fn build(self, params: Params) -> Result<Box<dyn OnlineRegressor>> {
+        Ok(match self {
+            Self::Rfwr => Box::new(Rfwr::new(params).context("invalid RFWR parameters")?),
+            Self::Lwpr => bail!("LWPR is not available in this build of autoreach-learn yet"),
+        })
+    }
+}
+
+/// An inclusive range of seeds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Seeds {
+    first: u64,
+    last: u64,
+}
+
+fn parse_seeds(s: &str) -> std::result::Result<Seeds, String> {
+    let num = |t: &str| {
+        t.trim()
+            .parse::<u64>()
+            .map_err(|_| format!("`{t}` is not a seed (a non-negative integer)"))
+    };
+    let seeds = match s.split_once("..") {
+        Some((a, b)) => Seeds {
+            first: num(a)?,
+            // Accept Rust's `a..=b` spelling too.
+            last: num(b.strip_prefix('=').unwrap_or(b))?,
+        },
+        None => {
+            let n = num(s)?;
+            Seeds { first: n, last: n }
+        }
+    };
+    if seeds.first > seeds.last {
+        return Err(format!("empty seed range {s} (use a..b with a <= b)"));
+    }
+    Ok(seeds)
+}
+
+/// One JSON line: a (workload, learner, seed) run.
+#[derive(Debug, Clone, Serialize)]
+struct Record {
+    workload: String,
+    learner: &'static str,
+    /// Workload seed; in custom mode the shuffle seed, null without one.
+    seed: Option<u64>,
+    /// Mean over outputs of the per-output nMSE.
+    nmse: f64,
+    /// Per-output nMSE.
+    nmse_outputs: Vec<f64>,
+    n_rfs: usize,
+    /// Thread CPU microseconds per update call.
+    update_us: f64,
+    /// Thread CPU microseconds per predict call.
+    predict_us: f64,
+    /// rf_bytes() / n_rfs.
+    bytes_per_rf: usize,
+    n_updates: usize,
+    n_predictions: usize,
+    prequential: bool,
+}
+
+/// Runs `autoreach bench <target>`.
+pub fn run(target: BenchTarget) -> Result<()> {
+    match target {
+        BenchTarget::Learners(args) => run_learners(&args),
+    }
+}
+
+fn run_learners(args: &LearnersArgs) -> Result<()> {
+    let kinds = args.learner.kinds();
+    let mut report = Report::new(args.json);
+    match &args.train {
+        Some(train) => run_custom(args, train, &kinds, &mut report)?,
+        None => {
+            for generator in args.workload.generators() {
+                for &kind in &kinds {
+                    for seed in args.seeds.first..=args.seeds.last {
+                        let wl = generator(seed);
+                        let params = (wl.tune)(
+                            kind.default_params(wl.train[0].0.len(), wl.train[0].1.len()),
+                        );
+                        let stream: Vec<&Sample> = wl.train.iter().collect();
+                        let m = measure(kind, &params, &stream, &wl.test).with_context(|| {
+                            format!("{} {} seed {seed}", wl.name, kind_name(kind))
+                        })?;
+                        report.add(m.into_record(wl.name.to_string(), kind, Some(seed)))?;
+                    }
+                }
+            }
+        }
+    }
+    report.finish()
+}
+
+fn kind_name(kind: LearnerKind) -> &'static str {
+    match kind {
+        LearnerKind::Rfwr => "rfwr",
+        LearnerKind::Lwpr => "lwpr",
+    }
+}
+
+// ---------------------------------------------------------------------------
+// Measurement
+
+/// Thread CPU time in microseconds.
+fn thread_cpu_us() -> f64 {
+    let t = rustix::time::clock_gettime(rustix::time::ClockId::ThreadCPUTime);
+    t.tv_sec as f64 * 1e6 + t.tv_nsec as f64 * 1e-3
+}
+
+/// CPU time one [`thread_cpu_us`] call adds to an interval it bounds: the
+/// median over batches of back-to-back reads.
+fn clock_read_cost_us() -> f64 {
+    const READS: usize = 2000;
+    let batches = (0..7)
+        .map(|_| {
+            let t0 = thread_cpu_us();
+            let mut t = t0;
+            for _ in 0..READS {
+                t = std::hint::black_box(thread_cpu_us());
+            }
+            (t - t0) / READS as f64
+        })
+        .collect();
+    median(batches)
+}
+
+/// What one run measured.
+struct Measured {
+    nmse_outputs: Vec<f64>,
+    n_rfs: usize,
+    update_us: f64,
+    predict_us: f64,
+    bytes_per_rf: usize,
+    n_updates: usize,
+    n_predictions: usize,
+    prequential: bool,
+}
+
+impl Measured {
+    fn into_record(self, workload: String, kind: LearnerKind, seed: Option<u64>) -> Record {
+        let n = self.nmse_outputs.len().max(1) as f64;
+        Record {
+            workload,
+            learner: kind_name(kind),
+            seed,
+            nmse: self.nmse_outputs.iter().sum::<f64>() / n,
+            nmse_outputs: self.nmse_outputs,
+            n_rfs: self.n_rfs,
+            update_us: self.update_us,
+            predict_us: self.predict_us,
+            bytes_per_rf: self.bytes_per_rf,
+            n_updates: self.n_updates,
+            n_predictions: self.n_predictions,
+            prequential: self.prequential,
+        }
+    }
+}
+
+/// Trains a fresh `kind` model on `stream` in order and scores it on `test`,
+/// or prequentially on `stream` itself when `test` is empty.
+fn measure(
+    kind: LearnerKind,
+    params: &Params,
+    stream: &[&Sample],
+    test: &[Sample],
+) -> Result<Measured> {
+    if stream.is_empty() {
+        bail!("no training samples");
+    }
+    let mut model = kind.build(params.clone())?;
+    let (preds, targets, update_total, predict_total): (Vec<_>, Vec<&[f64]>, f64, f64) =
+        if test.is_empty() {
+            // Predict, then update. The calls alternate, so each one is
+            // timed on its own and the cost of a clock read (a system call,
+            // about 0.3 us here) is subtracted from every interval.
+            let read_cost = clock_read_cost_us();
+            let mut preds = Vec::with_capacity(stream.len());
+            let (mut update_total, mut predict_total) = (0.0, 0.0);
+            for (i, (x, y)) in stream.iter().map(|s| (&s.0, &s.1)).enumerate() {
+                let t0 = thread_cpu_us();
+                let p = model
+                    .predict(x)
+                    .with_context(|| format!("predict on training sample {}", i + 1))?;
+                let t1 = thread_cpu_us();
+                model
+                    .update(x, y)
+                    .with_context(|| format!("update on training sample {}", i + 1))?;
+                let t2 = thread_cpu_us();
+                predict_total += t1 - t0 - read_cost;
+                update_total += t2 - t1 - read_cost;
+                preds.push(p);
+            }
+            let targets = stream.iter().map(|s| s.1.as_slice()).collect();
+            (
+                preds,
+                targets,
+                update_total.max(0.0),
+                predict_total.max(0.0),
+            )
+        } else {
+            let t0 = thread_cpu_us();
+            for (i, (x, y)) in stream.iter().map(|s| (&s.0, &s.1)).enumerate() {
+                model
+                    .update(x, y)
+                    .with_context(|| format!("update on training sample {}", i + 1))?;
+            }
+            let update_total = thread_cpu_us() - t0;
+            let mut preds = Vec::with_capacity(test.len());
+            let t1 = thread_cpu_us();
+            for (i, (x, _)) in test.iter().enumerate() {
+                preds.push(
+                    model
+                        .predict(x)
+                        .with_context(|| format!("predict on test sample {}", i + 1))?,
+                );
+            }
+            let predict_total = thread_cpu_us() - t1;
+            let targets = test.iter().map(|s| s.1.as_slice()).collect();
+            (preds, targets, update_total, predict_total)
+        };
+    let n_rfs = model.n_receptive_fields();
+    Ok(Measured {
+        nmse_outputs: nmse(&preds, &targets, model.n_out()),
+        n_rfs,
+        update_us: update_total / stream.len() as f64,
+        predict_us: predict_total / preds.len().max(1) as f64,
+        bytes_per_rf: model.rf_bytes().checked_div(n_rfs).unwrap_or(0),
+        n_updates: stream.len(),
+        n_predictions: preds.len(),
+        prequential: test.is_empty(),
+    })
+}
+
+/// Per-output MSE / population variance of the targets; `None` predicts 0.
+/// A constant target gives NaN (JSON null).
+fn nmse(preds: &[Option<Vec<f64>>], targets: &[&[f64]], n_out: usize) -> Vec<f64> {
+    let n = targets.len() as f64;
+    (0..n_out)
+        .map(|k| {
+            let mean = targets.iter().map(|t| t[k]).sum::<f64>() / n;
+            let var = targets.iter().map(|t| (t[k] - mean).powi(2)).sum::<f64>() / n;
+            let mse = preds
+                .iter()
+                .zip(targets)
+                .map(|(p, t)| (p.as_ref().map_or(0.0, |p| p[k]) - t[k]).powi(2))
+                .sum::<f64>()
+                / n;
+            if var > 0.0 {
+                mse / var
+            } else {
+                f64::NAN
+            }
+        })
+        .collect()
+}
+
+// ---------------------------------------------------------------------------
+// Custom mode
+
+fn run_custom(
+    args: &LearnersArgs,
+    train_path: &Path,
+    kinds: &[LearnerKind],
+    report: &mut Report,
+) -> Result<()> {
+    let (Some(test_path), Some(n_in)) = (&args.test, args.inputs) else {
+        // clap's `requires_all` already enforces both.
+        bail!("--train needs --test and --inputs");
+    };
+    if n_in == 0 {
+        bail!("--inputs must be at least 1");
+    }
+    let epochs = args.epochs.unwrap_or(1);
+    if epochs == 0 {
+        bail!("--epochs must be at least 1");
+    }
+    let train = read_csv(train_path, n_in, None)?;
+    let test = read_csv(test_path, n_in, Some((train_path, train.n_cols)))?;
+    let n_out = train.n_cols - n_in;
+
+    let mut order = Vec::with_capacity(epochs * train.samples.len());
+    let mut rng = args.shuffle_seed.map(SplitMix64::new);
+    for _ in 0..epochs {
+        let mut idx: Vec<usize> = (0..train.samples.len()).collect();
+        if let Some(rng) = rng.as_mut() {
+            rng.shuffle(&mut idx);
+        }
+        order.extend(idx);
+    }
+    let stream: Vec<&Sample> = order.iter().map(|&i| &train.samples[i]).collect();
+
+    let name = train_path.file_name().map_or_else(
+        || train_path.display().to_string(),
+        |n| n.to_string_lossy().into_owned(),
+    );
+    for &kind in kinds {
+        let defaults = kind.default_params(n_in, n_out);
+        let params = match &args.params {
+            Some(path) => load_params(path, defaults)?,
+            None => defaults,
+        };
+        let m = measure(kind, &params, &stream, &test.samples)
+            .with_context(|| format!("{name} {}", kind_name(kind)))?;
+        report.add(m.into_record(name.clone(), kind, args.shuffle_seed))?;
+    }
+    Ok(())
+}
+
+/// A parsed CSV data file.
+struct CsvData {
+    n_cols: usize,
+    samples: Vec<Sample>,
+}
+
+/// Reads a CSV file with a header row; the first `n_in` columns are inputs,
+/// the rest outputs. `same_as` = (other file, its column count) that this
+/// file must match.
+fn read_csv(path: &Path, n_in: usize, same_as: Option<(&Path, usize)>) -> Result<CsvData> {
+    let shown = path.display();
+    let mut reader = csv::ReaderBuilder::new()
+        .has_headers(true)
+        // Ragged rows are reported below with the row number.
+        .flexible(true)
+        .trim(csv::Trim::All)
+        .from_path(path)
+        .with_context(|| format!("cannot open {shown}"))?;
+    let header = reader
+        .headers()
+        .with_context(|| format!("{shown}: cannot read the header row"))?
+        .clone();
+    let n_cols = header.len();
+    if n_cols == 0 {
+        bail!("{shown}: empty file (expected a header row, then data rows)");
+    }
+    if n_cols <= n_in {
+        bail!(
+            "{shown}: has {n_cols} column(s), but --inputs {n_in} needs at least {} \
+             ({n_in} input(s), then at least one output)",
+            n_in + 1
+        );
+    }
+    if let Some((other, cols)) = same_as {
+        if cols != n_cols {
+            bail!(
+                "{shown}: has {n_cols} columns, but {} has {cols}",
+                other.display()
+            );
+        }
+    }
+    let mut samples = Vec::new();
+    for (i, record) in reader.records().enumerate() {
+        let row = i + 1;
+        let record = record.with_context(|| format!("{shown}: cannot read data row {row}"))?;
+        let line = record.position().map_or(row as u64 + 1, |p| p.line());
+        if record.len() != n_cols {
+            bail!(
+                "{shown}: data row {row} (line {line}) has {} column(s), the header has {n_cols}",
+                record.len()
+            );
+        }
+        let mut values = Vec::with_capacity(n_cols);
+        for (c, cell) in record.iter().enumerate() {
+            let v: f64 = cell.parse().map_err(|_| {
+                anyhow::anyhow!(
+                    "{shown}: data row {row} (line {line}), column {} (`{}`): `{cell}` is not a number",
+                    c + 1,
+                    &header[c]
+                )
+            })?;
+            if !v.is_finite() {
+                bail!(
+                    "{shown}: data row {row} (line {line}), column {} (`{}`): `{cell}` is not a finite number",
+                    c + 1,
+                    &header[c]
+                );
+            }
+            values.push(v);
+        }
+        let y = values.split_off(n_in);
+        samples.push((values, y));
+    }
+    if samples.is_empty() {
+        bail!("{shown}: no data rows after the header");
+    }
+    Ok(CsvData { n_cols, samples })
+}
+
+/// Reads a TOML parameter file and merges its keys onto `defaults`.
+fn load_params(path: &Path, defaults: Params) -> Result<Params> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("cannot read params file {}", path.display()))?;
+    let overrides: toml::Table = text
+        .parse()
+        .with_context(|| format!("params file {}: not valid TOML", path.display()))?;
+    merge_params(defaults, overrides).with_context(|| format!("params file {}", path.display()))
+}
+
+/// Overrides fields of `defaults` with the keys of `overrides`. Unknown keys,
+/// `n_in`/`n_out` (they come from the data) and values of the wrong type are
+/// errors naming the key. A number given for `init_d`, `norm_in` or
+/// `norm_out` fills the whole vector.
+fn merge_params(defaults: Params, overrides: toml::Table) -> Result<Params> {
+    let (n_in, n_out) = (defaults.n_in, defaults.n_out);
+    let base =
+        toml::Table::try_from(&defaults).context("cannot serialize the default parameters")?;
+    // An unset Option (max_rfs = None) is absent from the serialized table.
+    let mut known: Vec<String> = base.keys().cloned().collect();
+    if !known.iter().any(|k| k == "max_rfs") {
+        known.push("max_rfs".into());
+    }
+    let mut merged = base.clone();
+    for (key, value) in overrides {
+        if key == "n_in" || key == "n_out" {
+            bail!("`{key}` cannot be set: it comes from the data (--inputs and the CSV columns)");
+        }
+        if !known.contains(&key) {
+            bail!(
+                "unknown parameter `{key}` (known: {})",
+                known
+                    .iter()
+                    .filter(|k| *k != "n_in" && *k != "n_out")
+                    .cloned()
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            );
+        }
+        let len = match key.as_str() {
+            "init_d" | "norm_in" => Some(n_in),
+            "norm_out" => Some(n_out),
+            _ => None,
+        };
+        let value = match (len, &value) {
+            (Some(n), toml::Value::Integer(_) | toml::Value::Float(_)) => {
+                toml::Value::Array(vec![value; n])
+            }
+            _ => value,
+        };
+        // Deserialize with this key alone changed, so a type error names it.
+        let mut single = base.clone();
+        single.insert(key.clone(), value.clone());
+        if let Err(e) = single.try_into::<Params>() {
+            bail!("parameter `{key}` = {value}: {e}");
+        }
+        merged.insert(key, value);
+    }
+    merged
+        .try_into::<Params>()
+        .context("cannot build the parameters")
+}
+
+// ---------------------------------------------------------------------------
+// Output
+
+/// Prints records as they come (a JSON line or a table row) and the medians
+/// over seeds at the end.
+struct Report {
+    json: bool,
+    records: Vec<Record>,
+    header_done: bool,
+}
+
+const COLS: [&str; 8] = [
+    "workload",
+    "learner",
+    "seed",
+    "nmse",
+    "n_rfs",
+    "update_us",
+    "predict_us",
+    "bytes/rf",
+];
+
+impl Report {
+    fn new(json: bool) -> Self {
+        Self {
+            json,
+            records: Vec::new(),
+            header_done: false,
+        }
+    }
+
+    fn add(&mut self, r: Record) -> Result<()> {
+        let mut out = std::io::stdout().lock();
+        if self.json {
+            writeln!(out, "{}", serde_json::to_string(&r)?)?;
+        } else {
+            if !self.header_done {
+                writeln!(out, "{}", row(&COLS.map(String::from)))?;
+                self.header_done = true;
+            }
+            let seed = r.seed.map_or_else(|| "-".into(), |s| s.to_string());
+            writeln!(
+                out,
+                "{}",
+                row(&[
+                    r.workload.clone(),
+                    r.learner.into(),
+                    seed,
+                    format!("{:.4}", r.nmse),
+                    r.n_rfs.to_string(),
+                    format!("{:.3}", r.update_us),
+                    format!("{:.3}", r.predict_us),
+                    r.bytes_per_rf.to_string(),
+                ])
+            )?;
+        }
+        self.records.push(r);
+        Ok(())
+    }
+
+    fn finish(self) -> Result<()> {
+        if self.json || self.records.len() < 2 {
+            return Ok(());
+        }
+        let mut out = std::io::stdout().lock();
+        writeln!(out, "\nmedians over seeds")?;
+        let mut cols = COLS.map(String::from);
+        cols[2] = "seeds".into();
+        writeln!(out, "{}", row(&cols))?;
+        // Groups are contiguous: records come workload by workload, learner
+        // by learner.
+        for group in self
+            .records
+            .chunk_by(|a, b| a.workload == b.workload && a.learner == b.learner)
+        {
+            let med = |f: fn(&Record) -> f64| median(group.iter().map(f).collect());
+            writeln!(
+                out,
+                "{}",
+                row(&[
+                    group[0].workload.clone(),
+                    group[0].learner.into(),
+                    group.len().to_string(),
+                    format!("{:.4}", med(|r| r.nmse)),
+                    med(|r| r.n_rfs as f64).to_string(),
+                    format!("{:.3}", med(|r| r.update_us)),
+                    format!("{:.3}", med(|r| r.predict_us)),
+                    med(|r| r.bytes_per_rf as f64).to_string(),
+                ])
+            )?;
+        }
+        Ok(())
+    }
+}
+
+/// One table row: text columns left-aligned, numbers right-aligned.
+fn row(cells: &[String; 8]) -> String {
+    format!(
+        "{:<12} {:<7} {:>5} {:>8} {:>6} {:>10} {:>10} {:>8}",
+        cells[0], cells[1], cells[2], cells[3], cells[4], cells[5], cells[6], cells[7]
+    )
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n == 0 {
+        f64::NAN
+    } else if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn seeds_parse() {
+        assert_eq!(parse_seeds("1..5"), Ok(Seeds { first: 1, last: 5 }));
+        assert_eq!(parse_seeds("2..=3"), Ok(Seeds { first: 2, last: 3 }));
+        assert_eq!(parse_seeds("7"), Ok(Seeds { first: 7, last: 7 }));
+        assert!(parse_seeds("5..1").is_err());
+        assert!(parse_seeds("x").is_err());
+    }
+
+    #[test]
+    fn params_merge_overrides_and_names_bad_keys() {
+        let d = Params::rfwr(3, 2);
+        let t: toml::Table = "w_gen = 0.3\ninit_d = 10\nmetric = \"full\"\nmax_rfs = 50"
+            .parse()
+            .expect("toml");
+        let p = merge_params(d.clone(), t).expect("merge");
+        assert_eq!(p.w_gen, 0.3);
+        assert_eq!(p.init_d, vec![10.0; 3]);
+        assert_eq!(p.max_rfs, Some(50));
+        assert_eq!(p.n_in, 3);
+        let t: toml::Table = "w_gne = 0.3".parse().expect("toml");
+        let e = format!("{:#}", merge_params(d.clone(), t).expect_err("unknown key"));
+        assert!(e.contains("w_gne"), "{e}");
+        let t: toml::Table = "w_gen = \"big\"".parse().expect("toml");
+        let e = format!("{:#}", merge_params(d.clone(), t).expect_err("bad type"));
+        assert!(e.contains("w_gen"), "{e}");
+        let t: toml::Table = "n_in = 4".parse().expect("toml");
+        assert!(merge_params(d, t).is_err());
+    }
+
+    #[test]
+    fn nmse_counts_null_as_zero() {
+        let t1 = [1.0];
+        let t2 = [3.0];
+        let targets: Vec<&[f64]> = vec![&t1, &t2];
+        // var = 1; predictions 0 and 3 -> mse = 0.5.
+        let preds = vec![None, Some(vec![3.0])];
+        assert_eq!(nmse(&preds, &targets, 1), vec![0.5]);
+    }
+}
