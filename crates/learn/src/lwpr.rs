@@ -1,21 +1,26 @@
 //! LWPR, Locally Weighted Projection Regression (Vijayakumar, D'Souza & Schaal
 //! 2005, "Incremental online learning in high dimensions", Neural Computation
-//! 17). The paper's alternative to RFWR for high input dimensions.
+//! 17). The alternative to RFWR for high input dimensions.
 //!
-//! Each output dimension has its own set of receptive fields (a [`SubModel`]
+//! Each output dimension has its own set of receptive fields (a sub-model
 //! per output, as the LWPR library). A field fits a local linear model by
 //! incremental partial least squares (PLS, Vijayakumar et al. 2005, Table 3):
 //! projection directions u_r, input reductions p_r and per-projection
 //! regressions beta_r, with projections added while each one halves the
 //! residual error (add_threshold). Its distance metric D = M^T M follows the
 //! penalised leave-one-out gradient of section 3.2 through the shared
-//! [`Metric`], with the LWPR library's safety rule (an over-large step halves
-//! the rate and skips that element).
+//! metric code, with the LWPR library's safety rule (an over-large step
+//! halves the rate and skips that element).
 //!
 //! The update order, the PLS statistics, the add-projection and add-field
 //! rules, pruning, the null output and the confidence bound follow the LWPR
 //! library (`reference/learners.md` section 1); deviations are noted where
 //! they are made.
+//!
+//! Speed: every field's per-projection state is one contiguous vector, and
+//! each output keeps a packed copy of the fields' centres and metrics, so
+//! the activation scan over all fields reads memory in order and computes
+//! `exp` only where the result can matter.
 
 use std::cell::RefCell;
 
@@ -25,7 +30,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::{check_sample, Result};
 use crate::kernel::{activation, gaussian_q_for, weight};
 use crate::metric::{Metric, MetricStep, SafetyStyle};
-use crate::params::{MetricKind, Params, UPDATE_THRESHOLD};
+use crate::params::{Kernel, MetricKind, Params, UPDATE_THRESHOLD};
 use crate::persist::Persist;
 use crate::regressor::OnlineRegressor;
 
@@ -35,43 +40,48 @@ const BISQUARE_SUPPORT: f64 = 4.0;
 /// Squared norm below which a projection direction u_r is left as it was.
 const MIN_U_NORM2: f64 = 1e-24;
 
+// Layout of one projection's record in `Field::proj`: these scalars, then
+// u_r, p_r, SXresYres_r and SSXres_r (n_in each).
+/// beta_r = SSYres_r / SSs2_r.
+const BETA: usize = 0;
+/// SSs2_r, the sum of w s_r^2.
+const SS_S2: usize = 1;
+/// SSYres_r, the sum of w s_r res_{r-1}.
+const SS_YRES: usize = 2;
+/// Leave-one-out trace H_r of the metric gradient.
+const H_TR: usize = 3;
+/// Leave-one-out trace r_r of the metric gradient.
+const R_TR: usize = 4;
+/// Discounted sum of weights.
+const SUM_W: usize = 5;
+/// Discounted sum of w e_cv,r^2.
+const SUM_E_CV2: usize = 6;
+/// Discounted number of samples.
+const N_DATA: usize = 7;
+/// Forgetting factor lambda_r, annealed per projection.
+const LAMBDA: usize = 8;
+/// Number of scalars in a projection record.
+const SCALARS: usize = 9;
+
+/// Length of one projection record for `n` inputs.
+#[inline]
+const fn stride(n: usize) -> usize {
+    SCALARS + 4 * n
+}
+
 /// One receptive field of LWPR: centre c, metric D, weighted means, and the
-/// incremental PLS state of Vijayakumar et al. (2005), Table 3, for R = n_reg
-/// projections. Per-projection matrices are row-major n_reg x n_in (row r is
-/// projection r), every per-projection vector has length n_reg.
+/// incremental PLS state of Vijayakumar et al. (2005), Table 3, for
+/// R = n_reg projections.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 struct Field {
-    c: Vec<f64>,
+    /// Centre c, weighted input mean x_0 and weighted input variance, n_in each.
+    x: Vec<f64>,
     metric: Metric,
-    /// Weighted input mean x_0 and variance.
-    mean_x: Vec<f64>,
-    var_x: Vec<f64>,
     /// Weighted output mean beta_0.
     beta0: f64,
     n_reg: usize,
-    /// Projection directions u_r (unit length).
-    u: Vec<f64>,
-    /// Input reductions p_r = SSXres_r / SSs2_r.
-    p: Vec<f64>,
-    /// Sum of w z_r res_{r-1}, whose direction is u_r.
-    sxres_yres: Vec<f64>,
-    /// Sum of w s_r z_r.
-    ssxres: Vec<f64>,
-    /// Regression beta_r = SSYres_r / SSs2_r.
-    beta: Vec<f64>,
-    /// Sum of w s_r^2.
-    ss_s2: Vec<f64>,
-    /// Sum of w s_r res_{r-1}.
-    ss_yres: Vec<f64>,
-    /// Leave-one-out traces H_r and r_r of the metric gradient.
-    h_trace: Vec<f64>,
-    r_trace: Vec<f64>,
-    /// Discounted sums of weights, of w e_cv,r^2, and of data.
-    sum_w: Vec<f64>,
-    sum_e_cv2: Vec<f64>,
-    n_data: Vec<f64>,
-    /// Forgetting factors lambda_r, annealed per projection.
-    lambda: Vec<f64>,
+    /// n_reg projection records (see the layout constants above).
+    proj: Vec<f64>,
     /// Discounted sum of w e^2 (the fitted, not cross-validated, error).
     sum_e2: f64,
     /// Sufficient statistic of the confidence bound.
@@ -84,41 +94,46 @@ impl Field {
     /// axes (U = P = the first n_reg columns of I).
     fn new(params: &Params, c: &[f64], metric: Metric, beta0: f64, n_reg: usize) -> Self {
         let n = params.n_in;
-        let mut u = vec![0.0; n_reg * n];
-        for r in 0..n_reg {
-            u[r * n + r] = 1.0;
-        }
-        Self {
-            c: c.to_vec(),
+        let mut x = Vec::with_capacity(3 * n);
+        x.extend_from_slice(c);
+        x.extend_from_slice(c);
+        x.extend(std::iter::repeat_n(0.0, n));
+        let mut f = Self {
+            x,
             metric,
-            mean_x: c.to_vec(),
-            var_x: vec![0.0; n],
             beta0,
-            n_reg,
-            p: u.clone(),
-            u,
-            sxres_yres: vec![0.0; n_reg * n],
-            ssxres: vec![0.0; n_reg * n],
-            beta: vec![0.0; n_reg],
-            ss_s2: vec![params.init_s2; n_reg],
-            ss_yres: vec![0.0; n_reg],
-            h_trace: vec![0.0; n_reg],
-            r_trace: vec![0.0; n_reg],
-            sum_w: vec![1e-10; n_reg],
-            sum_e_cv2: vec![0.0; n_reg],
-            n_data: vec![1e-10; n_reg],
-            lambda: vec![params.init_lambda; n_reg],
+            n_reg: 0,
+            proj: Vec::with_capacity(n_reg * stride(n)),
             sum_e2: 0.0,
             ssp: 0.0,
             trustworthy: false,
+        };
+        for _ in 0..n_reg {
+            f.push_projection(params, 1e-10);
         }
+        f
+    }
+
+    #[inline]
+    fn c(&self, n: usize) -> &[f64] {
+        &self.x[..n]
+    }
+
+    #[inline]
+    fn rec(&self, r: usize, n: usize) -> &[f64] {
+        &self.proj[r * stride(n)..(r + 1) * stride(n)]
+    }
+
+    #[inline]
+    fn get(&self, r: usize, n: usize, k: usize) -> f64 {
+        self.proj[r * stride(n) + k]
     }
 
     /// Projections used for prediction: the newest one is left out until it
     /// has seen more than 2 n_in samples (the library's safety heuristic).
     #[inline]
-    fn n_used(&self, n_in: usize) -> usize {
-        if self.n_data[self.n_reg - 1] <= 2.0 * n_in as f64 {
+    fn n_used(&self, n: usize) -> usize {
+        if self.get(self.n_reg - 1, n, N_DATA) <= 2.0 * n as f64 {
             self.n_reg - 1
         } else {
             self.n_reg
@@ -130,19 +145,22 @@ impl Field {
     #[inline]
     fn predict(&self, xn: &[f64], z: &mut [f64]) -> (f64, f64) {
         let n = xn.len();
-        for ((z, x), m) in z.iter_mut().zip(xn).zip(&self.mean_x) {
+        for ((z, x), m) in z.iter_mut().zip(xn).zip(&self.x[n..2 * n]) {
             *z = x - m;
         }
         let used = self.n_used(n);
         let mut y = self.beta0;
         let mut s2 = 0.0;
         for r in 0..used {
-            let u = &self.u[r * n..(r + 1) * n];
+            let rec = self.rec(r, n);
+            let (u, p) = (
+                &rec[SCALARS..SCALARS + n],
+                &rec[SCALARS + n..SCALARS + 2 * n],
+            );
             let s: f64 = u.iter().zip(z.iter()).map(|(a, b)| a * b).sum();
-            y += self.beta[r] * s;
-            s2 += s * s / self.ss_s2[r];
+            y += rec[BETA] * s;
+            s2 += s * s / rec[SS_S2];
             if r + 1 < used {
-                let p = &self.p[r * n..(r + 1) * n];
                 for (z, p) in z.iter_mut().zip(p) {
                     *z -= s * p;
                 }
@@ -153,124 +171,64 @@ impl Field {
 
     /// d(local prediction)/d xn by reverse accumulation through the
     /// projections: adj_{R+1} = 0, adj_r = adj_{r+1} + u_r (beta_r - p_r .
-    /// adj_{r+1}), gradient = adj_1 (z_{r+1} = z_r - p_r u_r^T z_r).
-    fn gradient(&self, n_in: usize, adj: &mut [f64]) {
+    /// adj_{r+1}), gradient = adj_1 (as z_{r+1} = z_r - p_r u_r^T z_r).
+    fn gradient(&self, n: usize, adj: &mut [f64]) {
         adj.iter_mut().for_each(|a| *a = 0.0);
-        for r in (0..self.n_used(n_in)).rev() {
-            let u = &self.u[r * n_in..(r + 1) * n_in];
-            let p = &self.p[r * n_in..(r + 1) * n_in];
+        for r in (0..self.n_used(n)).rev() {
+            let rec = self.rec(r, n);
+            let (u, p) = (
+                &rec[SCALARS..SCALARS + n],
+                &rec[SCALARS + n..SCALARS + 2 * n],
+            );
             let pa: f64 = p.iter().zip(adj.iter()).map(|(a, b)| a * b).sum();
-            let k = self.beta[r] - pa;
+            let k = rec[BETA] - pa;
             for (a, u) in adj.iter_mut().zip(u) {
                 *a += k * u;
             }
         }
     }
 
-    /// Appends projection n_reg along input axis n_reg (library rule).
-    fn add_projection(&mut self, params: &Params) {
+    /// Appends projection n_reg along input axis n_reg, with U = P = e_r,
+    /// SSs2 = init_S2 and the given sum of weights and data count.
+    fn push_projection(&mut self, params: &Params, n_data: f64) {
         let (n, r) = (params.n_in, self.n_reg);
-        for v in [
-            &mut self.u,
-            &mut self.p,
-            &mut self.sxres_yres,
-            &mut self.ssxres,
-        ] {
-            v.extend(std::iter::repeat_n(0.0, n));
-        }
-        self.u[r * n + r] = 1.0;
-        self.p[r * n + r] = 1.0;
-        self.beta.push(0.0);
-        self.ss_s2.push(params.init_s2);
-        self.ss_yres.push(0.0);
-        self.h_trace.push(0.0);
-        self.r_trace.push(0.0);
-        self.sum_w.push(1e-10);
-        self.sum_e_cv2.push(0.0);
-        self.n_data.push(0.0);
-        self.lambda.push(params.init_lambda);
-        self.ssp = 0.0;
+        let start = self.proj.len();
+        self.proj.resize(start + stride(n), 0.0);
+        let rec = &mut self.proj[start..];
+        rec[SS_S2] = params.init_s2;
+        rec[SUM_W] = 1e-10;
+        rec[N_DATA] = n_data;
+        rec[LAMBDA] = params.init_lambda;
+        rec[SCALARS + r] = 1.0;
+        rec[SCALARS + n + r] = 1.0;
         self.n_reg += 1;
     }
 
     fn heap_bytes(&self) -> usize {
         let m = &self.metric;
         let lens = [
-            self.c.len(),
+            self.x.len(),
+            self.proj.len(),
             m.m.len(),
             m.d.len(),
             m.alpha.len(),
             m.b.len(),
             m.h.len(),
-            self.mean_x.len(),
-            self.var_x.len(),
-            self.u.len(),
-            self.p.len(),
-            self.sxres_yres.len(),
-            self.ssxres.len(),
-            self.beta.len(),
-            self.ss_s2.len(),
-            self.ss_yres.len(),
-            self.h_trace.len(),
-            self.r_trace.len(),
-            self.sum_w.len(),
-            self.sum_e_cv2.len(),
-            self.n_data.len(),
-            self.lambda.len(),
         ];
         8 * lens.iter().sum::<usize>() + std::mem::size_of::<Self>()
     }
 
     /// Length and finiteness check of a decoded field.
     fn check(&self, n: usize, full: bool) -> bool {
-        let r = self.n_reg;
-        let n_ok = [&self.c, &self.mean_x, &self.var_x]
-            .iter()
-            .all(|v| v.len() == n);
-        let mat_ok = [&self.u, &self.p, &self.sxres_yres, &self.ssxres]
-            .iter()
-            .all(|v| v.len() == r * n);
-        let vec_ok = [
-            &self.beta,
-            &self.ss_s2,
-            &self.ss_yres,
-            &self.h_trace,
-            &self.r_trace,
-            &self.sum_w,
-            &self.sum_e_cv2,
-            &self.n_data,
-            &self.lambda,
-        ]
-        .iter()
-        .all(|v| v.len() == r);
-        let finite = [
-            &self.c,
-            &self.mean_x,
-            &self.var_x,
-            &self.u,
-            &self.p,
-            &self.sxres_yres,
-            &self.ssxres,
-            &self.beta,
-            &self.ss_s2,
-            &self.ss_yres,
-            &self.h_trace,
-            &self.r_trace,
-            &self.sum_w,
-            &self.sum_e_cv2,
-            &self.n_data,
-            &self.lambda,
-        ]
-        .iter()
-        .all(|v| v.iter().all(|x| x.is_finite()))
-            && [self.beta0, self.sum_e2, self.ssp]
+        (1..=n).contains(&self.n_reg)
+            && self.x.len() == 3 * n
+            && self.proj.len() == self.n_reg * stride(n)
+            && self
+                .x
                 .iter()
-                .all(|x| x.is_finite());
-        (1..=n).contains(&r)
-            && n_ok
-            && mat_ok
-            && vec_ok
-            && finite
+                .chain(&self.proj)
+                .chain([&self.beta0, &self.sum_e2, &self.ssp])
+                .all(|v| v.is_finite())
             && self.metric.n == n
             && self.metric.full == full
             && self.metric.is_consistent()
@@ -279,9 +237,116 @@ impl Field {
 
 /// The receptive fields of one output dimension (the library's
 /// `LWPR_SubModel`): each output is learned independently.
+///
+/// `scan` packs each field's centre and metric (D's diagonal, or the full M)
+/// for the activation scan; it is derived state, rebuilt when a file is read.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(from = "SubModelFile")]
 struct SubModel {
     fields: Vec<Field>,
+    #[serde(skip)]
+    scan: Vec<f64>,
+}
+
+/// What a sub-model file holds.
+#[derive(Deserialize)]
+struct SubModelFile {
+    fields: Vec<Field>,
+}
+
+impl From<SubModelFile> for SubModel {
+    fn from(file: SubModelFile) -> Self {
+        // Lengths are checked afterwards (Persist::check); a malformed field
+        // only gives a malformed scan here, never a panic.
+        let mut scan = Vec::new();
+        for f in &file.fields {
+            scan.extend_from_slice(f.x.get(..f.metric.n).unwrap_or(&[]));
+            scan.extend_from_slice(Self::scan_metric(&f.metric));
+        }
+        Self {
+            fields: file.fields,
+            scan,
+        }
+    }
+}
+
+impl SubModel {
+    /// Entries per field in `scan`.
+    #[inline]
+    fn scan_stride(n: usize, full: bool) -> usize {
+        if full {
+            n + n * n
+        } else {
+            2 * n
+        }
+    }
+
+    /// The part of the metric the activation needs: diag(D), or M.
+    #[inline]
+    fn scan_metric(m: &Metric) -> &[f64] {
+        if m.full {
+            &m.m
+        } else {
+            &m.d
+        }
+    }
+
+    /// Refreshes field k's metric in `scan` after its metric changed.
+    #[inline]
+    fn sync_metric(&mut self, k: usize, n: usize) {
+        let f = &self.fields[k];
+        let st = Self::scan_stride(n, f.metric.full);
+        let src = Self::scan_metric(&f.metric);
+        self.scan[k * st + n..(k + 1) * st].copy_from_slice(src);
+    }
+
+    fn push(&mut self, f: Field, n: usize) {
+        self.scan.extend_from_slice(f.c(n));
+        self.scan.extend_from_slice(Self::scan_metric(&f.metric));
+        self.fields.push(f);
+    }
+
+    fn remove(&mut self, k: usize, n: usize, full: bool) {
+        let st = Self::scan_stride(n, full);
+        self.scan.drain(k * st..(k + 1) * st);
+        self.fields.remove(k);
+    }
+
+    /// q_k = (x - c_k)^T D_k (x - c_k) of field k from the packed scan entry.
+    #[inline]
+    fn q(entry: &[f64], xn: &[f64], full: bool) -> f64 {
+        let n = xn.len();
+        let (c, m) = entry.split_at(n);
+        if full {
+            // q = |M (x - c)|^2 with M upper triangular, row-major.
+            let mut q = 0.0;
+            for r in 0..n {
+                let row = &m[r * n..(r + 1) * n];
+                let z: f64 = (r..n).map(|l| row[l] * (xn[l] - c[l])).sum();
+                q += z * z;
+            }
+            q
+        } else {
+            let mut q = 0.0;
+            for ((x, c), d) in xn.iter().zip(c).zip(m) {
+                let v = x - c;
+                q += d * v * v;
+            }
+            q
+        }
+    }
+}
+
+/// dw/dq and d2w/dq2 from w and q, without a second `exp`.
+#[inline]
+fn derivatives(kernel: Kernel, w: f64, q: f64) -> (f64, f64) {
+    match kernel {
+        Kernel::Gaussian => (-0.5 * w, 0.25 * w),
+        Kernel::BiSquare => {
+            let a = activation(kernel, q, BISQUARE_SUPPORT);
+            (a.dwdq, a.d2wdq2)
+        }
+    }
 }
 
 /// Reusable buffers of one update, so the hot path does not allocate.
@@ -296,20 +361,24 @@ struct Scratch {
     z: Vec<f64>,
     /// Residual inputs z_r before each projection, n_in x n_in.
     xres: Vec<f64>,
-    /// Projections with the old U, P (s) and re-projected with the new (s_new).
-    s: Vec<f64>,
+    /// Projections re-computed with the new U, P.
     s_new: Vec<f64>,
-    /// Regression targets res_{r-1} and leave-one-out errors e_cv,r.
-    ytar: Vec<f64>,
+    /// Leave-one-out errors e_cv,r.
     e_cv: Vec<f64>,
+    /// 1 / SSs2_r after the update.
+    inv_s2: Vec<f64>,
 }
 
 thread_local! {
-    /// Buffers of the `&self` queries (normalised x, residual, x - c).
+    /// Buffers of the `&self` queries (normalised x, residual input).
     static QUERY: RefCell<Vec<f64>> = const { RefCell::new(Vec::new()) };
 }
 
 /// Locally Weighted Projection Regression (Vijayakumar, D'Souza & Schaal 2005).
+///
+/// Each output has its own receptive fields; [`OnlineRegressor::n_receptive_fields`]
+/// is their sum. A prediction is `None` when some output has no trustworthy
+/// field above the cutoff.
 ///
 /// ```
 /// use autoreach_learn::{Lwpr, OnlineRegressor, Params};
@@ -334,7 +403,13 @@ impl Lwpr {
     /// A model with no receptive fields, after validating `params`.
     pub fn new(params: Params) -> Result<Self> {
         params.validate()?;
-        let subs = vec![SubModel { fields: Vec::new() }; params.n_out];
+        let subs = vec![
+            SubModel {
+                fields: Vec::new(),
+                scan: Vec::new(),
+            };
+            params.n_out
+        ];
         Ok(Self {
             params,
             subs,
@@ -353,12 +428,17 @@ impl Lwpr {
         self.subs.iter().map(|s| s.fields.len()).collect()
     }
 
-    /// Number of PLS projections (R) of each receptive field of output `out`.
+    /// Number of PLS projections (R) of each receptive field of output `out`
+    /// (empty for an output that does not exist).
     pub fn n_projections(&self, out: usize) -> Vec<usize> {
         self.subs
             .get(out)
             .map(|s| s.fields.iter().map(|f| f.n_reg).collect())
             .unwrap_or_default()
+    }
+
+    fn full(&self) -> bool {
+        self.params.metric == MetricKind::Full
     }
 
     /// Activations below this q cannot matter to any rule of the update.
@@ -376,42 +456,17 @@ impl Lwpr {
         check_sample("x", x, self.params.n_in)
     }
 
-    /// q = (x - c)^T D (x - c); O(n) for a diagonal metric.
-    #[inline]
-    fn q_at(f: &Field, xn: &[f64], dx: &mut [f64]) -> f64 {
-        if f.metric.full {
-            for ((d, x), c) in dx.iter_mut().zip(xn).zip(&f.c) {
-                *d = x - c;
-            }
-            f.metric.q(dx)
-        } else {
-            xn.iter()
-                .zip(&f.c)
-                .zip(&f.metric.d)
-                .map(|((x, c), d)| {
-                    let v = x - c;
-                    d * v * v
-                })
-                .sum()
-        }
-    }
-
-    /// Runs `body` with the normalised input and two scratch vectors of n_in.
-    fn with_query<T>(
-        &self,
-        x: &[f64],
-        body: impl FnOnce(&[f64], &mut [f64], &mut [f64]) -> T,
-    ) -> T {
+    /// Runs `body` with the normalised input and a scratch vector of n_in.
+    fn with_query<T>(&self, x: &[f64], body: impl FnOnce(&[f64], &mut [f64]) -> T) -> T {
         let n = self.params.n_in;
         QUERY.with(|cell| {
             let mut buf = cell.borrow_mut();
-            buf.resize(3 * n, 0.0);
-            let (xn, rest) = buf.split_at_mut(n);
+            buf.resize(2 * n, 0.0);
+            let (xn, z) = buf.split_at_mut(n);
             for ((o, x), s) in xn.iter_mut().zip(x).zip(&self.params.norm_in) {
                 *o = x / s;
             }
-            let (z, dx) = rest.split_at_mut(n);
-            body(xn, z, dx)
+            body(xn, z)
         })
     }
 
@@ -425,26 +480,25 @@ impl Lwpr {
         sub: &SubModel,
         xn: &[f64],
         z: &mut [f64],
-        dx: &mut [f64],
         want_conf: bool,
     ) -> Option<(f64, f64)> {
         let p = &self.params;
+        let (n, full) = (p.n_in, self.full());
         let q_skip = gaussian_q_for(p.cutoff);
+        let st = SubModel::scan_stride(n, full);
         let (mut sw, mut swy, mut swyy, mut swsig) = (0.0, 0.0, 0.0, 0.0);
-        for f in &sub.fields {
-            if !f.trustworthy {
-                continue;
-            }
-            let w = weight(p.kernel, Self::q_at(f, xn, dx), BISQUARE_SUPPORT, q_skip);
-            if w > p.cutoff {
+        for (f, entry) in sub.fields.iter().zip(sub.scan.chunks_exact(st)) {
+            let q = SubModel::q(entry, xn, full);
+            let w = weight(p.kernel, q, BISQUARE_SUPPORT, q_skip);
+            if w > p.cutoff && f.trustworthy {
                 let (y, s2) = f.predict(xn, z);
                 sw += w;
                 swy += w * y;
                 if want_conf {
                     let r = f.n_reg - 1;
                     // Guard the library's denominator, which can reach zero early on.
-                    let dof = (f.sum_w[r] - f.ssp).max(1e-10);
-                    swsig += w * f.sum_e_cv2[r] / dof * (1.0 + w * s2);
+                    let dof = (f.get(r, n, SUM_W) - f.ssp).max(1e-10);
+                    swsig += w * f.get(r, n, SUM_E_CV2) / dof * (1.0 + w * s2);
                     swyy += w * y * y;
                 }
             }
@@ -463,12 +517,12 @@ impl Lwpr {
     /// Prediction (and confidence) of every output, user units; None if any
     /// output has no qualifying field.
     fn predict_all(&self, x: &[f64], want_conf: bool) -> Option<(Vec<f64>, Vec<f64>)> {
-        self.with_query(x, |xn, z, dx| {
+        self.with_query(x, |xn, z| {
             let m = self.params.n_out;
             let mut y = Vec::with_capacity(m);
             let mut conf = Vec::with_capacity(if want_conf { m } else { 0 });
             for (sub, s) in self.subs.iter().zip(&self.params.norm_out) {
-                let (yo, co) = self.blend(sub, xn, z, dx, want_conf)?;
+                let (yo, co) = self.blend(sub, xn, z, want_conf)?;
                 y.push(yo * s);
                 if want_conf {
                     conf.push(co * s);
@@ -483,46 +537,48 @@ impl Lwpr {
     /// data counts and forgetting factors.
     fn update_field(params: &Params, f: &mut Field, s: &mut Scratch, y: f64, w: f64, q: f64) {
         let n = params.n_in;
+        let st = stride(n);
         let r_n = f.n_reg;
         // 1. Weighted means with lambda_0 and sum_w_0.
-        let lw = f.lambda[0] * f.sum_w[0];
+        let lw = f.proj[LAMBDA] * f.proj[SUM_W];
         let inv = 1.0 / (lw + w);
-        for i in 0..n {
-            let xi = s.xn[i];
-            f.mean_x[i] = (lw * f.mean_x[i] + w * xi) * inv;
-            let d = xi - f.mean_x[i];
-            f.var_x[i] = (lw * f.var_x[i] + w * d * d) * inv;
-            s.xres[i] = d;
+        {
+            let (mean, var) = f.x[n..].split_at_mut(n);
+            for i in 0..n {
+                let xi = s.xn[i];
+                mean[i] = (lw * mean[i] + w * xi) * inv;
+                let d = xi - mean[i];
+                var[i] = (lw * var[i] + w * d * d) * inv;
+                s.xres[i] = d;
+            }
         }
         f.beta0 = (lw * f.beta0 + w * y) * inv;
         let y0 = y - f.beta0;
-        // 2. Projections, residual inputs and targets with the old U, P, beta.
+        // 2. Per projection: s_r and the residual input with the old u_r, p_r;
+        // the target res_{r-1} and e_cv,r with the old beta_r; then the PLS
+        // statistics, and u_r, beta_r, p_r from them.
         let mut res = y0;
+        let mut lev = 0.0;
         for r in 0..r_n {
             let (head, tail) = s.xres.split_at_mut((r + 1) * n);
             let xr = &head[r * n..];
-            let u = &f.u[r * n..(r + 1) * n];
+            let rec = &mut f.proj[r * st..(r + 1) * st];
+            let (sc, mats) = rec.split_at_mut(SCALARS);
+            let (u, mats) = mats.split_at_mut(n);
+            let (p, mats) = mats.split_at_mut(n);
+            let (sxy, ssx) = mats.split_at_mut(n);
             let sr: f64 = u.iter().zip(xr).map(|(a, b)| a * b).sum();
-            s.s[r] = sr;
-            s.ytar[r] = res;
-            res -= f.beta[r] * sr;
-            s.e_cv[r] = res;
             if r + 1 < r_n {
-                let p = &f.p[r * n..(r + 1) * n];
-                for ((o, x), p) in tail[..n].iter_mut().zip(xr).zip(p) {
+                for ((o, x), p) in tail[..n].iter_mut().zip(xr).zip(p.iter()) {
                     *o = x - sr * p;
                 }
             }
-        }
-        // PLS statistics, then u_r, beta_r and p_r from them.
-        let mut lev = 0.0;
-        for r in 0..r_n {
-            let lam = f.lambda[r];
+            let yt = res;
+            res -= sc[BETA] * sr;
+            s.e_cv[r] = res;
+            let lam = sc[LAMBDA];
             let slow = 0.9 + 0.1 * lam;
-            let (sr, yt) = (s.s[r], s.ytar[r]);
-            let xr = &s.xres[r * n..(r + 1) * n];
-            f.sum_w[r] = lam * f.sum_w[r] + w;
-            let sxy = &mut f.sxres_yres[r * n..(r + 1) * n];
+            sc[SUM_W] = lam * sc[SUM_W] + w;
             let mut norm2 = 0.0;
             for (a, x) in sxy.iter_mut().zip(xr) {
                 *a = slow * *a + w * yt * x;
@@ -530,105 +586,120 @@ impl Lwpr {
             }
             if norm2 > MIN_U_NORM2 {
                 let k = 1.0 / norm2.sqrt();
-                for (u, a) in f.u[r * n..(r + 1) * n].iter_mut().zip(sxy.iter()) {
+                for (u, a) in u.iter_mut().zip(sxy.iter()) {
                     *u = a * k;
                 }
             }
-            f.ss_s2[r] = lam * f.ss_s2[r] + w * sr * sr;
-            f.ss_yres[r] = lam * f.ss_yres[r] + w * yt * sr;
-            let k = 1.0 / f.ss_s2[r];
-            f.beta[r] = f.ss_yres[r] * k;
-            let ssx = &mut f.ssxres[r * n..(r + 1) * n];
-            for ((a, p), x) in ssx.iter_mut().zip(&mut f.p[r * n..(r + 1) * n]).zip(xr) {
+            sc[SS_S2] = lam * sc[SS_S2] + w * sr * sr;
+            sc[SS_YRES] = lam * sc[SS_YRES] + w * yt * sr;
+            let k = 1.0 / sc[SS_S2];
+            s.inv_s2[r] = k;
+            sc[BETA] = sc[SS_YRES] * k;
+            for ((a, p), x) in ssx.iter_mut().zip(p.iter_mut()).zip(xr) {
                 *a = lam * *a + w * sr * x;
                 *p = *a * k;
             }
             lev += sr * sr * k;
         }
-        f.ssp = f.lambda[r_n - 1] * f.ssp + w * w * lev;
+        let lam_last = f.get(r_n - 1, n, LAMBDA);
+        f.ssp = lam_last * f.ssp + w * w * lev;
         // Re-projection with the new U, P: the fitted error e.
         let used = f.n_used(n);
         s.z[..n].copy_from_slice(&s.xres[..n]);
         let mut yp = 0.0;
-        for r in 0..r_n {
-            let u = &f.u[r * n..(r + 1) * n];
+        for r in 0..used {
+            let rec = &f.proj[r * st..(r + 1) * st];
+            let (u, p) = (
+                &rec[SCALARS..SCALARS + n],
+                &rec[SCALARS + n..SCALARS + 2 * n],
+            );
             let sr: f64 = u.iter().zip(&s.z[..n]).map(|(a, b)| a * b).sum();
-            if r + 1 < r_n {
-                let p = &f.p[r * n..(r + 1) * n];
+            if r + 1 < used {
                 for (z, p) in s.z[..n].iter_mut().zip(p) {
                     *z -= sr * p;
                 }
             }
-            s.s_new[r] = if r < used { sr } else { 0.0 };
-            yp += f.beta[r] * s.s_new[r];
+            s.s_new[r] = sr;
+            yp += rec[BETA] * sr;
+        }
+        for v in &mut s.s_new[used..r_n] {
+            *v = 0.0;
         }
         let e = y0 - yp;
-        if f.n_data[0] * (1.0 - f.lambda[0]) > 0.1 {
+        let ready = f.proj[N_DATA] * (1.0 - f.proj[LAMBDA]) > 0.1;
+        if ready {
             for r in 0..r_n {
-                f.sum_e_cv2[r] = f.lambda[r] * f.sum_e_cv2[r] + w * s.e_cv[r] * s.e_cv[r];
+                let sc = &mut f.proj[r * st..r * st + SCALARS];
+                sc[SUM_E_CV2] = sc[LAMBDA] * sc[SUM_E_CV2] + w * s.e_cv[r] * s.e_cv[r];
             }
-            f.sum_e2 = f.lambda[r_n - 1] * f.sum_e2 + w * e * e;
+            f.sum_e2 = lam_last * f.sum_e2 + w * e * e;
         }
-        if f.n_data[0] > 2.0 * n as f64 {
+        if f.proj[N_DATA] > 2.0 * n as f64 {
             f.trustworthy = true;
         }
-        // 4. Distance metric.
-        if params.update_d && f.n_data[0] * (1.0 - f.lambda[0]) > 0.1 {
+        // 4. Distance metric, once the field has enough data for a gradient.
+        if params.update_d && ready {
             Self::update_metric(params, f, s, w, q, e);
         }
         // 5. Add a projection?
         if r_n < n && r_n >= 2 {
-            let mse = |r: usize| f.sum_e_cv2[r] / f.sum_w[r] + 1e-10;
+            let mse = |r: usize| f.get(r, n, SUM_E_CV2) / f.get(r, n, SUM_W) + 1e-10;
             let last = r_n - 1;
+            let nd_last = f.get(last, n, N_DATA);
             if mse(last) < params.add_threshold * mse(last - 1)
-                && f.n_data[last] > 0.99 * f.n_data[0]
-                && f.n_data[last] * (1.0 - f.lambda[last]) > 0.5
+                && nd_last > 0.99 * f.proj[N_DATA]
+                && nd_last * (1.0 - f.get(last, n, LAMBDA)) > 0.5
             {
-                f.add_projection(params);
+                f.push_projection(params, 0.0);
+                f.ssp = 0.0;
             }
         }
         // 6. Data counts and annealed forgetting factors.
         let tau = params.tau_lambda;
         let lf = params.final_lambda * (1.0 - tau);
-        for (nd, lam) in f.n_data.iter_mut().zip(f.lambda.iter_mut()) {
-            *nd = *lam * *nd + 1.0;
-            *lam = tau * *lam + lf;
+        for sc in f.proj.chunks_exact_mut(st) {
+            sc[N_DATA] = sc[LAMBDA] * sc[N_DATA] + 1.0;
+            sc[LAMBDA] = tau * sc[LAMBDA] + lf;
         }
     }
 
     /// Gradient step on the penalised leave-one-out cost of one field
     /// (Vijayakumar et al. 2005, eqs. 12-14, in the projection form of the
     /// library): dJ1/dw = (-E/W + e_cv^2 - sum_r (2 Pse_r H_r + 2 Ps_r^2 r_r))
-    /// / W with Ps_r = s_r / SSs2_r, Pse_r = Ps_r e. Projections with too
-    /// little data (n_data_r (1 - lambda_r) <= 0.1) are left out.
+    /// / W with Ps_r = s_r / SSs2_r, Pse_r = Ps_r e, and the transient
+    /// multiplier (sum_e2 / E)^4 clipped to 1. Projections with too little
+    /// data (n_data_r (1 - lambda_r) <= 0.1) are left out.
     fn update_metric(params: &Params, f: &mut Field, s: &mut Scratch, w: f64, q: f64, e: f64) {
         let n = params.n_in;
+        let st = stride(n);
         let r_n = f.n_reg;
         let e_cv = s.e_cv[r_n - 1];
         let e_cv2 = e_cv * e_cv;
-        let sum_w = f.sum_w[0];
-        let big_e = f.sum_e_cv2[r_n - 1];
+        let sum_w = f.proj[SUM_W];
+        let big_e = f.get(r_n - 1, n, SUM_E_CV2);
         let transient = ((f.sum_e2 / (big_e + 1e-10)).powi(4)).min(1.0);
         let mut lev = 0.0;
         let mut trace_terms = 0.0;
         for r in 0..r_n {
-            if f.n_data[r] * (1.0 - f.lambda[r]) > 0.1 {
-                let ps = s.s_new[r] / f.ss_s2[r];
+            let sc = &f.proj[r * st..r * st + SCALARS];
+            if sc[N_DATA] * (1.0 - sc[LAMBDA]) > 0.1 {
+                let ps = s.s_new[r] * s.inv_s2[r];
                 lev += s.s_new[r] * ps;
-                trace_terms += 2.0 * ps * e * f.h_trace[r] + 2.0 * ps * ps * f.r_trace[r];
+                trace_terms += 2.0 * ps * (e * sc[H_TR] + ps * sc[R_TR]);
             }
         }
         let h = w * lev;
-        let dj1dw = (-big_e / sum_w + e_cv2 - trace_terms) / sum_w;
-        let a = activation(params.kernel, q, BISQUARE_SUPPORT);
-        for ((d, x), c) in s.dx.iter_mut().zip(&s.xn).zip(&f.c) {
+        let inv_w = 1.0 / sum_w;
+        let dj1dw = (-big_e * inv_w + e_cv2 - trace_terms) * inv_w;
+        let (dwdq, d2wdq2) = derivatives(params.kernel, w, q);
+        for ((d, x), c) in s.dx.iter_mut().zip(&s.xn).zip(&f.x[..n]) {
             *d = x - c;
         }
         let step = MetricStep {
-            dwdq: a.dwdq,
-            d2wdq2: a.d2wdq2,
+            dwdq,
+            d2wdq2,
             dj1dw,
-            w_over_sum_w: w / sum_w,
+            w_over_sum_w: w * inv_w,
             penalty: params.penalty / n as f64,
             transient,
             meta: params.meta.then_some(params.meta_rate),
@@ -636,14 +707,15 @@ impl Lwpr {
         };
         f.metric.step(&s.dx, &step);
         // Leave-one-out traces after the step, which used the old ones.
-        let one_minus_h = 1.0 - h;
-        let hk = w / one_minus_h * e_cv * transient;
-        let rk = w * w * e_cv2 / one_minus_h * transient;
+        let inv_1mh = transient / (1.0 - h);
+        let hk = w * e_cv * inv_1mh;
+        let rk = w * w * e_cv2 * inv_1mh;
         for r in 0..r_n {
-            if f.n_data[r] * (1.0 - f.lambda[r]) > 0.1 {
+            let sc = &mut f.proj[r * st..r * st + SCALARS];
+            if sc[N_DATA] * (1.0 - sc[LAMBDA]) > 0.1 {
                 let sr = s.s_new[r];
-                f.h_trace[r] = f.lambda[r] * f.h_trace[r] + hk * sr;
-                f.r_trace[r] = f.lambda[r] * f.r_trace[r] + rk * sr * sr;
+                sc[H_TR] = sc[LAMBDA] * sc[H_TR] + hk * sr;
+                sc[R_TR] = sc[LAMBDA] * sc[R_TR] + rk * sr * sr;
             }
         }
     }
@@ -652,39 +724,48 @@ impl Lwpr {
     /// prediction before the update (normalised units), or None.
     fn update_output(&mut self, o: usize, s: &mut Scratch, q_skip: f64) -> Option<f64> {
         let params = &self.params;
+        let full = params.metric == MetricKind::Full;
         let sub = &mut self.subs[o];
         let n = params.n_in;
+        let st = SubModel::scan_stride(n, full);
         let y = s.yn[o];
         s.w.clear();
         s.q.clear();
         let mut best = (0.0_f64, usize::MAX);
         let mut second = (0.0_f64, usize::MAX);
-        // Prediction before the update, from the same activations.
-        let (mut sw, mut swy) = (0.0, 0.0);
-        for (k, f) in sub.fields.iter().enumerate() {
-            let q = Self::q_at(f, &s.xn, &mut s.dx);
+        for (k, entry) in sub.scan.chunks_exact(st).enumerate() {
+            let q = SubModel::q(entry, &s.xn, full);
             let w = weight(params.kernel, q, BISQUARE_SUPPORT, q_skip);
             s.w.push(w);
             s.q.push(q);
-            if w > best.0 {
-                second = best;
-                best = (w, k);
-            } else if w > second.0 {
-                second = (w, k);
+            if w > second.0 {
+                if w > best.0 {
+                    second = best;
+                    best = (w, k);
+                } else {
+                    second = (w, k);
+                }
             }
-            if w > params.cutoff && f.trustworthy {
-                let (yk, _) = f.predict(&s.xn, &mut s.z[..n]);
+        }
+        // Prediction before the update, from the same activations; then the
+        // update of every field active above the threshold.
+        let (mut sw, mut swy) = (0.0, 0.0);
+        for k in 0..sub.fields.len() {
+            let w = s.w[k];
+            if w > params.cutoff && sub.fields[k].trustworthy {
+                let (yk, _) = sub.fields[k].predict(&s.xn, &mut s.z[..n]);
                 sw += w;
                 swy += w * yk;
             }
-        }
-        let before = (sw > 0.0).then(|| swy / sw);
-        for (k, f) in sub.fields.iter_mut().enumerate() {
-            let (w, q) = (s.w[k], s.q[k]);
             if w > UPDATE_THRESHOLD {
-                Self::update_field(params, f, s, y, w, q);
+                let q = s.q[k];
+                Self::update_field(params, &mut sub.fields[k], s, y, w, q);
+                if params.update_d {
+                    sub.sync_metric(k, n);
+                }
             }
         }
+        let before = (sw > 0.0).then(|| swy / sw);
         let w_max = best.0;
         if w_max <= params.w_gen {
             // The new field gets no update from the sample that created it.
@@ -705,16 +786,12 @@ impl Lwpr {
                     None => Field::new(
                         params,
                         &s.xn,
-                        Metric::new(
-                            &params.init_d,
-                            params.init_alpha,
-                            params.metric == MetricKind::Full,
-                        ),
+                        Metric::new(&params.init_d, params.init_alpha, full),
                         y,
                         if n > 1 { 2 } else { 1 },
                     ),
                 };
-                sub.fields.push(field);
+                sub.push(field, n);
             }
         } else if second.0 > params.w_prune {
             // Two fields overlap too much: remove the narrower (larger trace
@@ -726,7 +803,7 @@ impl Lwpr {
             } else {
                 b
             };
-            sub.fields.remove(narrower);
+            sub.remove(narrower, n, full);
         }
         before
     }
@@ -768,10 +845,9 @@ impl OnlineRegressor for Lwpr {
         for v in [
             &mut s.dx,
             &mut s.z,
-            &mut s.s,
             &mut s.s_new,
-            &mut s.ytar,
             &mut s.e_cv,
+            &mut s.inv_s2,
         ] {
             v.resize(n, 0.0);
         }
@@ -819,7 +895,7 @@ impl OnlineRegressor for Lwpr {
                 v.iter_mut().for_each(|v| *v = 0.0);
             }
             for f in sub.fields.iter().filter(|f| f.trustworthy) {
-                for ((d, x), c) in dx.iter_mut().zip(&xn).zip(&f.c) {
+                for ((d, x), c) in dx.iter_mut().zip(&xn).zip(f.c(n)) {
                     *d = x - c;
                 }
                 let a = activation(p.kernel, f.metric.q(&dx), BISQUARE_SUPPORT);
@@ -842,6 +918,7 @@ impl OnlineRegressor for Lwpr {
             if sum_w <= 0.0 {
                 return Ok(None);
             }
+            // d/dx of sum w y_k / sum w, then back to user units.
             let yhat = sum_wy / sum_w;
             for j in 0..n {
                 let jn = (sum_dw_y[j] - yhat * sum_dw[j] + sum_w_g[j]) / sum_w;
@@ -879,7 +956,7 @@ impl Persist for Lwpr {
                 self.subs.len()
             ));
         }
-        let full = self.params.metric == MetricKind::Full;
+        let full = self.full();
         for (o, sub) in self.subs.iter().enumerate() {
             for (k, f) in sub.fields.iter().enumerate() {
                 if !f.check(n, full) {
@@ -889,6 +966,9 @@ impl Persist for Lwpr {
                         f.n_reg
                     ));
                 }
+            }
+            if sub.scan.len() != sub.fields.len() * SubModel::scan_stride(n, full) {
+                return Err(format!("output {o}: inconsistent receptive fields"));
             }
         }
         Ok(())
@@ -1121,7 +1201,7 @@ mod tests {
         assert!(e.to_string().contains("receptive field 0"), "{e}");
         let mut v: serde_json::Value =
             serde_json::from_str(&model.to_json().expect("encode")).expect("json");
-        v["model"]["subs"][0]["fields"][1]["u"] = serde_json::json!([1.0]);
+        v["model"]["subs"][0]["fields"][1]["proj"] = serde_json::json!([1.0]);
         assert!(Lwpr::from_json(&v.to_string()).is_err());
     }
 
