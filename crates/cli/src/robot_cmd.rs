@@ -3,7 +3,7 @@
 
 use anyhow::{Context, Result};
 use autoreach_robot::ground_truth::{self, ReachOptions, Reacher};
-use autoreach_robot::{Body, BodyDescription, SimHumanoid, JAMES_TOML};
+use autoreach_robot::{BodyDescription, SimHumanoid, JAMES_TOML};
 use clap::{Args, Subcommand};
 use nalgebra::Vector3;
 use serde::Serialize;
@@ -227,7 +227,6 @@ fn render(out: &Path, path: Option<&Path>) -> Result<()> {
             x[0], x[1], x[2]
         );
     }
-    let _ = sim.sense();
     Ok(())
 }
 

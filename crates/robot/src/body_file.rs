@@ -1,6 +1,22 @@
 //! The TOML body description (units at the edge: metres, degrees, pixels,
 //! hertz) and its validation into a [`BodyDescription`] in SI units.
 //! The documented example is `bodies/james.toml`, embedded as [`JAMES_TOML`].
+//!
+//! | table | fields |
+//! |---|---|
+//! | top level | `name` |
+//! | `[control]` | `rate_hz` (control ticks per second) |
+//! | `[arm]` | `base` (root -> first link, row-major 4x4, m); `[[arm.joints]]` x4 in chain order: `name, a, d, alpha_deg, offset_deg` (standard DH), `min_deg, max_deg, max_velocity_deg_s`; `[arm.wrist]`: fixed link `a, d, alpha_deg, offset_deg` to the forearm frame |
+//! | `[head]` | `pitch_axis_point` (P0), `yaw_axis_forward` (e_f), `yaw_axis_height` (h_c), `cyclopean_forward` (e_c), `baseline` (b); `[head.vergence]`, `[head.yaw]`, `[head.pitch]`: `min_deg, max_deg, max_velocity_deg_s` |
+//! | `[encoders]` | `arm_sign`, `arm_offset_deg` (4), `head_sign`, `head_offset_deg` (3): encoder = sign * angle + offset |
+//! | `[cameras.left]`, `[cameras.right]` | `width, height, fx, fy, cx, cy` (px), optional `k1, k2` |
+//! | `[marker]` | `offset` (forearm frame, m), `radius` (m) |
+//! | `[target]` | `radius` (m) |
+//! | `[elasticity]` (optional) | `amplitude_deg` |
+//! | `[vision]` | `rate_hz`, `pixel_noise` (px s.d.), `mode` (`"oracle"` or `"render"`) |
+//!
+//! Joint ranges and velocities are in the encoder frame. Unknown keys,
+//! missing fields and out-of-range values are errors that name the field.
 
 use crate::camera::Camera;
 use crate::head::{EncoderMap, HeadGeometry};

@@ -20,8 +20,10 @@ pub enum Link {
 #[serde(rename_all = "snake_case")]
 pub enum Perturbation {
     /// Hand marker moved by this vector in the forearm frame (m), from its
-    /// position in the body file (paper: 6 cm at trial 500). Sets, not adds:
-    /// a zero vector restores the marker.
+    /// position in the body file (paper: 6 cm at trial 500). In the iCub
+    /// forearm frame the forearm axis is y, pointing from the hand to the
+    /// elbow: `(0, -0.06, 0)` moves the marker 6 cm towards the hand. Sets,
+    /// not adds: a zero vector restores the marker.
     MarkerShift(Vector3<f64>),
     /// Rotate (x1, x2) of the visual state by this angle (rad, counter-
     /// clockwise) about the x0 axis (paper: 45 deg); 0 removes it. Applied to
