@@ -244,7 +244,7 @@ pub struct BodyDescription {
     pub elasticity: Option<f64>,
     /// Vision frame rate (Hz).
     pub vision_rate_hz: f64,
-    /// Detection noise standard deviation (px).
+    /// Detection noise standard deviation (px), added in both vision modes.
     pub pixel_noise: f64,
     /// Vision mode.
     pub vision_mode: VisionMode,
@@ -612,14 +612,15 @@ impl BodyDescription {
 
     /// Link angles of the arm for motor angles `motor`: equal without
     /// elasticity; with it, the motor angle plus a smooth gravity-like
-    /// deflection `a tanh(-J_z,i / 0.3 m)` (the marker's vertical lever arm
-    /// of joint i, 0.3 m being about the arm's reach), so |deflection| < a.
+    /// deflection `a tanh(-J_z,i / 0.15 m)` (`J_z,i` = the marker's vertical
+    /// lever arm about joint i, up to about 0.29 m), so |deflection| < a and
+    /// postures with a long lever arm get close to a.
     pub fn arm_link_angles(&self, motor: &nalgebra::Vector4<f64>) -> nalgebra::Vector4<f64> {
         match self.elasticity {
             None => *motor,
             Some(a) => {
                 let j = self.arm.pose(motor, &self.marker_offset, true).jacobian;
-                nalgebra::Vector4::from_fn(|i, _| motor[i] + a * (-j[(2, i)] / 0.3).tanh())
+                nalgebra::Vector4::from_fn(|i, _| motor[i] + a * (-j[(2, i)] / 0.15).tanh())
             }
         }
     }

@@ -14,10 +14,26 @@ pub struct RangeError {
 }
 
 /// A closed interval `[min, max]` of joint values (radians inside the crate).
+/// Deserialisation goes through [`Range::try_new`].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "RangeRepr")]
 pub struct Range {
     min: f64,
     max: f64,
+}
+
+/// Unchecked serde form of [`Range`].
+#[derive(Deserialize)]
+struct RangeRepr {
+    min: f64,
+    max: f64,
+}
+
+impl TryFrom<RangeRepr> for Range {
+    type Error = RangeError;
+    fn try_from(r: RangeRepr) -> Result<Self, RangeError> {
+        Range::try_new(r.min, r.max)
+    }
 }
 
 impl Range {
@@ -95,6 +111,8 @@ mod tests {
         assert_eq!(r.clamp(-5.0), -1.0);
         assert!(r.contains(r.clamp(f64::NAN)));
         let flipped = r.affine(-1.0, 0.5);
+        let bad: Result<Range, _> = toml::from_str("min = 2.0\nmax = 1.0");
+        assert!(bad.is_err(), "deserialising must check min <= max");
         assert_eq!((flipped.min(), flipped.max()), (-1.5, 1.5));
     }
 }
