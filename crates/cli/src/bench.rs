@@ -21,7 +21,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
 use autoreach_learn::workloads::{self, Sample, SplitMix64, Workload};
-use autoreach_learn::{OnlineRegressor, Params, Rfwr};
+use autoreach_learn::{Lwpr, OnlineRegressor, Params, Rfwr};
 use clap::{Args, Subcommand, ValueEnum};
 use serde::Serialize;
 
@@ -129,14 +129,13 @@ impl LearnerChoice {
 pub enum LearnerKind {
     /// [`Rfwr`].
     Rfwr,
-    /// LWPR.
+    /// [`Lwpr`].
     Lwpr,
 }
 
 impl LearnerKind {
     /// The learners `--learner all` runs.
-    // LWPR joins once autoreach_learn exports it.
-    const AVAILABLE: [LearnerKind; 1] = [LearnerKind::Rfwr];
+    const AVAILABLE: [LearnerKind; 2] = [LearnerKind::Rfwr, LearnerKind::Lwpr];
 
     /// The learner's reference default parameters.
     fn default_params(self, n_in: usize, n_out: usize) -> Params {
@@ -150,7 +149,7 @@ impl LearnerKind {
     fn build(self, params: Params) -> Result<Box<dyn OnlineRegressor>> {
         Ok(match self {
             Self::Rfwr => Box::new(Rfwr::new(params).context("invalid RFWR parameters")?),
-            Self::Lwpr => bail!("LWPR is not available in this build of autoreach-learn yet"),
+            Self::Lwpr => Box::new(Lwpr::new(params).context("invalid LWPR parameters")?),
         })
     }
 }

@@ -8,7 +8,7 @@
 use std::hint::black_box;
 
 use autoreach_learn::workloads::{self, Sample, Workload};
-use autoreach_learn::{OnlineRegressor, Params, Rfwr};
+use autoreach_learn::{Lwpr, OnlineRegressor, Params, Rfwr};
 use criterion::{criterion_group, criterion_main, Criterion};
 
 /// Each learner: name, default parameters, constructor.
@@ -19,9 +19,14 @@ type Learner = (
 );
 
 fn learners() -> Vec<Learner> {
-    vec![("rfwr", Params::rfwr, |p| {
-        Box::new(Rfwr::new(p).expect("valid RFWR parameters"))
-    })]
+    vec![
+        ("rfwr", Params::rfwr, |p| {
+            Box::new(Rfwr::new(p).expect("valid RFWR parameters"))
+        }),
+        ("lwpr", Params::lwpr, |p| {
+            Box::new(Lwpr::new(p).expect("valid LWPR parameters"))
+        }),
+    ]
 }
 
 fn trained(learner: &Learner, wl: &Workload) -> Box<dyn OnlineRegressor> {
