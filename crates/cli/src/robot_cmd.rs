@@ -237,3 +237,33 @@ fn emit(text: &str) -> Result<()> {
         r => Ok(r?),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn render_writes_a_png_pair_that_shows_both_balls() {
+        let dir =
+            std::env::temp_dir().join(format!("autoreach-robot-render-{}", std::process::id()));
+        render(&dir, None).expect("render the default body");
+        for name in ["left.png", "right.png"] {
+            let file = std::fs::File::open(dir.join(name)).expect("written");
+            let mut reader = png::Decoder::new(std::io::BufReader::new(file))
+                .read_info()
+                .expect("a PNG");
+            let mut buf = vec![0; reader.output_buffer_size()];
+            let info = reader.next_frame(&mut buf).expect("one frame");
+            assert_eq!((info.width, info.height), (320, 240));
+            // the scene puts the green hand and the red target in view
+            let px = buf.chunks_exact(3);
+            let green = px.clone().filter(|p| p[1] > 150 && p[0] < 80).count();
+            let red = px.filter(|p| p[0] > 150 && p[1] < 80).count();
+            assert!(
+                green > 100 && red > 100,
+                "{name}: {green} green, {red} red pixels"
+            );
+        }
+        std::fs::remove_dir_all(&dir).ok();
+    }
+}
