@@ -224,6 +224,10 @@ pub fn robot_stream(seed: u64) -> Workload {
         tune: |p| Params {
             w_gen: 0.2,
             metric: MetricKind::Diagonal,
+            // A ridge prior for RFWR's least squares (LWPR ignores it): with
+            // 10 correlated inputs the reference 1e10 lets a young field
+            // extrapolate wildly once it passes the 2 n_in trust count.
+            init_p: 1e3,
             ..p.with_init_d(0.5)
         },
     }
