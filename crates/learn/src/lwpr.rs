@@ -63,6 +63,17 @@ const LAMBDA: usize = 8;
 /// Number of scalars in a projection record.
 const SCALARS: usize = 9;
 
+/// The input dimension as a compile-time constant where one is given
+/// (N > 0), so the small loops over inputs unroll; N = 0 means any n.
+#[inline(always)]
+fn dim<const N: usize>(n: usize) -> usize {
+    if N == 0 {
+        n
+    } else {
+        N
+    }
+}
+
 /// Length of one projection record for `n` inputs.
 #[inline]
 const fn stride(n: usize) -> usize {
@@ -142,9 +153,10 @@ impl Field {
 
     /// Local prediction beta_0 + sum_r beta_r s_r at `xn` (normalised), with
     /// sum_r s_r^2 / SSs2_r for the confidence bound. `z` is scratch of n_in.
-    #[inline]
-    fn predict(&self, xn: &[f64], z: &mut [f64]) -> (f64, f64) {
-        let n = xn.len();
+    #[inline(always)]
+    fn predict<const N: usize>(&self, xn: &[f64], z: &mut [f64]) -> (f64, f64) {
+        let n = dim::<N>(xn.len());
+        let (xn, z) = (&xn[..n], &mut z[..n]);
         for ((z, x), m) in z.iter_mut().zip(xn).zip(&self.x[n..2 * n]) {
             *z = x - m;
         }
@@ -293,11 +305,14 @@ impl SubModel {
 
     /// Refreshes field k's metric in `scan` after its metric changed.
     #[inline]
-    fn sync_metric(&mut self, k: usize, n: usize) {
+    fn sync_metric<const N: usize>(&mut self, k: usize, n: usize) {
+        let n = dim::<N>(n);
         let f = &self.fields[k];
         let st = Self::scan_stride(n, f.metric.full);
         let src = Self::scan_metric(&f.metric);
-        self.scan[k * st + n..(k + 1) * st].copy_from_slice(src);
+        for (o, v) in self.scan[k * st + n..(k + 1) * st].iter_mut().zip(src) {
+            *o = *v;
+        }
     }
 
     fn push(&mut self, f: Field, n: usize) {
@@ -312,10 +327,39 @@ impl SubModel {
         self.fields.remove(k);
     }
 
+    /// Fills `q` with every field's q and `active` with the indices of those
+    /// below `q_lim`, in order. Branch-free over all fields, so that only
+    /// the few active ones take the unpredictable branches and the `exp`.
+    #[inline(always)]
+    fn scan<const N: usize>(
+        &self,
+        xn: &[f64],
+        full: bool,
+        q_lim: f64,
+        q: &mut Vec<f64>,
+        active: &mut Vec<usize>,
+    ) {
+        let n = dim::<N>(xn.len());
+        let st = Self::scan_stride(n, full);
+        q.resize(self.fields.len(), 0.0);
+        for (qk, e) in q.iter_mut().zip(self.scan.chunks_exact(st)) {
+            *qk = Self::q::<N>(e, xn, full);
+        }
+        active.clear();
+        active.resize(q.len(), 0);
+        let mut count = 0;
+        for (k, &qk) in q.iter().enumerate() {
+            active[count] = k;
+            count += usize::from(qk < q_lim);
+        }
+        active.truncate(count);
+    }
+
     /// q_k = (x - c_k)^T D_k (x - c_k) of field k from the packed scan entry.
-    #[inline]
-    fn q(entry: &[f64], xn: &[f64], full: bool) -> f64 {
-        let n = xn.len();
+    #[inline(always)]
+    fn q<const N: usize>(entry: &[f64], xn: &[f64], full: bool) -> f64 {
+        let n = dim::<N>(xn.len());
+        let xn = &xn[..n];
         let (c, m) = entry.split_at(n);
         if full {
             // q = |M (x - c)|^2 with M upper triangular, row-major.
@@ -328,12 +372,22 @@ impl SubModel {
             q
         } else {
             let mut q = 0.0;
-            for ((x, c), d) in xn.iter().zip(c).zip(m) {
+            for ((x, c), d) in xn.iter().zip(&c[..n]).zip(&m[..n]) {
                 let v = x - c;
                 q += d * v * v;
             }
             q
         }
+    }
+}
+
+/// The q beyond which the kernel's activation is below the one of `q_skip`
+/// (Gaussian) or zero (BiSquare).
+#[inline]
+fn q_limit(kernel: Kernel, q_skip: f64) -> f64 {
+    match kernel {
+        Kernel::Gaussian => q_skip,
+        Kernel::BiSquare => BISQUARE_SUPPORT,
     }
 }
 
@@ -354,14 +408,16 @@ fn derivatives(kernel: Kernel, w: f64, q: f64) -> (f64, f64) {
 struct Scratch {
     xn: Vec<f64>,
     yn: Vec<f64>,
-    /// Activation and q of each field of the current output.
-    w: Vec<f64>,
+    /// q of each field of the current output, and the fields that can be active.
     q: Vec<f64>,
+    active: Vec<usize>,
     dx: Vec<f64>,
     z: Vec<f64>,
     /// Residual inputs z_r before each projection, n_in x n_in.
     xres: Vec<f64>,
-    /// Projections re-computed with the new U, P.
+    /// Projections with the old U, P and old mean, and re-computed with the
+    /// new U, P.
+    s: Vec<f64>,
     s_new: Vec<f64>,
     /// Leave-one-out errors e_cv,r.
     e_cv: Vec<f64>,
@@ -369,9 +425,22 @@ struct Scratch {
     inv_s2: Vec<f64>,
 }
 
+/// Buffers of the `&self` queries.
+struct Query {
+    /// Normalised x, then the residual input z.
+    xz: Vec<f64>,
+    q: Vec<f64>,
+    active: Vec<usize>,
+}
+
 thread_local! {
-    /// Buffers of the `&self` queries (normalised x, residual input).
-    static QUERY: RefCell<Vec<f64>> = const { RefCell::new(Vec::new()) };
+    static QUERY: RefCell<Query> = const {
+        RefCell::new(Query {
+            xz: Vec::new(),
+            q: Vec::new(),
+            active: Vec::new(),
+        })
+    };
 }
 
 /// Locally Weighted Projection Regression (Vijayakumar, D'Souza & Schaal 2005).
@@ -391,12 +460,49 @@ thread_local! {
 /// assert!((y[0] - 0.3_f64.sin()).abs() < 0.02);
 /// ```
 #[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(from = "LwprFile")]
 pub struct Lwpr {
     params: Params,
     subs: Vec<SubModel>,
     n_updates: u64,
+    /// q beyond which an activation cannot matter to the update, and to a
+    /// prediction (derived from `params`).
+    #[serde(skip)]
+    q_skip: (f64, f64),
     #[serde(skip)]
     scratch: Scratch,
+}
+
+/// What a model file holds; the rest is derived.
+#[derive(Deserialize)]
+struct LwprFile {
+    params: Params,
+    subs: Vec<SubModel>,
+    n_updates: u64,
+}
+
+impl From<LwprFile> for Lwpr {
+    fn from(file: LwprFile) -> Self {
+        Self {
+            q_skip: q_skips(&file.params),
+            params: file.params,
+            subs: file.subs,
+            n_updates: file.n_updates,
+            scratch: Scratch::default(),
+        }
+    }
+}
+
+/// Activations below UPDATE_THRESHOLD, the cutoff, 0.1 w_gen and w_prune
+/// cannot matter to any rule of the update; below the cutoff, to a prediction.
+fn q_skips(p: &Params) -> (f64, f64) {
+    let update = gaussian_q_for(
+        p.cutoff
+            .min(UPDATE_THRESHOLD)
+            .min(0.1 * p.w_gen)
+            .min(p.w_prune),
+    );
+    (update, gaussian_q_for(p.cutoff))
 }
 
 impl Lwpr {
@@ -411,6 +517,7 @@ impl Lwpr {
             params.n_out
         ];
         Ok(Self {
+            q_skip: q_skips(&params),
             params,
             subs,
             n_updates: 0,
@@ -441,32 +548,26 @@ impl Lwpr {
         self.params.metric == MetricKind::Full
     }
 
-    /// Activations below this q cannot matter to any rule of the update.
-    fn q_skip_update(&self) -> f64 {
-        let p = &self.params;
-        gaussian_q_for(
-            p.cutoff
-                .min(UPDATE_THRESHOLD)
-                .min(0.1 * p.w_gen)
-                .min(p.w_prune),
-        )
-    }
-
     fn check_x(&self, x: &[f64]) -> Result<()> {
         check_sample("x", x, self.params.n_in)
     }
 
-    /// Runs `body` with the normalised input and a scratch vector of n_in.
-    fn with_query<T>(&self, x: &[f64], body: impl FnOnce(&[f64], &mut [f64]) -> T) -> T {
+    /// Runs `body` with the normalised input and the query buffers.
+    fn with_query<T>(
+        &self,
+        x: &[f64],
+        body: impl FnOnce(&[f64], &mut [f64], &mut Vec<f64>, &mut Vec<usize>) -> T,
+    ) -> T {
         let n = self.params.n_in;
         QUERY.with(|cell| {
-            let mut buf = cell.borrow_mut();
-            buf.resize(2 * n, 0.0);
-            let (xn, z) = buf.split_at_mut(n);
+            let mut guard = cell.borrow_mut();
+            let buf = &mut *guard;
+            buf.xz.resize(2 * n, 0.0);
+            let (xn, z) = buf.xz.split_at_mut(n);
             for ((o, x), s) in xn.iter_mut().zip(x).zip(&self.params.norm_in) {
                 *o = x / s;
             }
-            body(xn, z)
+            body(xn, z, &mut buf.q, &mut buf.active)
         })
     }
 
@@ -475,23 +576,24 @@ impl Lwpr {
     /// conf = sqrt|sum w sigma^2 + sum w y_k^2 - sum w yhat^2| / sum w, with
     /// sigma^2 = sum_e_cv2_R / (sum_w_R - SSp) (1 + w sum s_r^2 / SSs2_r).
     /// None when no field qualifies.
-    fn blend(
+    fn blend<const N: usize>(
         &self,
         sub: &SubModel,
         xn: &[f64],
         z: &mut [f64],
+        (q, active): (&mut Vec<f64>, &mut Vec<usize>),
         want_conf: bool,
     ) -> Option<(f64, f64)> {
         let p = &self.params;
-        let (n, full) = (p.n_in, self.full());
-        let q_skip = gaussian_q_for(p.cutoff);
-        let st = SubModel::scan_stride(n, full);
+        let (n, full) = (dim::<N>(p.n_in), self.full());
+        let q_skip = self.q_skip.1;
+        sub.scan::<N>(xn, full, q_limit(p.kernel, q_skip), q, active);
         let (mut sw, mut swy, mut swyy, mut swsig) = (0.0, 0.0, 0.0, 0.0);
-        for (f, entry) in sub.fields.iter().zip(sub.scan.chunks_exact(st)) {
-            let q = SubModel::q(entry, xn, full);
-            let w = weight(p.kernel, q, BISQUARE_SUPPORT, q_skip);
+        for &k in active.iter() {
+            let f = &sub.fields[k];
+            let w = weight(p.kernel, q[k], BISQUARE_SUPPORT, q_skip);
             if w > p.cutoff && f.trustworthy {
-                let (y, s2) = f.predict(xn, z);
+                let (y, s2) = f.predict::<N>(xn, z);
                 sw += w;
                 swy += w * y;
                 if want_conf {
@@ -517,12 +619,18 @@ impl Lwpr {
     /// Prediction (and confidence) of every output, user units; None if any
     /// output has no qualifying field.
     fn predict_all(&self, x: &[f64], want_conf: bool) -> Option<(Vec<f64>, Vec<f64>)> {
-        self.with_query(x, |xn, z| {
+        self.with_query(x, |xn, z, q, active| {
             let m = self.params.n_out;
             let mut y = Vec::with_capacity(m);
             let mut conf = Vec::with_capacity(if want_conf { m } else { 0 });
             for (sub, s) in self.subs.iter().zip(&self.params.norm_out) {
-                let (yo, co) = self.blend(sub, xn, z, want_conf)?;
+                let (yo, co) = match self.params.n_in {
+                    1 => self.blend::<1>(sub, xn, z, (q, active), want_conf),
+                    2 => self.blend::<2>(sub, xn, z, (q, active), want_conf),
+                    3 => self.blend::<3>(sub, xn, z, (q, active), want_conf),
+                    4 => self.blend::<4>(sub, xn, z, (q, active), want_conf),
+                    _ => self.blend::<0>(sub, xn, z, (q, active), want_conf),
+                }?;
                 y.push(yo * s);
                 if want_conf {
                     conf.push(co * s);
@@ -534,14 +642,54 @@ impl Lwpr {
 
     /// The PLS update of one field (Vijayakumar et al. 2005, Table 3, in the
     /// library's order), then its metric, the add-projection check, and the
-    /// data counts and forgetting factors.
-    fn update_field(params: &Params, f: &mut Field, s: &mut Scratch, y: f64, w: f64, q: f64) {
-        let n = params.n_in;
+    /// data counts and forgetting factors. Returns the field's prediction
+    /// before the update (normalised units).
+    fn update_field<const N: usize>(
+        params: &Params,
+        f: &mut Field,
+        s: &mut Scratch,
+        y: f64,
+        w: f64,
+        q: f64,
+    ) -> f64 {
+        let n = dim::<N>(params.n_in);
         let st = stride(n);
         let r_n = f.n_reg;
+        // 0. The field's prediction before the update, as Field::predict:
+        // z_1 = x - x_0, s_r = u_r . z_r, z_{r+1} = z_r - s_r p_r. With the
+        // updated mean the residuals are these times kappa = lw / (lw + w),
+        // as x - x_0' = kappa (x - x_0), so the PLS update reuses them.
+        for i in 0..n {
+            s.xres[i] = s.xn[i] - f.x[n + i];
+        }
+        let used_before = f.n_used(n);
+        let mut y_before = f.beta0;
+        for r in 0..r_n {
+            let (head, tail) = s.xres.split_at_mut((r + 1) * n);
+            let xr = &head[r * n..];
+            let rec = &f.proj[r * st..(r + 1) * st];
+            let (u, p) = (
+                &rec[SCALARS..SCALARS + n],
+                &rec[SCALARS + n..SCALARS + 2 * n],
+            );
+            let sr: f64 = u.iter().zip(xr).map(|(a, b)| a * b).sum();
+            s.s[r] = sr;
+            if r < used_before {
+                y_before += rec[BETA] * sr;
+            }
+            if r + 1 < r_n {
+                for ((o, x), p) in tail[..n].iter_mut().zip(xr).zip(p) {
+                    *o = x - sr * p;
+                }
+            }
+        }
         // 1. Weighted means with lambda_0 and sum_w_0.
         let lw = f.proj[LAMBDA] * f.proj[SUM_W];
         let inv = 1.0 / (lw + w);
+        let kappa = lw * inv;
+        for v in &mut s.xres[..r_n * n] {
+            *v *= kappa;
+        }
         {
             let (mean, var) = f.x[n..].split_at_mut(n);
             for i in 0..n {
@@ -549,30 +697,23 @@ impl Lwpr {
                 mean[i] = (lw * mean[i] + w * xi) * inv;
                 let d = xi - mean[i];
                 var[i] = (lw * var[i] + w * d * d) * inv;
-                s.xres[i] = d;
             }
         }
         f.beta0 = (lw * f.beta0 + w * y) * inv;
         let y0 = y - f.beta0;
-        // 2. Per projection: s_r and the residual input with the old u_r, p_r;
-        // the target res_{r-1} and e_cv,r with the old beta_r; then the PLS
-        // statistics, and u_r, beta_r, p_r from them.
+        // 2. Per projection, s_r and the residual input from the old u_r, p_r
+        // (above); the target res_{r-1} and e_cv,r with the old beta_r; then
+        // the PLS statistics, and u_r, beta_r, p_r from them.
         let mut res = y0;
         let mut lev = 0.0;
         for r in 0..r_n {
-            let (head, tail) = s.xres.split_at_mut((r + 1) * n);
-            let xr = &head[r * n..];
+            let xr = &s.xres[r * n..(r + 1) * n];
             let rec = &mut f.proj[r * st..(r + 1) * st];
             let (sc, mats) = rec.split_at_mut(SCALARS);
             let (u, mats) = mats.split_at_mut(n);
             let (p, mats) = mats.split_at_mut(n);
             let (sxy, ssx) = mats.split_at_mut(n);
-            let sr: f64 = u.iter().zip(xr).map(|(a, b)| a * b).sum();
-            if r + 1 < r_n {
-                for ((o, x), p) in tail[..n].iter_mut().zip(xr).zip(p.iter()) {
-                    *o = x - sr * p;
-                }
-            }
+            let sr = kappa * s.s[r];
             let yt = res;
             res -= sc[BETA] * sr;
             s.e_cv[r] = res;
@@ -605,7 +746,9 @@ impl Lwpr {
         f.ssp = lam_last * f.ssp + w * w * lev;
         // Re-projection with the new U, P: the fitted error e.
         let used = f.n_used(n);
-        s.z[..n].copy_from_slice(&s.xres[..n]);
+        for (z, x) in s.z[..n].iter_mut().zip(&s.xres[..n]) {
+            *z = *x;
+        }
         let mut yp = 0.0;
         for r in 0..used {
             let rec = &f.proj[r * st..(r + 1) * st];
@@ -639,7 +782,7 @@ impl Lwpr {
         }
         // 4. Distance metric, once the field has enough data for a gradient.
         if params.update_d && ready {
-            Self::update_metric(params, f, s, w, q, e);
+            Self::update_metric::<N>(params, f, s, w, q, e);
         }
         // 5. Add a projection?
         if r_n < n && r_n >= 2 {
@@ -661,6 +804,7 @@ impl Lwpr {
             sc[N_DATA] = sc[LAMBDA] * sc[N_DATA] + 1.0;
             sc[LAMBDA] = tau * sc[LAMBDA] + lf;
         }
+        y_before
     }
 
     /// Gradient step on the penalised leave-one-out cost of one field
@@ -669,8 +813,15 @@ impl Lwpr {
     /// / W with Ps_r = s_r / SSs2_r, Pse_r = Ps_r e, and the transient
     /// multiplier (sum_e2 / E)^4 clipped to 1. Projections with too little
     /// data (n_data_r (1 - lambda_r) <= 0.1) are left out.
-    fn update_metric(params: &Params, f: &mut Field, s: &mut Scratch, w: f64, q: f64, e: f64) {
-        let n = params.n_in;
+    fn update_metric<const N: usize>(
+        params: &Params,
+        f: &mut Field,
+        s: &mut Scratch,
+        w: f64,
+        q: f64,
+        e: f64,
+    ) {
+        let n = dim::<N>(params.n_in);
         let st = stride(n);
         let r_n = f.n_reg;
         let e_cv = s.e_cv[r_n - 1];
@@ -722,22 +873,33 @@ impl Lwpr {
 
     /// Updates the fields of output `o` with (s.xn, y); returns the
     /// prediction before the update (normalised units), or None.
-    fn update_output(&mut self, o: usize, s: &mut Scratch, q_skip: f64) -> Option<f64> {
+    fn update_output<const N: usize>(
+        &mut self,
+        o: usize,
+        s: &mut Scratch,
+        q_skip: f64,
+    ) -> Option<f64> {
         let params = &self.params;
         let full = params.metric == MetricKind::Full;
         let sub = &mut self.subs[o];
-        let n = params.n_in;
-        let st = SubModel::scan_stride(n, full);
+        let n = dim::<N>(params.n_in);
         let y = s.yn[o];
-        s.w.clear();
-        s.q.clear();
+        sub.scan::<N>(
+            &s.xn,
+            full,
+            q_limit(params.kernel, q_skip),
+            &mut s.q,
+            &mut s.active,
+        );
         let mut best = (0.0_f64, usize::MAX);
         let mut second = (0.0_f64, usize::MAX);
-        for (k, entry) in sub.scan.chunks_exact(st).enumerate() {
-            let q = SubModel::q(entry, &s.xn, full);
+        // Activations from the scan before any update; the prediction before
+        // the update; the update of every field active above the threshold.
+        let (mut sw, mut swy) = (0.0, 0.0);
+        for i in 0..s.active.len() {
+            let k = s.active[i];
+            let q = s.q[k];
             let w = weight(params.kernel, q, BISQUARE_SUPPORT, q_skip);
-            s.w.push(w);
-            s.q.push(q);
             if w > second.0 {
                 if w > best.0 {
                     second = best;
@@ -746,23 +908,21 @@ impl Lwpr {
                     second = (w, k);
                 }
             }
-        }
-        // Prediction before the update, from the same activations; then the
-        // update of every field active above the threshold.
-        let (mut sw, mut swy) = (0.0, 0.0);
-        for k in 0..sub.fields.len() {
-            let w = s.w[k];
-            if w > params.cutoff && sub.fields[k].trustworthy {
-                let (yk, _) = sub.fields[k].predict(&s.xn, &mut s.z[..n]);
+            let counts = w > params.cutoff && sub.fields[k].trustworthy;
+            let yk = if w > UPDATE_THRESHOLD {
+                let yk = Self::update_field::<N>(params, &mut sub.fields[k], s, y, w, q);
+                if params.update_d {
+                    sub.sync_metric::<N>(k, n);
+                }
+                yk
+            } else if counts {
+                sub.fields[k].predict::<N>(&s.xn, &mut s.z).0
+            } else {
+                0.0
+            };
+            if counts {
                 sw += w;
                 swy += w * yk;
-            }
-            if w > UPDATE_THRESHOLD {
-                let q = s.q[k];
-                Self::update_field(params, &mut sub.fields[k], s, y, w, q);
-                if params.update_d {
-                    sub.sync_metric(k, n);
-                }
             }
         }
         let before = (sw > 0.0).then(|| swy / sw);
@@ -845,6 +1005,7 @@ impl OnlineRegressor for Lwpr {
         for v in [
             &mut s.dx,
             &mut s.z,
+            &mut s.s,
             &mut s.s_new,
             &mut s.e_cv,
             &mut s.inv_s2,
@@ -852,10 +1013,16 @@ impl OnlineRegressor for Lwpr {
             v.resize(n, 0.0);
         }
         s.xres.resize(n * n, 0.0);
-        let q_skip = self.q_skip_update();
+        let q_skip = self.q_skip.0;
         let mut before = Some(Vec::with_capacity(self.params.n_out));
         for o in 0..self.params.n_out {
-            let yo = self.update_output(o, &mut s, q_skip);
+            let yo = match n {
+                1 => self.update_output::<1>(o, &mut s, q_skip),
+                2 => self.update_output::<2>(o, &mut s, q_skip),
+                3 => self.update_output::<3>(o, &mut s, q_skip),
+                4 => self.update_output::<4>(o, &mut s, q_skip),
+                _ => self.update_output::<0>(o, &mut s, q_skip),
+            };
             before = match (before, yo) {
                 (Some(mut v), Some(yo)) => {
                     v.push(yo * self.params.norm_out[o]);
@@ -902,7 +1069,7 @@ impl OnlineRegressor for Lwpr {
                 if a.w <= p.cutoff {
                     continue;
                 }
-                let (yk, _) = f.predict(&xn, &mut z);
+                let (yk, _) = f.predict::<0>(&xn, &mut z);
                 f.gradient(n, &mut g);
                 // dw/dx = dw/dq 2 D (x - c).
                 f.metric.d_times(&dx, &mut ddx);
@@ -1188,6 +1355,21 @@ mod tests {
             );
         }
         assert_eq!(a.n_receptive_fields(), b.n_receptive_fields());
+    }
+
+    #[test]
+    fn update_returns_the_prediction_before_the_update() {
+        // The update computes it from the projections it needs anyway; it
+        // must equal what predict said just before, exactly.
+        let wl = workloads::cross2d_c(4);
+        let mut model = Lwpr::new((wl.tune)(Params::lwpr(2, 1))).expect("valid params");
+        let mut seen = 0;
+        for (x, y) in wl.train.iter().take(5000) {
+            let want = model.predict(x).expect("valid x");
+            seen += usize::from(want.is_some());
+            assert_eq!(model.update(x, y).expect("valid sample"), want);
+        }
+        assert!(seen > 4000, "{seen} predictions");
     }
 
     #[test]
