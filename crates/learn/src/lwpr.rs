@@ -874,14 +874,13 @@ impl Lwpr {
     /// Updates the fields of output `o` with (s.xn, y); returns the
     /// prediction before the update (normalised units), or None.
     fn update_output<const N: usize>(
-        &mut self,
+        params: &Params,
+        sub: &mut SubModel,
         o: usize,
         s: &mut Scratch,
         q_skip: f64,
     ) -> Option<f64> {
-        let params = &self.params;
         let full = params.metric == MetricKind::Full;
-        let sub = &mut self.subs[o];
         let n = dim::<N>(params.n_in);
         let y = s.yn[o];
         sub.scan::<N>(
@@ -996,12 +995,18 @@ impl OnlineRegressor for Lwpr {
     fn update(&mut self, x: &[f64], y: &[f64]) -> Result<Option<Vec<f64>>> {
         self.check_x(x)?;
         check_sample("y", y, self.params.n_out)?;
-        let mut s = std::mem::take(&mut self.scratch);
-        let n = self.params.n_in;
+        let Self {
+            params,
+            subs,
+            q_skip,
+            scratch: s,
+            ..
+        } = self;
+        let n = params.n_in;
         s.xn.clear();
-        s.xn.extend(x.iter().zip(&self.params.norm_in).map(|(x, s)| x / s));
+        s.xn.extend(x.iter().zip(&params.norm_in).map(|(x, s)| x / s));
         s.yn.clear();
-        s.yn.extend(y.iter().zip(&self.params.norm_out).map(|(y, s)| y / s));
+        s.yn.extend(y.iter().zip(&params.norm_out).map(|(y, s)| y / s));
         for v in [
             &mut s.dx,
             &mut s.z,
@@ -1013,26 +1018,25 @@ impl OnlineRegressor for Lwpr {
             v.resize(n, 0.0);
         }
         s.xres.resize(n * n, 0.0);
-        let q_skip = self.q_skip.0;
-        let mut before = Some(Vec::with_capacity(self.params.n_out));
-        for o in 0..self.params.n_out {
+        let q_skip = q_skip.0;
+        let mut before = Some(Vec::with_capacity(params.n_out));
+        for (o, sub) in subs.iter_mut().enumerate() {
             let yo = match n {
-                1 => self.update_output::<1>(o, &mut s, q_skip),
-                2 => self.update_output::<2>(o, &mut s, q_skip),
-                3 => self.update_output::<3>(o, &mut s, q_skip),
-                4 => self.update_output::<4>(o, &mut s, q_skip),
-                _ => self.update_output::<0>(o, &mut s, q_skip),
+                1 => Self::update_output::<1>(params, sub, o, s, q_skip),
+                2 => Self::update_output::<2>(params, sub, o, s, q_skip),
+                3 => Self::update_output::<3>(params, sub, o, s, q_skip),
+                4 => Self::update_output::<4>(params, sub, o, s, q_skip),
+                _ => Self::update_output::<0>(params, sub, o, s, q_skip),
             };
             before = match (before, yo) {
                 (Some(mut v), Some(yo)) => {
-                    v.push(yo * self.params.norm_out[o]);
+                    v.push(yo * params.norm_out[o]);
                     Some(v)
                 }
                 _ => None,
             };
         }
         self.n_updates += 1;
-        self.scratch = s;
         Ok(before)
     }
 
