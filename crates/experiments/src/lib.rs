@@ -3,4 +3,6 @@
 //! The paper's experiments (Jamone et al. 2012, section 6), probes, metrics,
 //! figures and the HTML report, plus the comparisons the paper lacked.
 //!
-//! Filled by the reproduce issue; this crate holds only its documentation so far.
+//! - [`run`]: the lifelong run loop behind `autoreach run`.
+
+pub mod run;

@@ -1,0 +1,743 @@
+//! The [`Agent`]: goal-directed exploration (paper section 5.4) as an
+//! explicit state machine over the controllers of 5.1-5.3, owning the four
+//! learned maps, stepping once per control tick from an [`Observation`] to a
+//! [`Command`], and reporting each trial's [`TrialOutcome`].
+//!
+//! A trial: attend (wait for a fresh frame) -> fixate the target (gaze
+//! controller, search pattern if unseen) -> open loop (eq. 3 posture,
+//! minimum-jerk) -> closed loop (eqs. 9-10) once the hand is in the central
+//! square of both images or the ballistic motion ends with the hand
+//! visible -> success (|x| < tol), or failure (error grew too much, timeout,
+//! hand not visible after the ballistic motion) -> fixate the hand -> done.
+//! Training, with no separate babbling phase: the inverse and initialization
+//! maps on every pair of consecutive frames with the hand visible during
+//! the open and closed loops; whenever the hand is fixated the forward map
+//! `fwd(q_arm) -> q_head` and the reachable map `(q_head, 1)`; after a
+//! failed reach also `(target q_head, 0)`.
+
+use autoreach_learn::{Learner, OnlineRegressor};
+use autoreach_robot::{BodyInfo, Command, Observation, StereoPoint};
+use nalgebra::{Vector3, Vector4};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::closed_loop::{ClosedLoopController, InitMap, InverseMap, Source};
+use crate::config::AgentConfig;
+use crate::error::{BehaviorError, Result};
+use crate::gaze::{GazeController, Sight};
+use crate::open_loop::{alpha, InversionStatus, Inverter, MinJerk, Synergies};
+use crate::reachable::ReachableMap;
+
+/// Tracking gain of the ballistic motion around its minimum-jerk reference (1/s).
+const TRACK_GAIN: f64 = 10.0;
+
+/// Where the agent is within a trial (section 5.4).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub enum Phase {
+    /// Waiting for the first frame newer than `after_seq` (the attention
+    /// system offers a new object).
+    Attend {
+        /// Frame sequence number at which the previous trial ended.
+        after_seq: Option<u64>,
+    },
+    /// Gazing at (or searching for) the target.
+    FixateTarget {
+        /// Start time (s).
+        since: f64,
+    },
+    /// Ballistic motion to the eq. 3 posture.
+    OpenLoop {
+        /// The minimum-jerk reference.
+        trajectory: MinJerk,
+    },
+    /// Visual servoing with eqs. 9-10.
+    ClosedLoop {
+        /// Start time (s).
+        since: f64,
+        /// |x| when the closed loop started (px).
+        start_error: f64,
+    },
+    /// Gazing at (or searching for) the hand after the reach.
+    FixateHand {
+        /// Start time (s).
+        since: f64,
+    },
+}
+
+/// How a trial ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Ending {
+    /// |x| under the success tolerance.
+    Reached,
+    /// The closed loop's error grew beyond the growth factor, or the hand
+    /// left the images.
+    ErrorGrew,
+    /// The closed loop did not zero the error in time.
+    Timeout,
+    /// The ballistic motion ended with the hand not visible.
+    HandNotVisible,
+    /// The target was not fixated in time.
+    TargetNotFound,
+    /// The reachable-space map rated the target unreachable (option).
+    Skipped,
+}
+
+impl Ending {
+    /// Lower-case name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Ending::Reached => "reached",
+            Ending::ErrorGrew => "error_grew",
+            Ending::Timeout => "timeout",
+            Ending::HandNotVisible => "hand_not_visible",
+            Ending::TargetNotFound => "target_not_found",
+            Ending::Skipped => "skipped",
+        }
+    }
+}
+
+/// Samples and receptive fields of one map.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+pub struct MapStats {
+    /// Samples learned.
+    pub samples: u64,
+    /// Receptive fields.
+    pub receptive_fields: usize,
+}
+
+/// The four maps' sizes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+pub struct AllMapStats {
+    /// Arm-head forward map.
+    pub forward: MapStats,
+    /// Visuo-arm inverse map.
+    pub inverse: MapStats,
+    /// Initialization map.
+    pub init: MapStats,
+    /// Reachable-space map.
+    pub reachable: MapStats,
+}
+
+/// What happened in one trial.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrialOutcome {
+    /// Trial number, from 0.
+    pub index: u64,
+    /// Whether the hand reached the target (|x| < tol).
+    pub success: bool,
+    /// How it ended.
+    pub ending: Ending,
+    /// The target's head configuration after fixation (encoder rad).
+    pub target_q_head: Option<Vector3<f64>>,
+    /// Trial duration on the body clock (s).
+    pub duration: f64,
+    /// |x| of the hand (px) when the open loop handed over (central square
+    /// entered or motion over); `None` if the hand was not visible.
+    pub ballistic_error_px: Option<f64>,
+    /// The eq. 3 posture the ballistic motion aimed at.
+    pub ballistic_target: Option<Vector4<f64>>,
+    /// alpha(N) used (eq. 6).
+    pub alpha: f64,
+    /// How the inversion ended, if it ran.
+    pub inversion: Option<InversionStatus>,
+    /// The hand was fixated at the end (a forward-map sample was taken).
+    pub hand_fixated: bool,
+    /// Forward-map prediction error before its update (mean absolute over
+    /// the 3 head joints, deg; Fig. 6); `None` if no sample or null output.
+    pub fwd_error_before_update_deg: Option<f64>,
+    /// Closed-loop ticks driven by each source: inverse map, init map, ones.
+    pub closed_loop_ticks: [u64; 3],
+    /// Map sizes after the trial.
+    pub maps: AllMapStats,
+}
+
+/// Bounds of the body in the agent's own serialisable form.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+struct Limits {
+    dt: f64,
+    arm_lo: Vector4<f64>,
+    arm_hi: Vector4<f64>,
+    arm_vmax: Vector4<f64>,
+    head_vmax: Vector3<f64>,
+}
+
+/// The state of the frame before the current one.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+struct FrameMemo {
+    seq: u64,
+    q_arm: Vector4<f64>,
+    q_head: Vector3<f64>,
+    hand: Option<Vector3<f64>>,
+    moving: bool,
+}
+
+/// The trial in progress.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+struct Trial {
+    start: f64,
+    target_q_head: Option<Vector3<f64>>,
+    ballistic_error_px: Option<f64>,
+    ballistic_target: Option<Vector4<f64>>,
+    alpha: f64,
+    inversion: Option<InversionStatus>,
+    ending: Option<Ending>,
+    closed_loop_ticks: [u64; 3],
+}
+
+impl Trial {
+    fn new(start: f64) -> Self {
+        Self {
+            start,
+            target_q_head: None,
+            ballistic_error_px: None,
+            ballistic_target: None,
+            alpha: 1.0,
+            inversion: None,
+            ending: None,
+            closed_loop_ticks: [0; 3],
+        }
+    }
+}
+
+/// The reaching agent of section 5: controllers, the four maps, the
+/// exploration state machine. Deterministic: the same seed and the same
+/// observations give the same commands. `Clone` and serde-serialisable
+/// whole (checkpoints).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Agent {
+    config: AgentConfig,
+    limits: Limits,
+    gaze: GazeController,
+    synergies: Synergies,
+    inverter: Inverter,
+    closed: ClosedLoopController,
+    forward: Learner,
+    inverse: InverseMap,
+    init: InitMap,
+    reachable: ReachableMap,
+    rng: ChaCha8Rng,
+    phase: Phase,
+    trial: Trial,
+    trials_done: u64,
+    last_frame: Option<FrameMemo>,
+    last_seq: Option<u64>,
+    hand: Sight,
+    target: Sight,
+    outcome: Option<TrialOutcome>,
+    ticks: u64,
+}
+
+/// Serde helpers for [`Sight`] (not serialisable itself: it lives in gaze).
+mod sight_serde {
+    use super::Sight;
+    use nalgebra::{Vector2, Vector3};
+    use serde::{Deserialize, Serialize};
+
+    #[derive(Serialize, Deserialize)]
+    enum S {
+        Stereo(Vector3<f64>),
+        Mono(Vector2<f64>),
+        Lost,
+    }
+
+    impl Serialize for Sight {
+        fn serialize<Se: serde::Serializer>(&self, s: Se) -> Result<Se::Ok, Se::Error> {
+            match *self {
+                Sight::Stereo(x) => S::Stereo(x),
+                Sight::Mono(x) => S::Mono(x),
+                Sight::Lost => S::Lost,
+            }
+            .serialize(s)
+        }
+    }
+
+    impl<'de> Deserialize<'de> for Sight {
+        fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+            Ok(match S::deserialize(d)? {
+                S::Stereo(x) => Sight::Stereo(x),
+                S::Mono(x) => Sight::Mono(x),
+                S::Lost => Sight::Lost,
+            })
+        }
+    }
+}
+
+impl Agent {
+    /// A newborn agent: empty maps, the synergies as its only knowledge,
+    /// exploration noise from `ChaCha8Rng::seed_from_u64(seed)`.
+    pub fn new(config: AgentConfig, body: &BodyInfo, seed: u64) -> Result<Self> {
+        config.validate()?;
+        if !(body.control_dt > 0.0 && body.control_dt.is_finite()) {
+            return Err(BehaviorError::Body(format!(
+                "control_dt must be in (0, inf), got {}",
+                body.control_dt
+            )));
+        }
+        let limits = Limits {
+            dt: body.control_dt,
+            arm_lo: Vector4::from_fn(|i, _| body.arm_ranges[i].min()),
+            arm_hi: Vector4::from_fn(|i, _| body.arm_ranges[i].max()),
+            arm_vmax: body.arm_max_velocity,
+            head_vmax: body.head_max_velocity,
+        };
+        let m = &config.maps;
+        let forward = Learner::new(m.forward.learner, m.forward.params()).map_err(|source| {
+            BehaviorError::Learner {
+                map: "forward",
+                source,
+            }
+        })?;
+        Ok(Self {
+            gaze: GazeController::new(&config.gaze),
+            synergies: Synergies::new(&config.open_loop),
+            inverter: Inverter::new(&config.open_loop),
+            closed: ClosedLoopController::new(&config.closed_loop),
+            forward,
+            inverse: InverseMap::new(&m.inverse)?,
+            init: InitMap::new(&m.init, config.closed_loop.fallback_rad_per_px)?,
+            reachable: ReachableMap::new(&m.reachable)?,
+            rng: ChaCha8Rng::seed_from_u64(seed),
+            phase: Phase::Attend { after_seq: None },
+            trial: Trial::new(0.0),
+            trials_done: 0,
+            last_frame: None,
+            last_seq: None,
+            hand: Sight::Lost,
+            target: Sight::Lost,
+            outcome: None,
+            ticks: 0,
+            limits,
+            config,
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &AgentConfig {
+        &self.config
+    }
+
+    /// The current phase.
+    pub fn phase(&self) -> Phase {
+        self.phase
+    }
+
+    /// Trials finished so far.
+    pub fn trials_done(&self) -> u64 {
+        self.trials_done
+    }
+
+    /// Control ticks stepped so far.
+    pub fn ticks(&self) -> u64 {
+        self.ticks
+    }
+
+    /// The outcome of the trial that just ended, once.
+    pub fn take_outcome(&mut self) -> Option<TrialOutcome> {
+        self.outcome.take()
+    }
+
+    /// The arm-head forward map `q_head = fwd(q_arm)`.
+    pub fn forward_map(&self) -> &Learner {
+        &self.forward
+    }
+
+    /// The visuo-arm inverse map.
+    pub fn inverse_map(&self) -> &InverseMap {
+        &self.inverse
+    }
+
+    /// The initialization map.
+    pub fn init_map(&self) -> &InitMap {
+        &self.init
+    }
+
+    /// The reachable-space map.
+    pub fn reachable_map(&self) -> &ReachableMap {
+        &self.reachable
+    }
+
+    /// Mutable access to the agent's learners, e.g. to freeze or replace
+    /// them in a probe.
+    pub fn maps_mut(
+        &mut self,
+    ) -> (
+        &mut Learner,
+        &mut InverseMap,
+        &mut InitMap,
+        &mut ReachableMap,
+    ) {
+        (
+            &mut self.forward,
+            &mut self.inverse,
+            &mut self.init,
+            &mut self.reachable,
+        )
+    }
+
+    /// Samples and receptive fields of every map.
+    pub fn map_stats(&self) -> AllMapStats {
+        let s = |m: &Learner| MapStats {
+            samples: m.n_updates(),
+            receptive_fields: m.n_receptive_fields(),
+        };
+        AllMapStats {
+            forward: s(&self.forward),
+            inverse: s(&self.inverse.model),
+            init: s(&self.init.model),
+            reachable: s(&self.reachable.model),
+        }
+    }
+
+    /// alpha(N) of eq. 6 for the forward map's current sample count.
+    pub fn alpha(&self) -> f64 {
+        let o = &self.config.open_loop;
+        alpha(self.forward.n_updates() as f64, o.alpha_a, o.alpha_b)
+    }
+
+    /// The eq. 3 posture for head target `q_head` from arm posture `q_c`:
+    /// `alpha q~S + (1 - alpha) q^N`, clamped to the joint box; draws the
+    /// synergy noise from the agent's RNG. Returns the posture, alpha and
+    /// the inversion status (None: no map yet or null output, q~S alone).
+    pub fn open_loop_posture(
+        &mut self,
+        q_head: &Vector3<f64>,
+        q_c: &Vector4<f64>,
+    ) -> (Vector4<f64>, f64, Option<InversionStatus>) {
+        let qs = self.synergies.sample(q_head, &mut self.rng);
+        let (lo, hi) = (self.limits.arm_lo, self.limits.arm_hi);
+        let (q, a, status) = if self.forward.n_updates() == 0 {
+            (qs, 1.0, None)
+        } else {
+            match self.inverter.invert(&self.forward, q_head, q_c, &lo, &hi) {
+                Some(inv) => {
+                    let a = self.alpha();
+                    (qs * a + inv.q * (1.0 - a), a, Some(inv.status))
+                }
+                None => (qs, 1.0, None),
+            }
+        };
+        (Vector4::from_fn(|i, _| q[i].clamp(lo[i], hi[i])), a, status)
+    }
+
+    /// One control tick: observation in, joint velocities out. Never fails:
+    /// learner errors (non-finite samples) skip the sample.
+    pub fn step(&mut self, obs: &Observation) -> Command {
+        self.ticks += 1;
+        let t = obs.time;
+        let new_frame = match (&obs.vision, self.last_seq) {
+            (Some(f), Some(s)) => f.seq != s,
+            (Some(_), None) => true,
+            _ => false,
+        };
+        if new_frame {
+            self.last_seq = obs.vision.map(|f| f.seq);
+            if let Some(f) = obs.vision {
+                self.hand = Sight::of(&f.hand);
+                self.target = Sight::of(&f.target);
+                self.learn_from_frame(f.seq, obs, &f.hand);
+            }
+        }
+        let seq = obs.vision.map(|f| f.seq);
+        let mut cmd = Command::default();
+        match self.phase {
+            Phase::Attend { after_seq } => {
+                let fresh = match (seq, after_seq) {
+                    (Some(s), Some(a)) => s > a,
+                    (Some(_), None) => true,
+                    _ => false,
+                };
+                if fresh {
+                    self.trial = Trial::new(t);
+                    self.gaze.reset();
+                    self.phase = Phase::FixateTarget { since: t };
+                    return self.step_fixate_target(obs, t, t, true);
+                }
+            }
+            Phase::FixateTarget { since } => {
+                return self.step_fixate_target(obs, t, since, new_frame)
+            }
+            Phase::OpenLoop { trajectory } => {
+                let (q_ref, v_ref) = trajectory.at(t + self.limits.dt);
+                cmd.qdot_arm = v_ref + (q_ref - obs.q_arm) * TRACK_GAIN;
+                let in_square = self.hand_in_central_square(obs);
+                let over = trajectory.finished(t);
+                if (new_frame && in_square) || over {
+                    match self.hand {
+                        Sight::Stereo(x) => {
+                            self.trial.ballistic_error_px = Some(x.norm());
+                            self.phase = Phase::ClosedLoop {
+                                since: t,
+                                start_error: x.norm(),
+                            };
+                            return self.step_closed_loop(obs, t, t, x.norm(), false);
+                        }
+                        _ if over => {
+                            self.fail(Ending::HandNotVisible, t);
+                            return Command::default();
+                        }
+                        _ => {}
+                    }
+                }
+            }
+            Phase::ClosedLoop { since, start_error } => {
+                return self.step_closed_loop(obs, t, since, start_error, new_frame)
+            }
+            Phase::FixateHand { since } => return self.step_fixate_hand(obs, t, since, new_frame),
+        }
+        self.clamp(cmd)
+    }
+
+    fn clamp(&self, mut c: Command) -> Command {
+        for i in 0..4 {
+            let v = self.limits.arm_vmax[i];
+            c.qdot_arm[i] = c.qdot_arm[i].clamp(-v, v);
+        }
+        for i in 0..3 {
+            let v = self.limits.head_vmax[i];
+            c.qdot_head[i] = c.qdot_head[i].clamp(-v, v);
+        }
+        c
+    }
+
+    /// The hand inside the central square of both images.
+    fn hand_in_central_square(&self, obs: &Observation) -> bool {
+        let h = self.config.closed_loop.central_half_width_px;
+        let inside =
+            |p: &Option<nalgebra::Vector2<f64>>| p.is_some_and(|p| p.x.abs() < h && p.y.abs() < h);
+        obs.vision
+            .is_some_and(|f| inside(&f.hand.left) && inside(&f.hand.right))
+    }
+
+    fn gaze_at(&mut self, sight: Sight, q_head: &Vector3<f64>) -> Vector3<f64> {
+        match self.gaze.velocity_for(&sight) {
+            Some(v) => v,
+            None => self.gaze.search_velocity(q_head),
+        }
+    }
+
+    fn step_fixate_target(
+        &mut self,
+        obs: &Observation,
+        t: f64,
+        since: f64,
+        new_frame: bool,
+    ) -> Command {
+        let sight = self.target;
+        if new_frame && self.gaze.fixated(&sight) {
+            let q_head = obs.q_head;
+            self.trial.target_q_head = Some(q_head);
+            let r = &self.config.reachable;
+            if r.skip_unreachable && self.reachable.model.n_updates() >= r.min_samples {
+                if let Some(p) = self.reachable.probability(&q_head) {
+                    if p < r.threshold {
+                        self.finish(Ending::Skipped, t, None);
+                        return Command::default();
+                    }
+                }
+            }
+            let (q1, a, status) = self.open_loop_posture(&q_head, &obs.q_arm);
+            self.trial.alpha = a;
+            self.trial.inversion = status;
+            self.trial.ballistic_target = Some(q1);
+            let o = &self.config.open_loop;
+            self.phase = Phase::OpenLoop {
+                trajectory: MinJerk::new(
+                    obs.q_arm,
+                    q1,
+                    t,
+                    o.peak_speed_deg_s.to_radians(),
+                    o.min_duration_s,
+                ),
+            };
+            return Command::default();
+        }
+        if t - since > self.config.gaze.timeout_s {
+            self.finish(Ending::TargetNotFound, t, None);
+            return Command::default();
+        }
+        let v = self.gaze_at(sight, &obs.q_head);
+        self.clamp(Command {
+            qdot_arm: Vector4::zeros(),
+            qdot_head: v,
+        })
+    }
+
+    fn step_closed_loop(
+        &mut self,
+        obs: &Observation,
+        t: f64,
+        since: f64,
+        start_error: f64,
+        new_frame: bool,
+    ) -> Command {
+        let c = &self.config.closed_loop;
+        let Sight::Stereo(x) = self.hand else {
+            // the hand left the images: the error has grown too much
+            self.fail(Ending::ErrorGrew, t);
+            return Command::default();
+        };
+        let err = x.norm();
+        if new_frame || t == since {
+            if err < c.success_tol_px {
+                self.trial.ending = Some(Ending::Reached);
+                self.phase = Phase::FixateHand { since: t };
+                self.gaze.reset();
+                return Command::default();
+            }
+            if err > c.growth_factor * start_error.max(c.min_abort_px) {
+                self.fail(Ending::ErrorGrew, t);
+                return Command::default();
+            }
+        }
+        if t - since > c.timeout_s {
+            self.fail(Ending::Timeout, t);
+            return Command::default();
+        }
+        let (v, source) =
+            self.closed
+                .command(&self.inverse, &self.init, &obs.q_arm, &obs.q_head, &x);
+        let k = match source {
+            Source::Inverse => 0,
+            Source::Init => 1,
+            Source::Ones => 2,
+        };
+        self.trial.closed_loop_ticks[k] += 1;
+        self.clamp(Command {
+            qdot_arm: v,
+            qdot_head: Vector3::zeros(),
+        })
+    }
+
+    /// A failed reach: stop the arm and gaze at the hand.
+    fn fail(&mut self, ending: Ending, t: f64) {
+        self.trial.ending = Some(ending);
+        self.gaze.reset();
+        self.phase = Phase::FixateHand { since: t };
+    }
+
+    fn step_fixate_hand(
+        &mut self,
+        obs: &Observation,
+        t: f64,
+        since: f64,
+        new_frame: bool,
+    ) -> Command {
+        let sight = self.hand;
+        if new_frame && self.gaze.fixated(&sight) {
+            // Hand fixated: the forward map and the reachable map learn.
+            let err = match self
+                .forward
+                .update(obs.q_arm.as_slice(), obs.q_head.as_slice())
+            {
+                Ok(Some(p)) => Some(
+                    p.iter()
+                        .zip(obs.q_head.iter())
+                        .map(|(a, b)| (a - b).abs())
+                        .sum::<f64>()
+                        .to_degrees()
+                        / 3.0,
+                ),
+                _ => None,
+            };
+            let _ = self.reachable.train(&obs.q_head, true);
+            let ending = self.trial.ending.unwrap_or(Ending::Timeout);
+            self.finish(ending, t, Some(err));
+            return Command::default();
+        }
+        if t - since > self.config.gaze.timeout_s {
+            let ending = self.trial.ending.unwrap_or(Ending::Timeout);
+            self.finish(ending, t, None);
+            return Command::default();
+        }
+        let v = self.gaze_at(sight, &obs.q_head);
+        self.clamp(Command {
+            qdot_arm: Vector4::zeros(),
+            qdot_head: v,
+        })
+    }
+
+    /// Ends the trial; `fwd` is Some when the hand was fixated (with the
+    /// forward map's prior error, if it had a prediction).
+    fn finish(&mut self, ending: Ending, t: f64, fwd: Option<Option<f64>>) {
+        let success = ending == Ending::Reached;
+        if !success && ending != Ending::Skipped && ending != Ending::TargetNotFound {
+            if let Some(q) = self.trial.target_q_head {
+                let _ = self.reachable.train(&q, false);
+            }
+        }
+        let tr = &self.trial;
+        self.outcome = Some(TrialOutcome {
+            index: self.trials_done,
+            success,
+            ending,
+            target_q_head: tr.target_q_head,
+            duration: t - tr.start,
+            ballistic_error_px: tr.ballistic_error_px,
+            ballistic_target: tr.ballistic_target,
+            alpha: tr.alpha,
+            inversion: tr.inversion,
+            hand_fixated: fwd.is_some(),
+            fwd_error_before_update_deg: fwd.flatten(),
+            closed_loop_ticks: tr.closed_loop_ticks,
+            maps: self.map_stats(),
+        });
+        self.trials_done += 1;
+        self.phase = Phase::Attend {
+            after_seq: self.last_seq,
+        };
+    }
+
+    /// Training on a pair of frames (section 5.3): inverse map and
+    /// initialization map, while the arm moves under the open or closed loop
+    /// with the head still and the hand seen in both frames. The pair is
+    /// (anchor, current frame): the anchor is the previous frame, held back
+    /// while the arm has moved less than `min_pair_dq_deg` since it (and
+    /// for at most `max_pair_frames`), so that slow closed-loop motion is
+    /// not learned from displacements buried in pixel noise (which would
+    /// attenuate the learned gains, slowing the next reaches further).
+    fn learn_from_frame(&mut self, seq: u64, obs: &Observation, hand: &StereoPoint) {
+        let moving = matches!(
+            self.phase,
+            Phase::OpenLoop { .. } | Phase::ClosedLoop { .. }
+        );
+        let x = hand.visual_state();
+        let c = &self.config.closed_loop;
+        let current = FrameMemo {
+            seq,
+            q_arm: obs.q_arm,
+            q_head: obs.q_head,
+            hand: x,
+            moving,
+        };
+        let Some(anchor) = self.last_frame else {
+            self.last_frame = Some(current);
+            return;
+        };
+        let usable = moving
+            && anchor.moving
+            && x.is_some()
+            && anchor.hand.is_some()
+            && seq > anchor.seq
+            && (obs.q_head - anchor.q_head).amax() <= c.head_still_deg.to_radians();
+        if !usable {
+            self.last_frame = Some(current);
+            return;
+        }
+        let dq = obs.q_arm - anchor.q_arm;
+        let frames = seq - anchor.seq;
+        if dq.amax() < c.min_pair_dq_deg.to_radians() && frames < c.max_pair_frames {
+            // keep the anchor: the pair is still too short
+            return;
+        }
+        if let (Some(x), Some(xp)) = (x, anchor.hand) {
+            let dx = x - xp;
+            let _ = self.inverse.train(&anchor.q_arm, &anchor.q_head, &dx, &dq);
+            if dx.norm() > c.broyden_min_dx_px {
+                let _ = self.init.train(&anchor.q_arm, &dx, &dq);
+            }
+        }
+        self.last_frame = Some(current);
+    }
+}

@@ -1,0 +1,245 @@
+//! Closed-loop controller (paper section 5.3): the visuo-arm inverse map
+//! `dq_arm = f(q, dx)` (eq. 7), the control law `qdot_arm = K f(q, -x)`
+//! (eq. 9), and its fall-backs: the initialization map `J_init(q_arm)` with
+//! its Broyden-style update (eq. 10 and the four steps at the end of 5.3),
+//! then the constant all-ones matrix.
+
+use autoreach_learn::{Learner, OnlineRegressor};
+use nalgebra::{Matrix4x3, Vector3, Vector4};
+use serde::{Deserialize, Serialize};
+
+use crate::config::{ClosedLoopConfig, MapConfig};
+use crate::error::{BehaviorError, Result};
+
+/// Which model produced a closed-loop command.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Source {
+    /// The visuo-arm inverse map (eq. 9).
+    Inverse,
+    /// The initialization map (eq. 10).
+    Init,
+    /// The constant all-ones matrix (eq. 10 with the map null).
+    Ones,
+}
+
+/// The visuo-arm inverse map `f(q, dx) -> dq_arm` (eq. 7): input
+/// `[q_arm (4), q_head (3), dx (3)]` (rad, rad, px), output `dq_arm` (rad).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct InverseMap {
+    /// The learner (10 -> 4).
+    pub model: Learner,
+}
+
+fn input(q_arm: &Vector4<f64>, q_head: &Vector3<f64>, dx: &Vector3<f64>) -> [f64; 10] {
+    [
+        q_arm[0], q_arm[1], q_arm[2], q_arm[3], q_head[0], q_head[1], q_head[2], dx[0], dx[1],
+        dx[2],
+    ]
+}
+
+fn to4(v: &[f64]) -> Option<Vector4<f64>> {
+    (v.len() == 4 && v.iter().all(|x| x.is_finite())).then(|| Vector4::from_column_slice(v))
+}
+
+impl InverseMap {
+    /// An empty map.
+    pub fn new(c: &MapConfig) -> Result<Self> {
+        Ok(Self {
+            model: Learner::new(c.learner, c.params()).map_err(|source| {
+                BehaviorError::Learner {
+                    map: "inverse",
+                    source,
+                }
+            })?,
+        })
+    }
+
+    /// Learns one pair of frames: configuration at the earlier frame, the
+    /// hand's displacement dx and the arm's displacement dq between them.
+    pub fn train(
+        &mut self,
+        q_arm: &Vector4<f64>,
+        q_head: &Vector3<f64>,
+        dx: &Vector3<f64>,
+        dq: &Vector4<f64>,
+    ) -> Result<()> {
+        self.model
+            .update(&input(q_arm, q_head, dx), dq.as_slice())
+            .map(|_| ())
+            .map_err(|source| BehaviorError::Learner {
+                map: "inverse",
+                source,
+            })
+    }
+
+    /// `f(q, dx)`, `None` for the null output.
+    pub fn query(
+        &self,
+        q_arm: &Vector4<f64>,
+        q_head: &Vector3<f64>,
+        dx: &Vector3<f64>,
+    ) -> Option<Vector4<f64>> {
+        match self.model.predict(&input(q_arm, q_head, dx)) {
+            Ok(Some(y)) => to4(&y),
+            _ => None,
+        }
+    }
+}
+
+/// The initialization map `q_arm -> J_init` (4x3, rad/px, stored row-major
+/// as 12 outputs), with the Broyden-style incremental least-squares update
+/// `J <- J + (dq - J dx) dx^T / (dx^T dx)` (section 5.3, steps 1-4).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct InitMap {
+    /// The learner (4 -> 12).
+    pub model: Learner,
+    /// Entries of the all-ones fall-back (rad/px).
+    pub ones: f64,
+}
+
+impl InitMap {
+    /// An empty map with fall-back entries `ones`.
+    pub fn new(c: &MapConfig, ones: f64) -> Result<Self> {
+        Ok(Self {
+            model: Learner::new(c.learner, c.params()).map_err(|source| {
+                BehaviorError::Learner {
+                    map: "init",
+                    source,
+                }
+            })?,
+            ones,
+        })
+    }
+
+    /// `J_init(q_arm)`, `None` when the map is null.
+    pub fn query(&self, q_arm: &Vector4<f64>) -> Option<Matrix4x3<f64>> {
+        match self.model.predict(q_arm.as_slice()) {
+            Ok(Some(y)) if y.len() == 12 && y.iter().all(|v| v.is_finite()) => {
+                Some(Matrix4x3::from_row_slice(&y))
+            }
+            _ => None,
+        }
+    }
+
+    /// `J_init(q_arm)` or the all-ones matrix, with its source.
+    pub fn matrix(&self, q_arm: &Vector4<f64>) -> (Matrix4x3<f64>, Source) {
+        match self.query(q_arm) {
+            Some(j) => (j, Source::Init),
+            None => (Matrix4x3::from_element(self.ones), Source::Ones),
+        }
+    }
+
+    /// Steps 1-4: retrieve J at q_arm, apply the Broyden step with the
+    /// sample (dx, dq), train the map with the updated J.
+    pub fn train(
+        &mut self,
+        q_arm: &Vector4<f64>,
+        dx: &Vector3<f64>,
+        dq: &Vector4<f64>,
+    ) -> Result<()> {
+        let n2 = dx.norm_squared();
+        if n2 <= 0.0 {
+            return Ok(());
+        }
+        let (j, _) = self.matrix(q_arm);
+        let j = j + (dq - j * dx) * dx.transpose() / n2;
+        let mut y = [0.0; 12];
+        for r in 0..4 {
+            for c in 0..3 {
+                y[r * 3 + c] = j[(r, c)];
+            }
+        }
+        self.model
+            .update(q_arm.as_slice(), &y)
+            .map(|_| ())
+            .map_err(|source| BehaviorError::Learner {
+                map: "init",
+                source,
+            })
+    }
+}
+
+/// The control law of eqs. 9-10 with its gain and speed limit.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ClosedLoopController {
+    /// K (scalar times identity, 1/s).
+    pub gain: f64,
+    /// Joint speed cap (rad/s): the command is scaled down as a whole.
+    pub max_speed: f64,
+    /// Query the inverse map as f(q, -x) - f(q, 0).
+    pub subtract_zero: bool,
+}
+
+impl ClosedLoopController {
+    /// From the configuration.
+    pub fn new(c: &ClosedLoopConfig) -> Self {
+        Self {
+            gain: c.gain,
+            max_speed: c.max_speed_deg_s.to_radians(),
+            subtract_zero: c.subtract_zero_displacement,
+        }
+    }
+
+    /// `qdot_arm = K f(q, -x)` (eq. 9), or `K J_init(q_arm) (-x)` when the
+    /// inverse map is null (eq. 10), or the all-ones matrix when both are.
+    /// Every step queries both maps, as the paper's summary says.
+    pub fn command(
+        &self,
+        inverse: &InverseMap,
+        init: &InitMap,
+        q_arm: &Vector4<f64>,
+        q_head: &Vector3<f64>,
+        x: &Vector3<f64>,
+    ) -> (Vector4<f64>, Source) {
+        let (j, init_source) = init.matrix(q_arm);
+        let dq = match inverse.query(q_arm, q_head, &(-x)) {
+            Some(dq) if self.subtract_zero => match inverse.query(q_arm, q_head, &Vector3::zeros())
+            {
+                Some(d0) => (dq - d0, Source::Inverse),
+                None => (dq, Source::Inverse),
+            },
+            Some(dq) => (dq, Source::Inverse),
+            None => (j * (-x), init_source),
+        };
+        let mut v = dq.0 * self.gain;
+        let m = v.amax();
+        if m > self.max_speed {
+            v *= self.max_speed / m;
+        }
+        (v, dq.1)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::MapsConfig;
+
+    #[test]
+    fn broyden_update_learns_a_constant_jacobian() {
+        // A true inverse Jacobian; the map starts from the all-ones matrix
+        // and, fed exact samples at one posture, must approach it on the
+        // span of the samples (here all of R^3). The learner averages its
+        // targets (forgetting factor near 1), so the approach is slow, like
+        // a 1/n step: ask for a fifth of the initial error after 2000 steps.
+        let truth = Matrix4x3::new(
+            0.004, -0.001, 0.0, 0.0, 0.003, 0.001, -0.002, 0.0, 0.004, 0.001, 0.001, -0.003,
+        );
+        let mut m = InitMap::new(&MapsConfig::default().init, 1.0 / 257.34).expect("map");
+        let q = Vector4::new(-0.8, 0.7, 0.4, 1.4);
+        let dirs = [
+            Vector3::new(5.0, 0.0, 0.0),
+            Vector3::new(0.0, 5.0, 0.0),
+            Vector3::new(0.0, 0.0, 5.0),
+            Vector3::new(3.0, -3.0, 2.0),
+        ];
+        let start = (Matrix4x3::from_element(1.0 / 257.34) - truth).amax();
+        for k in 0..2000 {
+            let dx = dirs[k % 4];
+            m.train(&q, &dx, &(truth * dx)).expect("train");
+        }
+        let (j, src) = m.matrix(&q);
+        assert_eq!(src, Source::Init);
+        assert!((j - truth).amax() < 0.2 * start, "{j}");
+    }
+}

@@ -1,0 +1,590 @@
+//! [`AgentConfig`]: every choice of the behaviour as a parameter, the paper's
+//! value as default (section 5), loadable from TOML with validation.
+//!
+//! Units at this edge follow DESIGN.md section 2: degrees and degrees per
+//! second in the file, pixels for image quantities, seconds for times;
+//! radians inside the agent.
+
+use autoreach_learn::{LearnerKind, Params};
+use serde::{Deserialize, Serialize};
+
+use crate::error::{BehaviorError, Result};
+
+/// Gaze controller (section 5.1, eq. 1): `qdot_head = -G x`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct GazeConfig {
+    /// Closed-loop bandwidth of each head axis (1/s) for [x0, x1, x2]; the
+    /// gain per pixel is `bandwidth / focal_px`. Default 4/s: a 0.25 s time
+    /// constant, well inside the stability limit set by the 15 Hz frames.
+    pub bandwidth: [f64; 3],
+    /// Focal length (px) used to turn the bandwidth into rad/s per px; the
+    /// iCub cameras' 257 px. Only the order of magnitude matters.
+    pub focal_px: f64,
+    /// Sign of the diagonal of `-G` per [vergence, yaw, pitch]: the motor
+    /// direction that reduces [x0, x1, x2] for the James encoding (nearer
+    /// target -> positive disparity -> vergence up; target right -> yaw up;
+    /// target below -> pitch down). Default [1, 1, -1].
+    pub sign: [f64; 3],
+    /// Fixation test: |x| below this (px) on consecutive frames. Default 2 (about twice the noise of |x| at 0.5 px per detection).
+    pub fixation_tol_px: f64,
+    /// Consecutive frames under the tolerance to call it fixated. Default 2.
+    pub fixation_frames: u32,
+    /// Give up fixating after this long (s). Default 6.
+    pub timeout_s: f64,
+    /// Search pattern: neck (yaw, pitch) way-points in encoder degrees,
+    /// visited in turn while the object is not seen (section 5.1).
+    pub search_points_deg: Vec<[f64; 2]>,
+    /// Search speed (deg/s). Default 40.
+    pub search_speed_deg_s: f64,
+    /// Vergence the search returns to (encoder deg). Default 0.
+    pub search_vergence_deg: f64,
+}
+
+impl Default for GazeConfig {
+    fn default() -> Self {
+        Self {
+            bandwidth: [4.0, 4.0, 4.0],
+            focal_px: 257.34,
+            sign: [1.0, 1.0, -1.0],
+            fixation_tol_px: 2.0,
+            fixation_frames: 2,
+            timeout_s: 6.0,
+            search_points_deg: vec![
+                [40.0, 0.0],
+                [20.0, -15.0],
+                [60.0, -15.0],
+                [60.0, 15.0],
+                [20.0, 15.0],
+                [40.0, -25.0],
+                [40.0, 25.0],
+                [75.0, 0.0],
+                [5.0, 0.0],
+            ],
+            search_speed_deg_s: 40.0,
+            search_vergence_deg: 0.0,
+        }
+    }
+}
+
+/// One motor synergy: an arm posture and the head configuration it serves.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Synergy {
+    /// Head configuration (encoder deg) the nearest-neighbour look-up keys on.
+    pub head_deg: [f64; 3],
+    /// Arm posture `q_arm^S` (encoder deg).
+    pub arm_deg: [f64; 4],
+}
+
+/// Open-loop controller (section 5.2, eqs. 3-6).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct OpenLoopConfig {
+    /// The four motor synergies, the only a-priori knowledge. Defaults: the
+    /// ground-truth postures of the default body for the centres of the four
+    /// quadrants of the reaching box (yaw 30 / 50, pitch -10 / 10 deg),
+    /// rounded to degrees (`examples/choose_synergies.rs`).
+    pub synergies: Vec<Synergy>,
+    /// Standard deviation of the white Gaussian noise added to `q_arm^S`
+    /// (deg per joint). Default 3.
+    pub noise_deg: f64,
+    /// `a` of eq. 6. Default 0.5.
+    pub alpha_a: f64,
+    /// `b` of eq. 6. Default 8.
+    pub alpha_b: f64,
+    /// `eps` of eq. 5 (rad). Default 1e-4.
+    pub eps: f64,
+    /// ALM outer iterations of the inversion. Default 10.
+    pub max_outer_iterations: usize,
+    /// PANOC iterations per ALM step (and of the closest-point solve). Default 100.
+    pub max_inner_iterations: usize,
+    /// Damped-least-squares warm-start iterations. Default 30.
+    pub warm_start_iterations: usize,
+    /// Peak joint speed of the minimum-jerk ballistic motion (deg/s). Default 40.
+    pub peak_speed_deg_s: f64,
+    /// Shortest ballistic motion (s). Default 0.6.
+    pub min_duration_s: f64,
+}
+
+impl Default for OpenLoopConfig {
+    fn default() -> Self {
+        let s = |head_deg, arm_deg| Synergy { head_deg, arm_deg };
+        Self {
+            synergies: vec![
+                s([0.0, 30.0, -10.0], [-53.0, 42.0, 40.0, 84.0]),
+                s([0.0, 50.0, -10.0], [-40.0, 68.0, 25.0, 98.0]),
+                s([0.0, 30.0, 10.0], [-78.0, 35.0, 38.0, 71.0]),
+                s([0.0, 50.0, 10.0], [-72.0, 58.0, 28.0, 89.0]),
+            ],
+            noise_deg: 3.0,
+            alpha_a: 0.5,
+            alpha_b: 8.0,
+            eps: 1e-4,
+            max_outer_iterations: 10,
+            max_inner_iterations: 100,
+            warm_start_iterations: 30,
+            peak_speed_deg_s: 40.0,
+            min_duration_s: 0.6,
+        }
+    }
+}
+
+/// Closed-loop controller (section 5.3, eqs. 7-10) and the reach's stop rules
+/// (section 5.4).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ClosedLoopConfig {
+    /// `K` of eq. 9, a scalar times identity (1/s). Default 3: a 0.33 s time
+    /// constant, stable with the 15 Hz frames held between ticks.
+    pub gain: f64,
+    /// Half-width (px) of the central square of both images in which the
+    /// hand starts the closed loop. Default 60.
+    pub central_half_width_px: f64,
+    /// Success when |x| is below this (px) on a frame. Default 3 (the ball
+    /// is 2 cm; about 1 cm at the reaching distance).
+    pub success_tol_px: f64,
+    /// Failure when |x| exceeds this factor times max(|x| at the start,
+    /// `min_abort_px`). Default 2.
+    pub growth_factor: f64,
+    /// Floor of the growth test (px). Default 30.
+    pub min_abort_px: f64,
+    /// Failure when not reached after this long (s). Default 5.
+    pub timeout_s: f64,
+    /// Joint speed limit of the closed loop (deg/s). Default 30.
+    pub max_speed_deg_s: f64,
+    /// Entries of the constant all-ones fallback of eq. 10, rad per px
+    /// (ones times 1/257: one pixel of error asks about one focal-length
+    /// radian of motion per joint, a sane exploratory velocity with `K`).
+    pub fallback_rad_per_px: f64,
+    /// Query the inverse map as `f(q, -x) - f(q, 0)`: the displacement-
+    /// independent part learned from the correlation of position and
+    /// velocity along ballistic trajectories is not a correction. Default true.
+    pub subtract_zero_displacement: bool,
+    /// Training pairs of frames count only while the head moved less than
+    /// this (deg) between them: the map assumes a still head. Default 0.05.
+    pub head_still_deg: f64,
+    /// Broyden steps of the initialization map need |dx| above this (px),
+    /// above the pixel noise. Default 2.
+    pub broyden_min_dx_px: f64,
+    /// A training pair of frames spans at least this much arm motion
+    /// (deg, largest joint) ... Default 1: about 4 mm of hand motion, well
+    /// above the 0.5 px detection noise.
+    pub min_pair_dq_deg: f64,
+    /// ... or this many frames, whichever comes first. Default 8.
+    pub max_pair_frames: u64,
+}
+
+impl Default for ClosedLoopConfig {
+    fn default() -> Self {
+        Self {
+            gain: 3.0,
+            central_half_width_px: 60.0,
+            success_tol_px: 3.0,
+            growth_factor: 2.0,
+            min_abort_px: 30.0,
+            timeout_s: 5.0,
+            max_speed_deg_s: 30.0,
+            fallback_rad_per_px: 1.0 / 257.34,
+            subtract_zero_displacement: true,
+            head_still_deg: 0.05,
+            broyden_min_dx_px: 2.0,
+            min_pair_dq_deg: 1.0,
+            max_pair_frames: 8,
+        }
+    }
+}
+
+/// Reachable-space map use (section 5.5).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ReachableConfig {
+    /// Skip targets the map rates below `threshold` once it has `min_samples`
+    /// (off by default, for comparisons).
+    pub skip_unreachable: bool,
+    /// Probability threshold in [0, 1]. Default 0.5.
+    pub threshold: f64,
+    /// Samples before the map is trusted. Default 200.
+    pub min_samples: u64,
+}
+
+impl Default for ReachableConfig {
+    fn default() -> Self {
+        Self {
+            skip_unreachable: false,
+            threshold: 0.5,
+            min_samples: 200,
+        }
+    }
+}
+
+/// Learner of one map: the method and the parameters that differ from the
+/// method's reference defaults (`Params::rfwr` / `Params::lwpr`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MapConfig {
+    /// Method. Default RFWR, the paper's.
+    #[serde(default)]
+    pub learner: LearnerKind,
+    /// Input scales (user units per normalised unit), one per input.
+    pub norm_in: Vec<f64>,
+    /// Output scales, one per output.
+    pub norm_out: Vec<f64>,
+    /// Initial distance metric diagonal (normalised units), one per input.
+    pub init_d: Vec<f64>,
+    /// New field when no activation exceeds this.
+    pub w_gen: f64,
+    /// Adapt the distance metric.
+    #[serde(default = "yes")]
+    pub update_d: bool,
+    /// Cap on receptive fields (none = unbounded).
+    #[serde(default)]
+    pub max_rfs: Option<usize>,
+}
+
+fn yes() -> bool {
+    true
+}
+
+impl MapConfig {
+    /// The learner parameters: the method's defaults with these fields.
+    pub fn params(&self) -> Params {
+        let n_in = self.norm_in.len();
+        let n_out = self.norm_out.len();
+        Params {
+            norm_in: self.norm_in.clone(),
+            norm_out: self.norm_out.clone(),
+            init_d: self.init_d.clone(),
+            w_gen: self.w_gen,
+            update_d: self.update_d,
+            max_rfs: self.max_rfs,
+            ..self.learner.default_params(n_in, n_out)
+        }
+    }
+}
+
+/// The four maps' learners.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct MapsConfig {
+    /// Arm-head forward map q_arm (4, rad) -> q_head (3, rad). Joints
+    /// normalised by 1 rad, outputs by 0.1 rad (the head range of the
+    /// reaching box); init_d 10: fields about 0.7 rad wide, so a few dozen
+    /// trials cover the reaching postures (eq. 6 trusts it from ~64).
+    pub forward: MapConfig,
+    /// Visuo-arm inverse map [q_arm, q_head (rad), dx (px)] (10) -> dq_arm
+    /// (4, rad). Joints by 1 rad, dx by 50 px so both are of order one;
+    /// init_d 10 along joints and 0.05 along dx: the map is locally linear
+    /// in dx, so its fields span the whole displacement range.
+    pub inverse: MapConfig,
+    /// Initialization map q_arm (4) -> vec(J_init) (12, row-major 4x3,
+    /// rad/px), outputs scaled by the fallback's 1/257; wide fields (init_d
+    /// 4): fast and coarse by design (section 5.3).
+    pub init: MapConfig,
+    /// Reachable-space map q_head (3, rad) -> S (1), fields about 0.3 rad
+    /// wide (init_d 25 in 1-rad units).
+    pub reachable: MapConfig,
+}
+
+impl Default for MapsConfig {
+    fn default() -> Self {
+        let m = |norm_in: Vec<f64>, norm_out: Vec<f64>, init_d: Vec<f64>, w_gen| MapConfig {
+            learner: LearnerKind::Rfwr,
+            norm_in,
+            norm_out,
+            init_d,
+            w_gen,
+            update_d: true,
+            max_rfs: None,
+        };
+        let mut inv_norm = vec![1.0; 7];
+        inv_norm.extend([50.0; 3]);
+        let mut inv_d = vec![10.0; 7];
+        inv_d.extend([0.05; 3]);
+        Self {
+            forward: m(vec![1.0; 4], vec![0.1; 3], vec![10.0; 4], 0.1),
+            inverse: m(inv_norm, vec![0.05; 4], inv_d, 0.1),
+            init: m(vec![1.0; 4], vec![1.0 / 257.34; 12], vec![4.0; 4], 0.1),
+            reachable: m(vec![1.0; 3], vec![1.0], vec![25.0; 3], 0.1),
+        }
+    }
+}
+
+/// Everything the agent needs to know, the paper's values by default.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(default, deny_unknown_fields)]
+pub struct AgentConfig {
+    /// Gaze controller.
+    pub gaze: GazeConfig,
+    /// Open-loop controller.
+    pub open_loop: OpenLoopConfig,
+    /// Closed-loop controller.
+    pub closed_loop: ClosedLoopConfig,
+    /// Reachable-space map use.
+    pub reachable: ReachableConfig,
+    /// Learners of the four maps.
+    pub maps: MapsConfig,
+}
+
+fn range_err(name: impl Into<String>, range: &'static str, value: f64) -> BehaviorError {
+    BehaviorError::OutOfRange {
+        name: name.into(),
+        range,
+        value,
+    }
+}
+
+fn positive(name: &str, v: f64) -> Result<()> {
+    if v > 0.0 && v.is_finite() {
+        Ok(())
+    } else {
+        Err(range_err(name, "in (0, inf)", v))
+    }
+}
+
+fn within(name: &str, v: f64, lo: f64, hi: f64, range: &'static str) -> Result<()> {
+    if v >= lo && v <= hi {
+        Ok(())
+    } else {
+        Err(range_err(name, range, v))
+    }
+}
+
+impl AgentConfig {
+    /// Parses TOML (unknown fields are errors) and validates it.
+    pub fn from_toml(text: &str) -> Result<Self> {
+        let c: Self = toml::from_str(text).map_err(|e| BehaviorError::Toml(e.to_string()))?;
+        c.validate()?;
+        Ok(c)
+    }
+
+    /// The configuration as TOML.
+    pub fn to_toml(&self) -> Result<String> {
+        toml::to_string(self).map_err(|e| BehaviorError::Toml(e.to_string()))
+    }
+
+    /// Uses `kind` for all four maps, keeping their parameters.
+    pub fn with_learner(mut self, kind: LearnerKind) -> Self {
+        for m in [
+            &mut self.maps.forward,
+            &mut self.maps.inverse,
+            &mut self.maps.init,
+            &mut self.maps.reachable,
+        ] {
+            m.learner = kind;
+        }
+        self
+    }
+
+    /// Checks every field against its documented range.
+    pub fn validate(&self) -> Result<()> {
+        let g = &self.gaze;
+        for (i, b) in g.bandwidth.iter().enumerate() {
+            within(
+                &format!("gaze.bandwidth[{i}]"),
+                *b,
+                1e-3,
+                50.0,
+                "in [0.001, 50] 1/s",
+            )?;
+        }
+        positive("gaze.focal_px", g.focal_px)?;
+        for (i, s) in g.sign.iter().enumerate() {
+            if *s != 1.0 && *s != -1.0 {
+                return Err(range_err(format!("gaze.sign[{i}]"), "1 or -1", *s));
+            }
+        }
+        positive("gaze.fixation_tol_px", g.fixation_tol_px)?;
+        if g.fixation_frames == 0 {
+            return Err(range_err("gaze.fixation_frames", ">= 1", 0.0));
+        }
+        positive("gaze.timeout_s", g.timeout_s)?;
+        if g.search_points_deg.is_empty() {
+            return Err(BehaviorError::Length {
+                name: "gaze.search_points_deg".into(),
+                expected: 1,
+                got: 0,
+            });
+        }
+        for (i, p) in g.search_points_deg.iter().enumerate() {
+            for (k, v) in p.iter().enumerate() {
+                within(
+                    &format!("gaze.search_points_deg[{i}][{k}]"),
+                    *v,
+                    -180.0,
+                    180.0,
+                    "in [-180, 180] deg",
+                )?;
+            }
+        }
+        positive("gaze.search_speed_deg_s", g.search_speed_deg_s)?;
+        within(
+            "gaze.search_vergence_deg",
+            g.search_vergence_deg,
+            -90.0,
+            90.0,
+            "in [-90, 90] deg",
+        )?;
+
+        let o = &self.open_loop;
+        if o.synergies.is_empty() {
+            return Err(BehaviorError::Length {
+                name: "open_loop.synergies".into(),
+                expected: 4,
+                got: 0,
+            });
+        }
+        for (i, s) in o.synergies.iter().enumerate() {
+            for (k, v) in s.head_deg.iter().chain(&s.arm_deg).enumerate() {
+                within(
+                    &format!("open_loop.synergies[{i}] value {k}"),
+                    *v,
+                    -360.0,
+                    360.0,
+                    "in [-360, 360] deg",
+                )?;
+            }
+        }
+        within(
+            "open_loop.noise_deg",
+            o.noise_deg,
+            0.0,
+            45.0,
+            "in [0, 45] deg",
+        )?;
+        within("open_loop.alpha_a", o.alpha_a, 0.0, 0.5, "in [0, 0.5]")?;
+        positive("open_loop.alpha_b", o.alpha_b)?;
+        within("open_loop.eps", o.eps, 1e-9, 0.1, "in [1e-9, 0.1] rad")?;
+        for (name, v) in [
+            ("open_loop.max_outer_iterations", o.max_outer_iterations),
+            ("open_loop.max_inner_iterations", o.max_inner_iterations),
+        ] {
+            if v == 0 || v > 100_000 {
+                return Err(range_err(name, "in [1, 100000]", v as f64));
+            }
+        }
+        if o.warm_start_iterations > 10_000 {
+            return Err(range_err(
+                "open_loop.warm_start_iterations",
+                "in [0, 10000]",
+                o.warm_start_iterations as f64,
+            ));
+        }
+        positive("open_loop.peak_speed_deg_s", o.peak_speed_deg_s)?;
+        within(
+            "open_loop.min_duration_s",
+            o.min_duration_s,
+            0.01,
+            60.0,
+            "in [0.01, 60] s",
+        )?;
+
+        let c = &self.closed_loop;
+        within("closed_loop.gain", c.gain, 1e-3, 50.0, "in [0.001, 50] 1/s")?;
+        positive("closed_loop.central_half_width_px", c.central_half_width_px)?;
+        positive("closed_loop.success_tol_px", c.success_tol_px)?;
+        within(
+            "closed_loop.growth_factor",
+            c.growth_factor,
+            1.0,
+            100.0,
+            "in [1, 100]",
+        )?;
+        positive("closed_loop.min_abort_px", c.min_abort_px)?;
+        positive("closed_loop.timeout_s", c.timeout_s)?;
+        positive("closed_loop.max_speed_deg_s", c.max_speed_deg_s)?;
+        positive("closed_loop.fallback_rad_per_px", c.fallback_rad_per_px)?;
+        within(
+            "closed_loop.head_still_deg",
+            c.head_still_deg,
+            0.0,
+            10.0,
+            "in [0, 10] deg",
+        )?;
+        within(
+            "closed_loop.broyden_min_dx_px",
+            c.broyden_min_dx_px,
+            0.0,
+            1000.0,
+            "in [0, 1000] px",
+        )?;
+
+        within(
+            "closed_loop.min_pair_dq_deg",
+            c.min_pair_dq_deg,
+            0.0,
+            90.0,
+            "in [0, 90] deg",
+        )?;
+        if c.max_pair_frames == 0 {
+            return Err(range_err("closed_loop.max_pair_frames", ">= 1", 0.0));
+        }
+        let r = &self.reachable;
+        within("reachable.threshold", r.threshold, 0.0, 1.0, "in [0, 1]")?;
+
+        for (name, m, n_in, n_out) in [
+            ("maps.forward", &self.maps.forward, 4, 3),
+            ("maps.inverse", &self.maps.inverse, 10, 4),
+            ("maps.init", &self.maps.init, 4, 12),
+            ("maps.reachable", &self.maps.reachable, 3, 1),
+        ] {
+            for (field, len, want) in [
+                ("norm_in", m.norm_in.len(), n_in),
+                ("init_d", m.init_d.len(), n_in),
+                ("norm_out", m.norm_out.len(), n_out),
+            ] {
+                if len != want {
+                    return Err(BehaviorError::Length {
+                        name: format!("{name}.{field}"),
+                        expected: want,
+                        got: len,
+                    });
+                }
+            }
+            m.params()
+                .validate()
+                .map_err(|e| BehaviorError::Toml(format!("{name}: {e}")))?;
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_validate_and_round_trip_through_toml() {
+        let c = AgentConfig::default();
+        c.validate().expect("defaults are valid");
+        let text = c.to_toml().expect("serialises");
+        let back = AgentConfig::from_toml(&text).expect("parses");
+        assert_eq!(back, c);
+        // an empty file is the defaults
+        assert_eq!(AgentConfig::from_toml("").expect("empty"), c);
+    }
+
+    #[test]
+    fn errors_name_field_range_and_value() {
+        let e = AgentConfig::from_toml("[closed_loop]\ngain = -1.0\n").expect_err("negative gain");
+        assert_eq!(
+            e.to_string(),
+            "closed_loop.gain must be in [0.001, 50] 1/s, got -1"
+        );
+        let e = AgentConfig::from_toml("[open_loop]\nalpha_a = 0.9\n").expect_err("a > 0.5");
+        assert_eq!(
+            e.to_string(),
+            "open_loop.alpha_a must be in [0, 0.5], got 0.9"
+        );
+        let e = AgentConfig::from_toml("[gaze]\nbogus = 1\n").expect_err("unknown field");
+        assert!(e.to_string().contains("bogus"), "{e}");
+        let e = AgentConfig::from_toml(
+            "[maps.forward]\nnorm_in = [1.0]\nnorm_out = [1.0, 1.0, 1.0]\ninit_d = [1.0]\nw_gen = 0.1\n",
+        )
+        .expect_err("wrong length");
+        assert_eq!(
+            e.to_string(),
+            "maps.forward.norm_in must have 4 elements, got 1"
+        );
+    }
+}
