@@ -341,16 +341,14 @@ impl SubModel {
     ) {
         let n = dim::<N>(xn.len());
         let st = Self::scan_stride(n, full);
-        q.resize(self.fields.len(), 0.0);
-        for (qk, e) in q.iter_mut().zip(self.scan.chunks_exact(st)) {
-            *qk = Self::q::<N>(e, xn, full);
-        }
-        active.clear();
-        active.resize(q.len(), 0);
+        let len = self.fields.len();
+        q.resize(len, 0.0);
+        active.resize(len, 0);
         let mut count = 0;
-        for (k, &qk) in q.iter().enumerate() {
+        for (k, (qk, e)) in q.iter_mut().zip(self.scan.chunks_exact(st)).enumerate() {
+            *qk = Self::q::<N>(e, xn, full);
             active[count] = k;
-            count += usize::from(qk < q_lim);
+            count += usize::from(*qk < q_lim);
         }
         active.truncate(count);
     }
