@@ -135,8 +135,9 @@ impl Default for OpenLoopConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ClosedLoopConfig {
-    /// `K` of eq. 9, a scalar times identity (1/s). Default 3: a 0.33 s time
-    /// constant, stable with the 15 Hz frames held between ticks.
+    /// `K` of eq. 9, a scalar times identity (1/s). Default 5: a 0.2 s time
+    /// constant; K times the 67 ms frame period is 0.33, stable with the
+    /// frames held between ticks.
     pub gain: f64,
     /// Half-width (px) of the central square of both images in which the
     /// hand starts the closed loop. Default 60.
@@ -168,17 +169,18 @@ pub struct ClosedLoopConfig {
     /// above the pixel noise. Default 2.
     pub broyden_min_dx_px: f64,
     /// A training pair of frames spans at least this much arm motion
-    /// (deg, largest joint) ... Default 1: about 4 mm of hand motion, well
-    /// above the 0.5 px detection noise.
+    /// (deg, largest joint) ... Default 2.5: about 1 cm of hand motion, a
+    /// disparity change well above its 0.7 px noise (with 1 deg the learned
+    /// depth gain came out attenuated and reaches crawled in depth).
     pub min_pair_dq_deg: f64,
-    /// ... or this many frames, whichever comes first. Default 8.
+    /// ... or this many frames, whichever comes first. Default 15 (1 s).
     pub max_pair_frames: u64,
 }
 
 impl Default for ClosedLoopConfig {
     fn default() -> Self {
         Self {
-            gain: 3.0,
+            gain: 5.0,
             central_half_width_px: 60.0,
             success_tol_px: 3.0,
             growth_factor: 2.0,
@@ -189,8 +191,8 @@ impl Default for ClosedLoopConfig {
             subtract_zero_displacement: true,
             head_still_deg: 0.05,
             broyden_min_dx_px: 2.0,
-            min_pair_dq_deg: 1.0,
-            max_pair_frames: 8,
+            min_pair_dq_deg: 2.5,
+            max_pair_frames: 15,
         }
     }
 }

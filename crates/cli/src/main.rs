@@ -6,6 +6,7 @@ use clap::{Parser, Subcommand};
 
 mod bench;
 mod robot_cmd;
+mod run_cmd;
 
 /// A humanoid robot that learns to reach for what it sees, online.
 #[derive(Debug, Parser)]
@@ -20,6 +21,8 @@ struct Cli {
 enum Command {
     /// Inspect a body description and what the robot sees.
     Robot(robot_cmd::RobotArgs),
+    /// Learn to reach: the lifelong behaviour toward random targets.
+    Run(run_cmd::RunArgs),
     /// Benchmarks.
     Bench {
         /// What to benchmark.
@@ -32,6 +35,7 @@ fn main() -> Result<()> {
     let cli = Cli::parse();
     match cli.command {
         Command::Robot(args) => robot_cmd::run(args),
+        Command::Run(args) => run_cmd::run(args),
         Command::Bench { target } => bench::run(target),
     }
 }
