@@ -139,25 +139,32 @@ impl Metric {
         let n = self.n;
         let limit = 0.1 * self.m.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
         if self.full {
-            // Gradients first: each element's depends on the others' old values.
-            let z: Vec<f64> = (0..n)
-                .map(|r| (r..n).map(|l| self.m[r * n + l] * dx[l]).sum())
-                .collect();
-            let mut grads = Vec::with_capacity(n * (n + 1) / 2);
+            // An element's gradient depends on the old values of its own row
+            // of M (and on D, recomputed only at the end): take a row's
+            // gradients first, then its steps. No allocation up to n = 16.
+            let mut stack = [(0.0, 0.0); 16];
+            let mut heap = Vec::new();
+            let row_grads: &mut [(f64, f64)] = if n <= stack.len() {
+                &mut stack[..n]
+            } else {
+                heap.resize(n, (0.0, 0.0));
+                &mut heap
+            };
             for r in 0..n {
+                let z: f64 = (r..n).map(|l| self.m[r * n + l] * dx[l]).sum();
                 let row_sq: f64 = (r..n).map(|j| self.m[r * n + j].powi(2)).sum();
                 for l in r..n {
                     let k = r * n + l;
                     let md: f64 = (r..n).map(|j| self.m[r * n + j] * self.d[j * n + l]).sum();
-                    let dq = 2.0 * z[r] * dx[l];
+                    let dq = 2.0 * z * dx[l];
                     let d2q = 2.0 * dx[l] * dx[l];
                     let dj2 = 4.0 * s.penalty * md;
                     let d2j2 = 4.0 * s.penalty * (self.d[l * n + l] + self.m[k].powi(2) + row_sq);
-                    grads.push((k, grad(s, dq, d2q, dj2, d2j2)));
+                    row_grads[l] = grad(s, dq, d2q, dj2, d2j2);
                 }
-            }
-            for (k, g) in grads {
-                self.apply(k, g, limit, s);
+                for l in r..n {
+                    self.apply(r * n + l, row_grads[l], limit, s);
+                }
             }
         } else {
             for k in 0..n {
