@@ -14,8 +14,15 @@
 //!
 //! The update order, the PLS statistics, the add-projection and add-field
 //! rules, pruning, the null output and the confidence bound follow the LWPR
-//! library (`reference/learners.md` section 1); deviations are noted where
-//! they are made.
+//! library (`reference/learners.md` section 1), except:
+//! - `update` returns the prediction made *before* the update (the library
+//!   averages the fields' post-update predictions);
+//! - pruning removes the narrower field (larger trace D), as the Matlab code
+//!   and the documentation; the C code removes the wider one;
+//! - the confidence bound's denominator sum_w - SSp is kept >= 1e-10;
+//! - a new field's mean x_0 starts at its centre (the library: 0; with a
+//!   weight of 1e-10 behind it the difference is immaterial);
+//! - with several outputs, a prediction is `None` if any output has none.
 //!
 //! Speed: every field's per-projection state is one contiguous vector, and
 //! each output keeps a packed copy of the fields' centres and metrics, so
