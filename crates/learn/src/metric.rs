@@ -166,6 +166,32 @@ impl Metric {
                     self.apply(r * n + l, row_grads[l], limit, s);
                 }
             }
+        } else if s.meta.is_none() {
+            // The common case (diagonal, no meta) without the second
+            // derivatives that only IDBD needs: the hot path of every update.
+            let tm = s.transient;
+            let k_w = s.dwdq * s.dj1dw * 2.0;
+            let k_pen = s.w_over_sum_w * 4.0 * s.penalty;
+            for ((m, d), (a, x)) in self
+                .m
+                .iter_mut()
+                .zip(self.d.iter_mut())
+                .zip(self.alpha.iter_mut().zip(dx))
+            {
+                let mk = *m;
+                let djdm = k_w * mk * x * x + k_pen * mk * *d;
+                let mut delta = *a * tm * djdm;
+                if delta.abs() > limit {
+                    *a *= 0.5;
+                    delta = match s.safety {
+                        SafetyStyle::HalveAndStep => *a * tm * djdm,
+                        SafetyStyle::HalveAndSkip => 0.0,
+                    };
+                }
+                *m = mk - delta;
+                *d = *m * *m;
+            }
+            return;
         } else {
             for k in 0..n {
                 let mk = self.m[k];
