@@ -213,6 +213,7 @@ pub struct Agent {
     synergies: Synergies,
     inverter: Inverter,
     closed: ClosedLoopController,
+    #[serde(with = "crate::learner_serde")]
     forward: Learner,
     inverse: InverseMap,
     init: InitMap,
@@ -410,7 +411,12 @@ impl Agent {
         let (q, a, status) = if self.forward.n_updates() == 0 {
             (qs, 1.0, None)
         } else {
-            match self.inverter.invert(&self.forward, q_head, q_c, &lo, &hi) {
+            // the synergy without noise is a second warm start
+            let seed = self.synergies.nearest(q_head);
+            match self
+                .inverter
+                .invert_seeded(&self.forward, q_head, q_c, &lo, &hi, &[seed])
+            {
                 Some(inv) => {
                     let a = self.alpha();
                     (qs * a + inv.q * (1.0 - a), a, Some(inv.status))
@@ -426,19 +432,11 @@ impl Agent {
     pub fn step(&mut self, obs: &Observation) -> Command {
         self.ticks += 1;
         let t = obs.time;
-        let new_frame = match (&obs.vision, self.last_seq) {
-            (Some(f), Some(s)) => f.seq != s,
-            (Some(_), None) => true,
-            _ => false,
-        };
-        if new_frame {
-            self.last_seq = obs.vision.map(|f| f.seq);
-            if let Some(f) = obs.vision {
-                self.hand = Sight::of(&f.hand);
-                self.target = Sight::of(&f.target);
-                self.learn_from_frame(f.seq, obs, &f.hand);
-            }
-        }
+        let moving = matches!(
+            self.phase,
+            Phase::OpenLoop { .. } | Phase::ClosedLoop { .. }
+        );
+        let new_frame = self.observe(obs, moving, true);
         let seq = obs.vision.map(|f| f.seq);
         let mut cmd = Command::default();
         match self.phase {
@@ -487,6 +485,63 @@ impl Agent {
             Phase::FixateHand { since } => return self.step_fixate_hand(obs, t, since, new_frame),
         }
         self.clamp(cmd)
+    }
+
+    /// Takes in a new frame, if any (true), updating the sights and, when
+    /// `learn`, training the inverse and initialization maps; `moving`: the
+    /// arm is under the open or closed loop.
+    fn observe(&mut self, obs: &Observation, moving: bool, learn: bool) -> bool {
+        let new_frame = match (&obs.vision, self.last_seq) {
+            (Some(f), Some(s)) => f.seq != s,
+            (Some(_), None) => true,
+            _ => false,
+        };
+        if new_frame {
+            self.last_seq = obs.vision.map(|f| f.seq);
+            if let Some(f) = obs.vision {
+                self.hand = Sight::of(&f.hand);
+                self.target = Sight::of(&f.target);
+                if learn {
+                    self.learn_from_frame(f.seq, obs, &f.hand, moving);
+                } else {
+                    self.last_frame = None;
+                }
+            }
+        }
+        new_frame
+    }
+
+    /// Closed-loop probe (paper section 6.2, Figs. 7-8): one tick of eq. 9
+    /// driving the hand to the visual goal `x_goal` instead of the fixation
+    /// point (`f(q, x_goal - x)`), head still, the inverse and initialization
+    /// maps learning when `learn`. Returns the command and the hand's
+    /// visual state (None when not seen). Outside the trial state machine:
+    /// use it between trials (after an outcome).
+    pub fn servo_step(
+        &mut self,
+        obs: &Observation,
+        x_goal: &Vector3<f64>,
+        learn: bool,
+    ) -> (Command, Option<Vector3<f64>>) {
+        self.ticks += 1;
+        self.observe(obs, true, learn);
+        let Sight::Stereo(x) = self.hand else {
+            return (Command::default(), None);
+        };
+        let (v, _) = self.closed.command(
+            &self.inverse,
+            &self.init,
+            &obs.q_arm,
+            &obs.q_head,
+            &(x - x_goal),
+        );
+        (
+            self.clamp(Command {
+                qdot_arm: v,
+                qdot_head: Vector3::zeros(),
+            }),
+            Some(x),
+        )
     }
 
     fn clamp(&self, mut c: Command) -> Command {
@@ -697,11 +752,7 @@ impl Agent {
     /// for at most `max_pair_frames`), so that slow closed-loop motion is
     /// not learned from displacements buried in pixel noise (which would
     /// attenuate the learned gains, slowing the next reaches further).
-    fn learn_from_frame(&mut self, seq: u64, obs: &Observation, hand: &StereoPoint) {
-        let moving = matches!(
-            self.phase,
-            Phase::OpenLoop { .. } | Phase::ClosedLoop { .. }
-        );
+    fn learn_from_frame(&mut self, seq: u64, obs: &Observation, hand: &StereoPoint, moving: bool) {
         let x = hand.visual_state();
         let c = &self.config.closed_loop;
         let current = FrameMemo {

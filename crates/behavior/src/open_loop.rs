@@ -157,9 +157,37 @@ impl Inverter {
         lo: &Vector4<f64>,
         hi: &Vector4<f64>,
     ) -> Option<Inversion> {
+        self.invert_seeded(map, target, q_c, lo, hi, &[])
+    }
+
+    /// [`Inverter::invert`] with extra warm-start postures tried when the
+    /// one from `q_c` misses eps (e.g. the nearest synergy: the damped
+    /// least squares from q_C can stall against a joint limit).
+    pub fn invert_seeded<M: OnlineRegressor + ?Sized>(
+        &self,
+        map: &M,
+        target: &Vector3<f64>,
+        q_c: &Vector4<f64>,
+        lo: &Vector4<f64>,
+        hi: &Vector4<f64>,
+        seeds: &[Vector4<f64>],
+    ) -> Option<Inversion> {
         let clamp = |q: Vector4<f64>| Vector4::from_fn(|i, _| q[i].clamp(lo[i], hi[i]));
         let q0 = clamp(*q_c);
-        let (warm, warm_res, mut iterations) = self.warm_start(map, target, &q0, &clamp)?;
+        let mut warm_best: Option<(Vector4<f64>, f64, usize)> = None;
+        let mut iterations = 0;
+        for start in std::iter::once(&q0).chain(seeds) {
+            if warm_best.is_some_and(|w| w.1 <= self.eps) {
+                break;
+            }
+            if let Some((q, res, it)) = self.warm_start(map, target, &q0, &clamp(*start), lo, hi) {
+                iterations += it;
+                if warm_best.is_none_or(|w| res < w.1) {
+                    warm_best = Some((q, res, it));
+                }
+            }
+        }
+        let (warm, warm_res, _) = warm_best?;
         let mut best = Inversion {
             q: warm,
             residual: warm_res,
@@ -291,18 +319,21 @@ impl Inverter {
         Some(best)
     }
 
-    /// Damped least squares from q_C with a null-space pull towards q_C,
-    /// clamped to the box: (q, residual, iterations), `None` if the map is
-    /// null at q_C.
+    /// Damped least squares from `start` with a null-space pull towards
+    /// q_C (`q0`), clamped to the box: (q, residual, iterations), `None` if
+    /// the map is null at `start`.
     fn warm_start<M: OnlineRegressor + ?Sized>(
         &self,
         map: &M,
         target: &Vector3<f64>,
         q0: &Vector4<f64>,
-        clamp: &impl Fn(Vector4<f64>) -> Vector4<f64>,
+        start: &Vector4<f64>,
+        lo: &Vector4<f64>,
+        hi: &Vector4<f64>,
     ) -> Option<(Vector4<f64>, f64, usize)> {
-        let (y0, _) = eval(map, q0.as_slice())?;
-        let mut q = *q0;
+        let clamp = |q: Vector4<f64>| Vector4::from_fn(|i, _| q[i].clamp(lo[i], hi[i]));
+        let (y0, _) = eval(map, start.as_slice())?;
+        let mut q = *start;
         let mut best = (q, (y0 - target).norm());
         let mut it = 0;
         while it < self.warm_iterations && best.1 > self.eps {
@@ -318,7 +349,15 @@ impl Inverter {
             if res <= self.eps {
                 break;
             }
-            let j = nalgebra::Matrix3x4::from_fn(|r, c| jd[(r, c)]);
+            let mut j = nalgebra::Matrix3x4::from_fn(|r, c| jd[(r, c)]);
+            // a small active set: joints at a bound whose descent direction
+            // points outwards are frozen so the others compensate
+            let g = j.transpose() * e;
+            for i in 0..4 {
+                if (q[i] <= lo[i] + 1e-9 && g[i] < 0.0) || (q[i] >= hi[i] - 1e-9 && g[i] > 0.0) {
+                    j.column_mut(i).fill(0.0);
+                }
+            }
             let jjt = j * j.transpose() + Matrix3::identity() * (DLS_DAMPING * DLS_DAMPING);
             let Some(inv) = jjt.try_inverse() else {
                 break;

@@ -403,3 +403,93 @@ pub fn write_outputs(dir: &Path, rows: &[TrialRow], summary: &RunSummary) -> Res
 pub fn is_failure(e: Ending) -> bool {
     e != Ending::Reached && e != Ending::Skipped
 }
+
+/// One closed-loop probe movement (paper section 6.2).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ProbeMovement {
+    /// Visual goal (px).
+    pub goal: Vector3<f64>,
+    /// Hand's visual state at the start (px).
+    pub start: Vector3<f64>,
+    /// The (x1, x2) path, one point per frame (px).
+    pub path: Vec<[f64; 2]>,
+    /// Path length / straight distance in (x1, x2): 1 is straight.
+    pub straightness: f64,
+    /// |x - goal| fell below the tolerance.
+    pub reached: bool,
+}
+
+/// The paper's closed-loop probe goals: (x1, x2) in {-50, 0, 50}^2 without
+/// the origin, x0 = 0 (Fig. 7).
+pub fn probe_goals() -> Vec<Vector3<f64>> {
+    let mut g = Vec::new();
+    for a in [-50.0, 0.0, 50.0] {
+        for b in [-50.0, 0.0, 50.0] {
+            if a != 0.0 || b != 0.0 {
+                g.push(Vector3::new(0.0, a, b));
+            }
+        }
+    }
+    g
+}
+
+/// Drives the hand to `goal` with the agent's closed loop (gaze still)
+/// until |x - goal| < `tol` px on a frame or `max_s` seconds pass.
+pub fn servo_to(
+    body: &mut SimHumanoid,
+    agent: &mut Agent,
+    goal: &Vector3<f64>,
+    tol: f64,
+    max_s: f64,
+    learn: bool,
+) -> Option<ProbeMovement> {
+    let t0 = body.time();
+    let mut path: Vec<[f64; 2]> = Vec::new();
+    let mut start = None;
+    let mut last_seq = None;
+    let mut reached = false;
+    while body.time() - t0 < max_s {
+        let obs = body.sense();
+        let (cmd, x) = agent.servo_step(&obs, goal, learn);
+        let seq = obs.vision.map(|f| f.seq);
+        if seq != last_seq {
+            last_seq = seq;
+            let x = x?;
+            start.get_or_insert(x);
+            path.push([x[1], x[2]]);
+            if (x - goal).norm() < tol {
+                reached = true;
+                break;
+            }
+        }
+        let _ = body.act(&cmd);
+    }
+    let start = start?;
+    let len: f64 = path
+        .windows(2)
+        .map(|w| ((w[1][0] - w[0][0]).powi(2) + (w[1][1] - w[0][1]).powi(2)).sqrt())
+        .sum();
+    let straight = ((goal[1] - start[1]).powi(2) + (goal[2] - start[2]).powi(2)).sqrt();
+    Some(ProbeMovement {
+        goal: *goal,
+        start,
+        path,
+        straightness: if straight > 0.0 { len / straight } else { 1.0 },
+        reached,
+    })
+}
+
+/// One iteration of the closed-loop test movement: to each probe goal and
+/// back to the fixation point. `None` if the hand was lost.
+pub fn closed_loop_probe(
+    body: &mut SimHumanoid,
+    agent: &mut Agent,
+    learn: bool,
+) -> Option<Vec<ProbeMovement>> {
+    let mut out = Vec::new();
+    for g in probe_goals() {
+        out.push(servo_to(body, agent, &g, 3.0, 4.0, learn)?);
+        out.push(servo_to(body, agent, &Vector3::zeros(), 3.0, 4.0, learn)?);
+    }
+    Some(out)
+}

@@ -1,0 +1,129 @@
+//! The agent on the simulated body: gaze signs, determinism, checkpoints.
+
+use autoreach_behavior::config::GazeConfig;
+use autoreach_behavior::gaze::{GazeController, Sight};
+use autoreach_behavior::{Agent, AgentConfig, Phase, TrialOutcome};
+use autoreach_robot::ground_truth::table1;
+use autoreach_robot::{Body, SimHumanoid};
+use nalgebra::Vector3;
+
+fn place(sim: &mut SimHumanoid, q_head: &Vector3<f64>) {
+    let d = sim.description().clone();
+    sim.set_target(d.head.fixation_point(&d.decode_head(q_head)).ok());
+}
+
+/// The target's visual state after a fresh frame.
+fn target_x(sim: &mut SimHumanoid) -> Vector3<f64> {
+    for _ in 0..20 {
+        sim.act(&Default::default()).expect("still");
+    }
+    sim.sense()
+        .vision
+        .and_then(|f| f.target.visual_state())
+        .expect("target in view")
+}
+
+#[test]
+fn gaze_signs_reduce_each_component_of_x_on_the_simulator() {
+    let g = GazeController::new(&GazeConfig::default());
+    let target = table1()[2];
+    // displace the head by 3 deg along one axis at a time: the command on
+    // that axis must point back towards the target configuration
+    for axis in 0..3 {
+        let mut sim = SimHumanoid::james(0);
+        place(&mut sim, &target);
+        let mut q = target;
+        q[axis] += 3f64.to_radians();
+        sim.set_head(&q);
+        let x = target_x(&mut sim);
+        let v = g.velocity_for(&Sight::Stereo(x)).expect("stereo");
+        assert!(v[axis] < 0.0, "axis {axis}: x {x:?} -> qdot {v:?}");
+    }
+}
+
+fn run_trials(sim: &mut SimHumanoid, agent: &mut Agent, n: usize) -> Vec<TrialOutcome> {
+    let targets = table1();
+    let mut out = Vec::new();
+    for k in 0..n {
+        place(sim, &targets[k % targets.len()]);
+        loop {
+            let obs = sim.sense();
+            let c = agent.step(&obs);
+            sim.act(&c).expect("finite command");
+            if let Some(o) = agent.take_outcome() {
+                out.push(o);
+                break;
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn the_agent_fixates_reaches_and_learns_from_the_first_trials() {
+    let mut sim = SimHumanoid::james(3);
+    let mut agent = Agent::new(AgentConfig::default(), &sim.info(), 3).expect("agent");
+    assert!(matches!(agent.phase(), Phase::Attend { .. }));
+    let out = run_trials(&mut sim, &mut agent, 24);
+    // each trial ends with the target fixated and a ballistic motion
+    assert!(out.iter().all(|o| o.target_q_head.is_some()));
+    // the target configuration found by the gaze is the one the target was
+    // placed at (fixation tolerance 2 px ~ 0.5 deg)
+    for (k, o) in out.iter().enumerate() {
+        let q = o.target_q_head.expect("fixated");
+        let err = (q - table1()[k % 8]).amax().to_degrees();
+        assert!(err < 0.6, "trial {k}: gaze off by {err} deg");
+    }
+    // the paper: failures only among the first trials; over trials 16-24
+    // the closed loop (inverse map by then) reaches every Table 1 target
+    // but the 8th, which is 3.4 mm beyond the folded arm: ask 7 of 8
+    let late = out[16..].iter().filter(|o| o.success).count();
+    assert!(late >= 7, "late successes {late}/8: {out:#?}");
+    let s = agent.map_stats();
+    assert!(s.forward.samples >= 20 && s.inverse.samples > 100 && s.init.samples > 50);
+    assert_eq!(
+        s.reachable.samples,
+        out.iter()
+            .map(|o| u64::from(o.hand_fixated) + u64::from(!o.success))
+            .sum::<u64>()
+    );
+}
+
+#[test]
+fn same_seed_same_outcomes_and_checkpoints_resume_exactly() {
+    let mk = || {
+        let sim = SimHumanoid::james(5);
+        let agent = Agent::new(AgentConfig::default(), &sim.info(), 5).expect("agent");
+        (sim, agent)
+    };
+    let (mut s1, mut a1) = mk();
+    let (mut s2, mut a2) = mk();
+    let o1 = run_trials(&mut s1, &mut a1, 12);
+    let o2 = run_trials(&mut s2, &mut a2, 12);
+    assert_eq!(o1, o2);
+
+    // checkpoint mid-life (postcard, as the next issue will), resume both
+    let bytes = postcard::to_allocvec(&a1).expect("serialise agent");
+    let mut restored: Agent = postcard::from_bytes(&bytes).expect("deserialise agent");
+    let json = serde_json::to_string(&a1).expect("json");
+    let mut from_json: Agent = serde_json::from_str(&json).expect("json back");
+    let mut s3 = s1.clone();
+    let mut s4 = s1.clone();
+    let next1 = run_trials(&mut s1, &mut a1, 6);
+    let next3 = run_trials(&mut s3, &mut restored, 6);
+    let next4 = run_trials(&mut s4, &mut from_json, 6);
+    assert_eq!(next1, next3);
+    assert_eq!(next1, next4);
+}
+
+#[test]
+fn bad_config_is_a_typed_error_not_a_panic() {
+    let sim = SimHumanoid::james(0);
+    let mut c = AgentConfig::default();
+    c.closed_loop.success_tol_px = f64::NAN;
+    let e = Agent::new(c, &sim.info(), 0).expect_err("NaN tolerance");
+    assert_eq!(
+        e.to_string(),
+        "closed_loop.success_tol_px must be in (0, inf), got NaN"
+    );
+}
