@@ -21,7 +21,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
 use autoreach_learn::workloads::{self, Sample, SplitMix64, Workload};
-use autoreach_learn::{Lwpr, OnlineRegressor, Params, Rfwr};
+use autoreach_learn::{Learner, LearnerKind, OnlineRegressor, Params};
 use clap::{Args, Subcommand, ValueEnum};
 use serde::Serialize;
 
@@ -119,38 +119,8 @@ impl LearnerChoice {
         match self {
             Self::Rfwr => vec![LearnerKind::Rfwr],
             Self::Lwpr => vec![LearnerKind::Lwpr],
-            Self::All => LearnerKind::AVAILABLE.to_vec(),
+            Self::All => LearnerKind::ALL.to_vec(),
         }
-    }
-}
-
-/// A learner the benchmark can build.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum LearnerKind {
-    /// [`Rfwr`].
-    Rfwr,
-    /// [`Lwpr`].
-    Lwpr,
-}
-
-impl LearnerKind {
-    /// The learners `--learner all` runs.
-    const AVAILABLE: [LearnerKind; 2] = [LearnerKind::Rfwr, LearnerKind::Lwpr];
-
-    /// The learner's reference default parameters.
-    fn default_params(self, n_in: usize, n_out: usize) -> Params {
-        match self {
-            Self::Rfwr => Params::rfwr(n_in, n_out),
-            Self::Lwpr => Params::lwpr(n_in, n_out),
-        }
-    }
-
-    /// A fresh model; fails on invalid parameters.
-    fn build(self, params: Params) -> Result<Box<dyn OnlineRegressor>> {
-        Ok(match self {
-            Self::Rfwr => Box::new(Rfwr::new(params).context("invalid RFWR parameters")?),
-            Self::Lwpr => Box::new(Lwpr::new(params).context("invalid LWPR parameters")?),
-        })
     }
 }
 
@@ -228,9 +198,8 @@ fn run_learners(args: &LearnersArgs) -> Result<()> {
                             kind.default_params(wl.train[0].0.len(), wl.train[0].1.len()),
                         );
                         let stream: Vec<&Sample> = wl.train.iter().collect();
-                        let m = measure(kind, &params, &stream, &wl.test).with_context(|| {
-                            format!("{} {} seed {seed}", wl.name, kind_name(kind))
-                        })?;
+                        let m = measure(kind, &params, &stream, &wl.test)
+                            .with_context(|| format!("{} {} seed {seed}", wl.name, kind.name()))?;
                         report.add(m.into_record(wl.name.to_string(), kind, Some(seed)))?;
                     }
                 }
@@ -238,13 +207,6 @@ fn run_learners(args: &LearnersArgs) -> Result<()> {
         }
     }
     report.finish()
-}
-
-fn kind_name(kind: LearnerKind) -> &'static str {
-    match kind {
-        LearnerKind::Rfwr => "rfwr",
-        LearnerKind::Lwpr => "lwpr",
-    }
 }
 
 // ---------------------------------------------------------------------------
@@ -290,7 +252,7 @@ impl Measured {
         let n = self.nmse_outputs.len().max(1) as f64;
         Record {
             workload,
-            learner: kind_name(kind),
+            learner: kind.name(),
             seed,
             nmse: self.nmse_outputs.iter().sum::<f64>() / n,
             nmse_outputs: self.nmse_outputs,
@@ -316,7 +278,8 @@ fn measure(
     if stream.is_empty() {
         bail!("no training samples");
     }
-    let mut model = kind.build(params.clone())?;
+    let mut model = Learner::new(kind, params.clone())
+        .with_context(|| format!("invalid {} parameters", kind.name().to_uppercase()))?;
     let (preds, targets, update_total, predict_total): (Vec<_>, Vec<&[f64]>, f64, f64) =
         if test.is_empty() {
             // Predict, then update. The calls alternate, so each one is
@@ -449,7 +412,7 @@ fn run_custom(
             None => defaults,
         };
         let m = measure(kind, &params, &stream, &test.samples)
-            .with_context(|| format!("{name} {}", kind_name(kind)))?;
+            .with_context(|| format!("{name} {}", kind.name()))?;
         report.add(m.into_record(name.clone(), kind, args.shuffle_seed))?;
     }
     Ok(())

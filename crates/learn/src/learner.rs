@@ -6,6 +6,7 @@ use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 
 use crate::error::Result;
+use crate::lwpr::Lwpr;
 use crate::params::Params;
 use crate::persist::Persist;
 use crate::regressor::OnlineRegressor;
@@ -18,16 +19,19 @@ pub enum LearnerKind {
     /// Receptive Field Weighted Regression, the paper's learner.
     #[default]
     Rfwr,
+    /// Locally Weighted Projection Regression.
+    Lwpr,
 }
 
 impl LearnerKind {
     /// All kinds, in a stable order.
-    pub const ALL: [LearnerKind; 1] = [LearnerKind::Rfwr];
+    pub const ALL: [LearnerKind; 2] = [LearnerKind::Rfwr, LearnerKind::Lwpr];
 
-    /// Lower-case name (`rfwr`).
+    /// Lower-case name (`rfwr`, `lwpr`).
     pub fn name(self) -> &'static str {
         match self {
             LearnerKind::Rfwr => "rfwr",
+            LearnerKind::Lwpr => "lwpr",
         }
     }
 
@@ -35,6 +39,7 @@ impl LearnerKind {
     pub fn default_params(self, n_in: usize, n_out: usize) -> Params {
         match self {
             LearnerKind::Rfwr => Params::rfwr(n_in, n_out),
+            LearnerKind::Lwpr => Params::lwpr(n_in, n_out),
         }
     }
 }
@@ -61,10 +66,13 @@ impl std::str::FromStr for LearnerKind {
 
 /// A learner of any kind.
 #[derive(Debug, Clone, Serialize, Deserialize)]
-#[serde(tag = "kind", content = "model", rename_all = "snake_case")]
+// Externally tagged: postcard cannot decode internally or adjacently tagged enums.
+#[serde(rename_all = "snake_case")]
 pub enum Learner {
     /// An RFWR model.
     Rfwr(Rfwr),
+    /// An LWPR model.
+    Lwpr(Lwpr),
 }
 
 impl Learner {
@@ -72,6 +80,7 @@ impl Learner {
     pub fn new(kind: LearnerKind, params: Params) -> Result<Self> {
         Ok(match kind {
             LearnerKind::Rfwr => Learner::Rfwr(Rfwr::new(params)?),
+            LearnerKind::Lwpr => Learner::Lwpr(Lwpr::new(params)?),
         })
     }
 
@@ -79,18 +88,21 @@ impl Learner {
     pub fn kind(&self) -> LearnerKind {
         match self {
             Learner::Rfwr(_) => LearnerKind::Rfwr,
+            Learner::Lwpr(_) => LearnerKind::Lwpr,
         }
     }
 
     fn inner(&self) -> &dyn OnlineRegressor {
         match self {
             Learner::Rfwr(m) => m,
+            Learner::Lwpr(m) => m,
         }
     }
 
     fn inner_mut(&mut self) -> &mut dyn OnlineRegressor {
         match self {
             Learner::Rfwr(m) => m,
+            Learner::Lwpr(m) => m,
         }
     }
 }
@@ -134,6 +146,7 @@ impl Persist for Learner {
     fn check(&self) -> std::result::Result<(), String> {
         match self {
             Learner::Rfwr(m) => m.check(),
+            Learner::Lwpr(m) => m.check(),
         }
     }
 }

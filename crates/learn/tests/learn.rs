@@ -391,4 +391,34 @@ macro_rules! learner_tests {
     };
 }
 
+// Bounds: the reference library reaches nMSE 0.023 (cross2d_c) and 0.042
+// (cross2d_m, median of 5 seeds); seed 1 must stay within 30% and 20% of that.
+// Adaptation: RFWR anneals its forgetting factor towards 0.9999 and LWPR
+// towards 0.99999, so LWPR is allowed more samples to forget the old target.
 learner_tests!(rfwr, autoreach_learn::Rfwr, Params::rfwr, cross_c: 0.03, cross_m: 0.05, adapt: 6000);
+learner_tests!(lwpr, autoreach_learn::Lwpr, Params::lwpr, cross_c: 0.03, cross_m: 0.05, adapt: 10000);
+
+mod any_learner {
+    use super::*;
+    use autoreach_learn::{Learner, LearnerKind};
+
+    #[test]
+    fn kinds_parse_build_learn_and_roundtrip() {
+        for kind in LearnerKind::ALL {
+            let parsed: LearnerKind = kind.name().parse().expect("own name parses");
+            assert_eq!(parsed, kind);
+            let mut m = Learner::new(kind, kind.default_params(1, 1)).expect("defaults");
+            assert_eq!(m.kind(), kind);
+            let m2 = trained_1d(m.clone(), 0.0);
+            m = m2;
+            let back = Learner::from_postcard(&m.to_postcard().expect("save")).expect("load");
+            assert_eq!(back.kind(), kind);
+            assert_eq!(
+                back.predict(&[0.2]).expect("valid"),
+                m.predict(&[0.2]).expect("valid")
+            );
+        }
+        let e = "gp".parse::<LearnerKind>().expect_err("unknown");
+        assert_eq!(e, "learner must be one of rfwr, lwpr, got `gp`");
+    }
+}
