@@ -4,7 +4,9 @@
 //! motion to the blended posture (eq. 3).
 
 use autoreach_learn::OnlineRegressor;
-use nalgebra::{DMatrix, Matrix3, Matrix4, Vector3, Vector4};
+use std::cell::RefCell;
+
+use nalgebra::{DMatrix, Matrix3, Matrix3x4, Matrix4, Vector3, Vector4};
 use optimization_engine::{
     alm::{AlmCache, AlmFactory, AlmOptimizer, AlmProblem, NO_JACOBIAN_MAPPING, NO_MAPPING},
     constraints::{Ball2, Rectangle},
@@ -123,6 +125,10 @@ const DLS_MAX_STEP: f64 = 0.2;
 /// A residual within this factor of eps counts as meeting eq. 5 (ALM stops
 /// at its own tolerance, a hair around eps).
 const EXACT_SLACK: f64 = 1.05;
+/// The warm start is taken as the solution of eqs. 4-5 (no ALM needed) when
+/// it meets eps and the pull towards q_C left in the constraint's null space
+/// is below this (rad): far below the synergy noise.
+const KKT_TOL: f64 = 1e-3;
 /// Null-space pull towards q_C per warm-start iteration.
 const NULL_PULL: f64 = 0.5;
 
@@ -133,6 +139,47 @@ fn eval<M: OnlineRegressor + ?Sized>(map: &M, q: &[f64]) -> Option<(Vector3<f64>
         }
         _ => None,
     }
+}
+
+/// The map evaluated through a one-entry cache: PANOC asks for F1(u) and
+/// then for J(u)^T d at the same u, and each answer costs a full
+/// prediction with Jacobian.
+struct Memo<'a, M: ?Sized> {
+    map: &'a M,
+    last: RefCell<Option<([f64; 4], Option<Eval>)>>,
+}
+
+/// fwd(q) and its Jacobian.
+type Eval = (Vector3<f64>, Matrix3x4<f64>);
+
+impl<'a, M: OnlineRegressor + ?Sized> Memo<'a, M> {
+    fn new(map: &'a M) -> Self {
+        Self {
+            map,
+            last: RefCell::new(None),
+        }
+    }
+
+    fn get(&self, u: &[f64]) -> Option<Eval> {
+        let key = [u[0], u[1], u[2], u[3]];
+        if let Some((k, v)) = *self.last.borrow() {
+            if k == key {
+                return v;
+            }
+        }
+        let v = eval(self.map, u).map(|(y, j)| (y, Matrix3x4::from_fn(|r, c| j[(r, c)])));
+        *self.last.borrow_mut() = Some((key, v));
+        v
+    }
+}
+
+/// Result of the damped-least-squares warm start.
+#[derive(Debug, Clone, Copy)]
+struct WarmStart {
+    q: Vector4<f64>,
+    residual: f64,
+    iterations: usize,
+    kkt: bool,
 }
 
 impl Inverter {
@@ -174,30 +221,31 @@ impl Inverter {
     ) -> Option<Inversion> {
         let clamp = |q: Vector4<f64>| Vector4::from_fn(|i, _| q[i].clamp(lo[i], hi[i]));
         let q0 = clamp(*q_c);
-        let mut warm_best: Option<(Vector4<f64>, f64, usize)> = None;
+        let mut warm_best: Option<WarmStart> = None;
         let mut iterations = 0;
         for start in std::iter::once(&q0).chain(seeds) {
-            if warm_best.is_some_and(|w| w.1 <= self.eps) {
+            if warm_best.is_some_and(|w| w.residual <= self.eps) {
                 break;
             }
-            if let Some((q, res, it)) = self.warm_start(map, target, &q0, &clamp(*start), lo, hi) {
-                iterations += it;
-                if warm_best.is_none_or(|w| res < w.1) {
-                    warm_best = Some((q, res, it));
+            if let Some(w) = self.warm_start(map, target, &q0, &clamp(*start), lo, hi) {
+                iterations += w.iterations;
+                if warm_best.is_none_or(|b| w.residual < b.residual) {
+                    warm_best = Some(w);
                 }
             }
         }
-        let (warm, warm_res, _) = warm_best?;
+        let w = warm_best?;
+        let (warm, warm_res) = (w.q, w.residual);
         let mut best = Inversion {
             q: warm,
             residual: warm_res,
-            status: if warm_res <= self.eps {
-                InversionStatus::Exact
-            } else {
-                InversionStatus::Relaxed(warm_res)
-            },
+            status: InversionStatus::Exact,
             iterations,
         };
+        if w.kkt {
+            // already a first-order solution of eqs. 4-5
+            return Some(best);
+        }
         let (lo_s, hi_s) = (lo.as_slice(), hi.as_slice());
         let residual = |q: &[f64]| eval(map, q).map(|(y, _)| (y - target).norm());
 
@@ -238,15 +286,20 @@ impl Inverter {
             }
             Ok(())
         };
+        let memo = Memo::new(map);
         let f1 = |u: &[f64], out: &mut [f64]| -> FunctionCallResult {
-            let (y, _) = eval(map, u).ok_or(SolverError::Cost("forward map is null"))?;
+            let (y, _) = memo
+                .get(u)
+                .ok_or(SolverError::Cost("forward map is null"))?;
             for k in 0..3 {
                 out[k] = y[k] - target[k];
             }
             Ok(())
         };
         let jf1t = |u: &[f64], d: &[f64], res: &mut [f64]| -> FunctionCallResult {
-            let (_, j) = eval(map, u).ok_or(SolverError::Cost("forward map is null"))?;
+            let (_, j) = memo
+                .get(u)
+                .ok_or(SolverError::Cost("forward map is null"))?;
             for (i, r) in res.iter_mut().enumerate() {
                 *r = (0..3).map(|k| j[(k, i)] * d[k]).sum();
             }
@@ -281,7 +334,7 @@ impl Inverter {
             .with_max_outer_iterations(self.max_outer)
             .with_max_inner_iterations(self.max_inner)
             .with_delta_tolerance(0.1 * eps)
-            .with_epsilon_tolerance(1e-6)
+            .with_epsilon_tolerance(1e-5)
             .with_initial_inner_tolerance(1e-3)
             .with_initial_penalty(100.0)
             .with_penalty_update_factor(10.0);
@@ -330,25 +383,14 @@ impl Inverter {
         start: &Vector4<f64>,
         lo: &Vector4<f64>,
         hi: &Vector4<f64>,
-    ) -> Option<(Vector4<f64>, f64, usize)> {
+    ) -> Option<WarmStart> {
         let clamp = |q: Vector4<f64>| Vector4::from_fn(|i, _| q[i].clamp(lo[i], hi[i]));
-        let (y0, _) = eval(map, start.as_slice())?;
         let mut q = *start;
-        let mut best = (q, (y0 - target).norm());
+        let mut best: Option<WarmStart> = None;
         let mut it = 0;
-        while it < self.warm_iterations && best.1 > self.eps {
-            it += 1;
-            let Some((y, jd)) = eval(map, q.as_slice()) else {
-                break;
-            };
+        while let Some((y, jd)) = eval(map, q.as_slice()) {
             let e = target - y;
             let res = e.norm();
-            if res < best.1 {
-                best = (q, res);
-            }
-            if res <= self.eps {
-                break;
-            }
             let mut j = nalgebra::Matrix3x4::from_fn(|r, c| jd[(r, c)]);
             // a small active set: joints at a bound whose descent direction
             // points outwards are frozen so the others compensate
@@ -364,20 +406,38 @@ impl Inverter {
             };
             let pinv = j.transpose() * inv;
             let null = Matrix4::identity() - pinv * j;
-            let mut dq = pinv * e + null * ((q0 - q) * NULL_PULL);
+            let pull = null * (q0 - q);
+            // first-order optimality of eq. 4 on the constraint manifold:
+            // no component of q_C - q left along the free directions
+            let kkt = res <= self.eps && pull.norm() < KKT_TOL;
+            let better = match &best {
+                None => true,
+                Some(b) if res <= self.eps => b.residual > self.eps || kkt,
+                Some(b) => res < b.residual,
+            };
+            if better {
+                best = Some(WarmStart {
+                    q,
+                    residual: res,
+                    iterations: it,
+                    kkt,
+                });
+            }
+            if kkt || it >= self.warm_iterations {
+                break;
+            }
+            it += 1;
+            let mut dq = pinv * e + pull * NULL_PULL;
             let n = dq.norm();
             if n > DLS_MAX_STEP {
                 dq *= DLS_MAX_STEP / n;
             }
             q = clamp(q + dq);
         }
-        if let Some((y, _)) = eval(map, q.as_slice()) {
-            let res = (y - target).norm();
-            if res < best.1 {
-                best = (q, res);
-            }
-        }
-        Some((best.0, best.1, it))
+        best.map(|b| WarmStart {
+            iterations: it,
+            ..b
+        })
     }
 
     /// `min |fwd(q) - target|^2` over the box by PANOC from `start`.
@@ -389,13 +449,18 @@ impl Inverter {
         lo: &[f64],
         hi: &[f64],
     ) -> Option<(Vector4<f64>, f64, usize)> {
+        let memo = Memo::new(map);
         let f = |u: &[f64], c: &mut f64| -> FunctionCallResult {
-            let (y, _) = eval(map, u).ok_or(SolverError::Cost("forward map is null"))?;
+            let (y, _) = memo
+                .get(u)
+                .ok_or(SolverError::Cost("forward map is null"))?;
             *c = (y - target).norm_squared();
             Ok(())
         };
         let df = |u: &[f64], g: &mut [f64]| -> FunctionCallResult {
-            let (y, j) = eval(map, u).ok_or(SolverError::Cost("forward map is null"))?;
+            let (y, j) = memo
+                .get(u)
+                .ok_or(SolverError::Cost("forward map is null"))?;
             let e = y - target;
             for (i, gi) in g.iter_mut().enumerate() {
                 *gi = 2.0 * (0..3).map(|k| j[(k, i)] * e[k]).sum::<f64>();
