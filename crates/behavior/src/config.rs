@@ -30,12 +30,13 @@ pub struct GazeConfig {
     pub fixation_tol_px: f64,
     /// Consecutive frames under the tolerance to call it fixated. Default 2.
     pub fixation_frames: u32,
-    /// Give up fixating after this long (s). Default 6.
+    /// Give up fixating after this long (s). Default 8: time for the
+    /// search pattern to sweep the reachable-space box.
     pub timeout_s: f64,
     /// Search pattern: neck (yaw, pitch) way-points in encoder degrees,
     /// visited in turn while the object is not seen (section 5.1).
     pub search_points_deg: Vec<[f64; 2]>,
-    /// Search speed (deg/s). Default 40.
+    /// Search speed (deg/s). Default 80 (the neck allows 100).
     pub search_speed_deg_s: f64,
     /// Vergence the search returns to (encoder deg). Default 0.
     pub search_vergence_deg: f64,
@@ -49,19 +50,21 @@ impl Default for GazeConfig {
             sign: [1.0, 1.0, -1.0],
             fixation_tol_px: 2.0,
             fixation_frames: 2,
-            timeout_s: 6.0,
+            timeout_s: 8.0,
+            // a snake over the reachable-space box (yaw 10-90, pitch
+            // -30-30 deg) in steps the 62 x 50 deg field of view overlaps
             search_points_deg: vec![
                 [40.0, 0.0],
-                [20.0, -15.0],
-                [60.0, -15.0],
-                [60.0, 15.0],
-                [20.0, 15.0],
-                [40.0, -25.0],
-                [40.0, 25.0],
-                [75.0, 0.0],
-                [5.0, 0.0],
+                [25.0, -20.0],
+                [55.0, -20.0],
+                [80.0, -20.0],
+                [80.0, 0.0],
+                [80.0, 20.0],
+                [55.0, 20.0],
+                [25.0, 20.0],
+                [10.0, 0.0],
             ],
-            search_speed_deg_s: 40.0,
+            search_speed_deg_s: 80.0,
             search_vergence_deg: 0.0,
         }
     }
