@@ -421,4 +421,28 @@ mod any_learner {
         let e = "gp".parse::<LearnerKind>().expect_err("unknown");
         assert_eq!(e, "learner must be one of rfwr, lwpr, got `gp`");
     }
+
+    #[test]
+    fn confidence_where_the_method_has_one() {
+        let rfwr = trained_1d(
+            Learner::new(LearnerKind::Rfwr, Params::rfwr(1, 1)).expect("ok"),
+            0.0,
+        );
+        assert_eq!(
+            rfwr.predict_with_confidence(&[0.0])
+                .expect_err("RFWR has none")
+                .to_string(),
+            "rfwr does not provide confidence bounds"
+        );
+        let lwpr = trained_1d(
+            Learner::new(LearnerKind::Lwpr, Params::lwpr(1, 1)).expect("ok"),
+            0.0,
+        );
+        let (y, conf) = lwpr
+            .predict_with_confidence(&[0.0])
+            .expect("valid")
+            .expect("trained region");
+        assert_eq!(Some(y), lwpr.predict(&[0.0]).expect("valid"));
+        assert!(conf[0].is_finite() && conf[0] > 0.0, "{conf:?}");
+    }
 }
