@@ -11,9 +11,13 @@ fn main() {
         .nth(1)
         .and_then(|s| s.parse().ok())
         .unwrap_or(50);
-    let mut sim = SimHumanoid::james(1);
-    let mut agent = Agent::new(AgentConfig::default(), &sim.info(), 1).expect("agent");
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+    let seed: u64 = std::env::var("SEED")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(1);
+    let mut sim = SimHumanoid::james(seed);
+    let mut agent = Agent::new(AgentConfig::default(), &sim.info(), seed).expect("agent");
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed + 6);
     let (lo, hi) = reaching_box();
     let mut ok = 0;
     for _ in 0..n {
@@ -41,14 +45,15 @@ fn main() {
                         if let autoreach_behavior::Phase::ClosedLoop { .. } = agent.phase() {
                             if let Some(x) = f.hand.visual_state() {
                                 println!(
-                                    "   cl x [{:6.1} {:6.1} {:6.1}] |x| {:5.1} qdot {:?}",
+                                    "   cl x [{:6.1} {:6.1} {:6.1}] |x| {:5.1} qdot {:?} q {:?}",
                                     x[0],
                                     x[1],
                                     x[2],
                                     x.norm(),
                                     c.qdot_arm
                                         .map(|v| (v.to_degrees() * 10.0).round() / 10.0)
-                                        .as_slice()
+                                        .as_slice(),
+                                    obs.q_arm.map(|v| v.to_degrees().round()).as_slice()
                                 );
                             }
                         }

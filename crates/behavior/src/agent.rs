@@ -29,6 +29,23 @@ use crate::gaze::{GazeController, Sight};
 use crate::open_loop::{alpha, InversionStatus, Inverter, MinJerk, Synergies};
 use crate::reachable::ReachableMap;
 
+/// A joint this close to its limit (deg) counts as at the limit.
+const LIMIT_MARGIN_DEG: f64 = 0.5;
+/// The self-motion must move the blocked joint by at least this fraction
+/// of its norm to be used (else it would need a huge correction).
+const NULL_COMPONENT_MIN: f64 = 0.2;
+
+/// The null vector of a 3x4 matrix: its signed 3x3 minors (the 4-D
+/// analogue of the cross product).
+fn null_vector(a: &nalgebra::Matrix3x4<f64>) -> Vector4<f64> {
+    Vector4::from_fn(|j, _| {
+        let cols: Vec<usize> = (0..4).filter(|&c| c != j).collect();
+        let m = nalgebra::Matrix3::from_fn(|r, c| a[(r, cols[c])]);
+        let sign = if j % 2 == 0 { 1.0 } else { -1.0 };
+        sign * m.determinant()
+    })
+}
+
 /// Tracking gain of the ballistic motion around its minimum-jerk reference (1/s).
 const TRACK_GAIN: f64 = 10.0;
 
@@ -544,6 +561,39 @@ impl Agent {
         )
     }
 
+    /// Redundancy at the joint limits: a closed-loop velocity that pushes a
+    /// joint against its limit (which the body would clamp, stalling the
+    /// reach) is corrected along the arm's self-motion, the null space of
+    /// the learned forward map's Jacobian d fwd / d q_arm (motions that keep
+    /// the hand at the same fixated point, so the same to first order in the
+    /// image), so that the blocked joint stops and the others compensate.
+    /// Without a forward-map answer the blocked component is just zeroed.
+    fn respect_limits(&self, q: &Vector4<f64>, mut v: Vector4<f64>) -> Vector4<f64> {
+        let margin = LIMIT_MARGIN_DEG.to_radians();
+        let (lo, hi) = (self.limits.arm_lo, self.limits.arm_hi);
+        let blocked = |i: usize, v: &Vector4<f64>| {
+            (q[i] <= lo[i] + margin && v[i] < 0.0) || (q[i] >= hi[i] - margin && v[i] > 0.0)
+        };
+        let Some(i) = (0..4).find(|&i| blocked(i, &v)) else {
+            return v;
+        };
+        if let Ok(Some((_, j))) = self.forward.predict_with_jacobian(q.as_slice()) {
+            if j.nrows() == 3 && j.ncols() == 4 {
+                let a = nalgebra::Matrix3x4::from_fn(|r, c| j[(r, c)]);
+                let n = null_vector(&a);
+                if n[i].abs() > NULL_COMPONENT_MIN * n.norm() {
+                    v -= n * (v[i] / n[i]);
+                }
+            }
+        }
+        for k in 0..4 {
+            if blocked(k, &v) {
+                v[k] = 0.0;
+            }
+        }
+        v
+    }
+
     fn clamp(&self, mut c: Command) -> Command {
         for i in 0..4 {
             let v = self.limits.arm_vmax[i];
@@ -653,6 +703,7 @@ impl Agent {
         let (v, source) =
             self.closed
                 .command(&self.inverse, &self.init, &obs.q_arm, &obs.q_head, &x);
+        let v = self.respect_limits(&obs.q_arm, v);
         let k = match source {
             Source::Inverse => 0,
             Source::Init => 1,

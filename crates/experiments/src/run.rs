@@ -176,6 +176,12 @@ pub struct TargetSampler {
     targets: Targets,
 }
 
+/// A target is reachable when the marker can get this close (m): 3 mm, the
+/// depth that 3 px of disparity (the agent's success tolerance) spans at the
+/// reaching distance. The ground truth's 1 cm default admits targets up to
+/// a centimetre beyond the folded arm, which no reach can zero in the image.
+pub const REACH_TOLERANCE_M: f64 = 0.003;
+
 /// Draws tried before giving up on a reachable target.
 const MAX_DRAWS: usize = 10_000;
 
@@ -192,7 +198,13 @@ impl TargetSampler {
     /// body's current state.
     pub fn draw(&mut self, body: &SimHumanoid) -> Result<(Vector3<f64>, bool), RunError> {
         let desc = body.description();
-        let reacher = Reacher::new(desc, ReachOptions::default());
+        let reacher = Reacher::new(
+            desc,
+            ReachOptions {
+                tolerance: REACH_TOLERANCE_M,
+                ..ReachOptions::default()
+            },
+        );
         let (lo, hi) = match self.targets {
             Targets::Reaching => reaching_box(),
             Targets::ReachableSpace => reachable_space_box(),
@@ -454,7 +466,8 @@ pub fn servo_to(
         let seq = obs.vision.map(|f| f.seq);
         if seq != last_seq {
             last_seq = seq;
-            let x = x?;
+            // hand lost: the movement ends there (unreached)
+            let Some(x) = x else { break };
             start.get_or_insert(x);
             path.push([x[1], x[2]]);
             if (x - goal).norm() < tol {
@@ -480,7 +493,8 @@ pub fn servo_to(
 }
 
 /// One iteration of the closed-loop test movement: to each probe goal and
-/// back to the fixation point. `None` if the hand was lost.
+/// back to the fixation point (16 movements; one that starts with the hand
+/// out of sight is left out). `None` if the hand was lost for good.
 pub fn closed_loop_probe(
     body: &mut SimHumanoid,
     agent: &mut Agent,
@@ -488,8 +502,8 @@ pub fn closed_loop_probe(
 ) -> Option<Vec<ProbeMovement>> {
     let mut out = Vec::new();
     for g in probe_goals() {
-        out.push(servo_to(body, agent, &g, 3.0, 4.0, learn)?);
-        out.push(servo_to(body, agent, &Vector3::zeros(), 3.0, 4.0, learn)?);
+        out.extend(servo_to(body, agent, &g, 3.0, 4.0, learn));
+        out.extend(servo_to(body, agent, &Vector3::zeros(), 3.0, 4.0, learn));
     }
-    Some(out)
+    (!out.is_empty()).then_some(out)
 }

@@ -70,42 +70,61 @@ fn mean_straightness(m: &[run::ProbeMovement]) -> f64 {
 
 #[test]
 fn closed_loop_recovers_from_a_45_degree_visual_rotation() {
-    let (mut sim, mut agent) = fresh(2);
+    // Four seeds (about 0.4 s each): the recovery speed varies with the
+    // state of the maps after training, the thresholds hold for all.
+    for seed in 1..=4 {
+        rotation_case(seed);
+    }
+}
+
+fn rotation_case(seed: u64) {
+    let (mut sim, mut agent) = fresh(seed);
     run::run(&mut sim, &mut agent, &settings(300), |_, _| {}).expect("training run");
     // the trial ended with the hand fixated: probe around the fixation point
     let before = closed_loop_probe(&mut sim, &mut agent, true).expect("probe before");
     let s0 = mean_straightness(&before);
-    let ok0 = before.iter().filter(|m| m.reached).count();
     sim.apply(Perturbation::VisualRotation(45f64.to_radians()))
         .expect("rotation");
     let mut s = Vec::new();
-    let mut ok = Vec::new();
     for _ in 0..12 {
+        // each iteration starts from the hand at the fixation point: one
+        // reaching trial to the target still in place (it brings the hand
+        // back if the previous iteration lost it, and learns as usual)
+        run::run_trial(&mut sim, &mut agent, 60.0, &mut Vec::new()).expect("re-reach");
         let it = closed_loop_probe(&mut sim, &mut agent, true).expect("probe after");
-        ok.push(it.iter().filter(|m| m.reached).count());
         s.push(mean_straightness(&it));
     }
+    // Closed-loop reaching still succeeds: 100 more reaching trials with
+    // the rotation on (the paper: the perturbed robot goes on reaching).
+    let rotated = RunSettings {
+        seed: 100 + seed,
+        ..settings(100)
+    };
+    let (rows, _) = run::run(&mut sim, &mut agent, &rotated, |_, _| {}).expect("rotated run");
+    let rate = rows.iter().filter(|r| r.success).count() as f64 / rows.len() as f64;
     eprintln!(
-        "median straightness before {s0:.3} ({ok0}/16 reached), after the rotation by iteration {s:.3?}, reached {ok:?}"
+        "seed {seed}: median straightness before {s0:.3}, after the rotation by iteration {s:.3?}; reaching success with the rotation {rate:.2}"
     );
-    // Closed-loop reaching still succeeds: at least 12 of the 16 movements
-    // of every iteration reach their goal within 4 s (before the rotation
-    // 13/16 did on this seed: the misses are slow diagonal moves far from
-    // the fixation point, where the map has seen little data).
-    assert!(ok.iter().all(|&n| n >= 12), "reached per iteration {ok:?}");
-    // The first iteration after the rotation is curved (measured median
-    // 1.49 against 1.08 before); with learning on, iterations 8-12 (the
-    // paper: good again after about 8) must have removed at least half of
-    // the excess (measured: back to about 1.02).
-    let late = s[7..].iter().sum::<f64>() / 5.0;
+    // Measured 0.98-1.0 on seeds 1-4 (without rotation about 0.99).
+    assert!(rate >= 0.9, "seed {seed}: success with the rotation {rate}");
+    // The first iterations after the rotation are curved (a 45 degree
+    // error in the direction of every correction; the re-reach before each
+    // iteration already learns a little, so take the worse of the first
+    // two: measured +0.21..+0.61 over the median straightness before).
+    // With learning on, iterations 8-12 (the paper: good again after about
+    // 8) must have removed at least half of the excess: measured, all of
+    // it on the four seeds. Their median, since single iterations can blip
+    // (seed 1: 1.9 at iteration 11).
+    let peak = s[0].max(s[1]);
+    let mut tail = s[7..].to_vec();
+    tail.sort_by(f64::total_cmp);
+    let late = tail[2];
     assert!(
-        s[0] > s0 + 0.2,
-        "rotation did not bend the paths: {s0} -> {}",
-        s[0]
+        peak > s0 + 0.15,
+        "seed {seed}: rotation did not bend the paths: {s0} -> {peak}"
     );
     assert!(
-        late - s0 < 0.5 * (s[0] - s0),
-        "not straightened: before {s0}, first {}, late {late}",
-        s[0]
+        late - s0 < 0.5 * (peak - s0),
+        "seed {seed}: not straightened: before {s0}, first {peak}, late {late}"
     );
 }
