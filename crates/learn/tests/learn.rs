@@ -57,6 +57,15 @@ fn trained_1d<L: OnlineRegressor>(mut model: L, offset: f64) -> L {
     model
 }
 
+/// Max error of a model of sin(3x) on [-0.9, 0.9] below `tol`.
+fn assert_fits_sin3x<L: OnlineRegressor>(m: &L, tol: f64) {
+    for i in 0..=36 {
+        let x = -0.9 + 0.05 * i as f64;
+        let y = m.predict(&[x]).expect("valid").expect("trained region");
+        assert!((y[0] - (3.0 * x).sin()).abs() < tol, "x {x}: {y:?}");
+    }
+}
+
 fn trained_2d<L: OnlineRegressor>(mut model: L) -> L {
     train(&mut model, &workloads::cross2d_c(1).train[..6000]);
     model
@@ -106,14 +115,9 @@ macro_rules! learner_tests {
                     w_gen: 0.2,
                     ..$defaults(1, 1).with_init_d(100.0)
                 };
-                let m = trained_1d(build(p), 0.0);
                 // sin(3x) has amplitude 1: an error under 0.04 everywhere in the
                 // trained interval means the local models cover it.
-                for i in 0..=36 {
-                    let x = -0.9 + 0.05 * i as f64;
-                    let y = m.predict(&[x]).expect("valid").expect("trained region");
-                    assert!((y[0] - (3.0 * x).sin()).abs() < 0.04, "x {x}: {y:?}");
-                }
+                assert_fits_sin3x(&trained_1d(build(p), 0.0), 0.04);
             }
 
             #[test]
@@ -126,12 +130,7 @@ macro_rules! learner_tests {
                     w_gen: 0.2,
                     ..$defaults(1, 1).with_init_d(100.0)
                 };
-                let m = trained_1d(build(p), 0.0);
-                for i in 0..=36 {
-                    let x = -0.9 + 0.05 * i as f64;
-                    let y = m.predict(&[x]).expect("valid").expect("trained region");
-                    assert!((y[0] - (3.0 * x).sin()).abs() < 0.06, "x {x}: {y:?}");
-                }
+                assert_fits_sin3x(&trained_1d(build(p), 0.0), 0.06);
             }
 
             #[test]
@@ -407,10 +406,9 @@ mod any_learner {
         for kind in LearnerKind::ALL {
             let parsed: LearnerKind = kind.name().parse().expect("own name parses");
             assert_eq!(parsed, kind);
-            let mut m = Learner::new(kind, kind.default_params(1, 1)).expect("defaults");
+            let m = Learner::new(kind, kind.default_params(1, 1)).expect("defaults");
             assert_eq!(m.kind(), kind);
-            let m2 = trained_1d(m.clone(), 0.0);
-            m = m2;
+            let m = trained_1d(m, 0.0);
             let back = Learner::from_postcard(&m.to_postcard().expect("save")).expect("load");
             assert_eq!(back.kind(), kind);
             assert_eq!(
