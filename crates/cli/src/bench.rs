@@ -48,6 +48,11 @@ pub struct LearnersArgs {
     /// One JSON object per line per (workload, learner, seed) instead of a table.
     #[arg(long)]
     json: bool,
+    /// Run each (workload, learner, seed) this many times and report the
+    /// fastest update and predict times (the runs learn identically; a busy
+    /// machine only slows some of them), 1 to 100.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=100))]
+    repeat: u32,
     /// Custom mode: training data, CSV with a header row; the first
     /// `--inputs` columns are inputs, the rest outputs.
     #[arg(long, value_name = "FILE.csv", requires_all = ["test", "inputs"])]
@@ -198,7 +203,7 @@ fn run_learners(args: &LearnersArgs) -> Result<()> {
                             kind.default_params(wl.train[0].0.len(), wl.train[0].1.len()),
                         );
                         let stream: Vec<&Sample> = wl.train.iter().collect();
-                        let m = measure(kind, &params, &stream, &wl.test)
+                        let m = measure_fastest(args.repeat, kind, &params, &stream, &wl.test)
                             .with_context(|| format!("{} {} seed {seed}", wl.name, kind.name()))?;
                         report.add(m.into_record(wl.name.to_string(), kind, Some(seed)))?;
                     }
@@ -265,6 +270,27 @@ impl Measured {
             prequential: self.prequential,
         }
     }
+}
+
+/// [`measure`] `repeat` times: the fastest update and predict times, and a
+/// check that every run learned the same model (same nMSE and field count).
+fn measure_fastest(
+    repeat: u32,
+    kind: LearnerKind,
+    params: &Params,
+    stream: &[&Sample],
+    test: &[Sample],
+) -> Result<Measured> {
+    let mut best = measure(kind, params, stream, test)?;
+    for _ in 1..repeat {
+        let m = measure(kind, params, stream, test)?;
+        if m.nmse_outputs != best.nmse_outputs || m.n_rfs != best.n_rfs {
+            bail!("a repeated run learned a different model: the learner is not deterministic");
+        }
+        best.update_us = best.update_us.min(m.update_us);
+        best.predict_us = best.predict_us.min(m.predict_us);
+    }
+    Ok(best)
 }
 
 /// Trains a fresh `kind` model on `stream` in order and scores it on `test`,
@@ -411,7 +437,7 @@ fn run_custom(
             Some(path) => load_params(path, defaults)?,
             None => defaults,
         };
-        let m = measure(kind, &params, &stream, &test.samples)
+        let m = measure_fastest(args.repeat, kind, &params, &stream, &test.samples)
             .with_context(|| format!("{name} {}", kind.name()))?;
         report.add(m.into_record(name.clone(), kind, args.shuffle_seed))?;
     }

@@ -37,6 +37,8 @@ fn bench_learners_cross2d_c_rfwr_json() {
         "rfwr",
         "--seeds",
         "1",
+        "--repeat",
+        "2",
         "--json",
     ]);
     assert!(
