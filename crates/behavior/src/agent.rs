@@ -230,7 +230,6 @@ pub struct Agent {
     synergies: Synergies,
     inverter: Inverter,
     closed: ClosedLoopController,
-    #[serde(with = "crate::learner_serde")]
     forward: Learner,
     inverse: InverseMap,
     init: InitMap,

@@ -27,7 +27,6 @@ pub enum Source {
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct InverseMap {
     /// The learner (10 -> 4).
-    #[serde(with = "crate::learner_serde")]
     pub model: Learner,
 }
 
@@ -93,7 +92,6 @@ impl InverseMap {
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct InitMap {
     /// The learner (4 -> 12).
-    #[serde(with = "crate::learner_serde")]
     pub model: Learner,
     /// Entries of the all-ones fall-back (rad/px).
     pub ones: f64,

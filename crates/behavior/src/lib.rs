@@ -23,7 +23,6 @@ pub mod closed_loop;
 pub mod config;
 mod error;
 pub mod gaze;
-mod learner_serde;
 pub mod open_loop;
 pub mod reachable;
 

@@ -15,7 +15,6 @@ use crate::error::{BehaviorError, Result};
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct ReachableMap {
     /// The learner (3 -> 1).
-    #[serde(with = "crate::learner_serde")]
     pub model: Learner,
 }
 
