@@ -66,6 +66,29 @@ fn assert_fits_sin3x<L: OnlineRegressor>(m: &L, tol: f64) {
     }
 }
 
+/// Randomly drops or duplicates array elements and replaces numbers in a
+/// saved model: the shapes a truncated or hand-edited file takes.
+fn mutate(v: &mut serde_json::Value, rng: &mut SplitMix64, p: f64) {
+    use serde_json::Value;
+    match v {
+        Value::Array(a) => {
+            if rng.uniform() < p && !a.is_empty() {
+                a.pop();
+            } else if rng.uniform() < p {
+                if let Some(c) = a.first().cloned() {
+                    a.push(c);
+                }
+            }
+            a.iter_mut().for_each(|x| mutate(x, rng, p));
+        }
+        Value::Object(o) => o.values_mut().for_each(|x| mutate(x, rng, p)),
+        Value::Number(_) if rng.uniform() < p => {
+            *v = serde_json::json!(if rng.uniform() < 0.5 { 0 } else { 3 });
+        }
+        _ => {}
+    }
+}
+
 fn trained_2d<L: OnlineRegressor>(mut model: L) -> L {
     train(&mut model, &workloads::cross2d_c(1).train[..6000]);
     model
@@ -332,6 +355,30 @@ macro_rules! learner_tests {
                 // Structurally wrong content decodes but fails the check.
                 let shrunk = json.replacen("\"n_in\": 2", "\"n_in\": 3", 1);
                 assert!(<$ty>::from_json(&shrunk).is_err());
+            }
+
+            #[test]
+            fn mutated_files_never_panic() {
+                let m = trained_2d(build($defaults(2, 1)));
+                let base: serde_json::Value =
+                    serde_json::from_str(&m.to_json().expect("json")).expect("parse");
+                let mut rng = SplitMix64::new(9);
+                let mut loaded = 0;
+                for _ in 0..300 {
+                    let mut v = base.clone();
+                    mutate(&mut v["model"], &mut rng, 0.001);
+                    // Either a typed error, or a model that answers every call.
+                    if let Ok(mut l) = <$ty>::from_json(&v.to_string()) {
+                        loaded += 1;
+                        let _ = l.predict(&[0.1, 0.2]);
+                        let _ = l.predict_with_jacobian(&[0.1, 0.2]);
+                        let _ = l.predict_with_confidence(&[0.1, 0.2]);
+                        let _ = l.update(&[0.1, 0.2], &[0.3]);
+                    }
+                }
+                // Some mutations keep the file valid (a changed number):
+                // those models must have been exercised too.
+                assert!(loaded > 0 && loaded < 300, "{loaded} of 300 loaded");
             }
 
             proptest! {
