@@ -1,14 +1,21 @@
 //! `autoreach run`: the lifelong reaching behaviour on the simulated body
 //! toward random targets (paper section 6), with a progress bar, writing
 //! `DIR/trials.csv` and `DIR/summary.json`.
+//!
+//! With `--checkpoint-every N` the whole run is written atomically to
+//! `DIR/checkpoint.bin` after every N trials; `--resume DIR` continues it
+//! from there (arguments come from the checkpoint) to the same final files
+//! as an uninterrupted run, wall-clock fields of the summary excepted.
 
 use anyhow::{Context, Result};
 use autoreach_behavior::{Agent, AgentConfig};
-use autoreach_experiments::run::{self, RunSettings, Targets};
+use autoreach_experiments::checkpoint::Checkpointer;
+use autoreach_experiments::run::{self, RunCheckpoint, RunProgress, RunSettings, Targets};
 use autoreach_learn::LearnerKind;
 use autoreach_robot::{Body, BodyDescription, SimHumanoid, JAMES_TOML};
 use clap::{Args, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
+use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 
 /// Target distribution on the command line.
@@ -47,10 +54,30 @@ pub struct RunArgs {
     /// No progress bar.
     #[arg(long)]
     quiet: bool,
+    /// Write a checkpoint to OUT/checkpoint.bin after every N trials (0: never).
+    #[arg(long, value_name = "N")]
+    checkpoint_every: Option<u64>,
+    /// Continue the run checkpointed in DIR (its arguments are taken from
+    /// the checkpoint; outputs go to DIR).
+    #[arg(
+        long,
+        value_name = "DIR",
+        conflicts_with_all = ["robot", "config", "learner", "trials", "seed", "targets", "out"]
+    )]
+    resume: Option<PathBuf>,
 }
 
-/// Run `autoreach run`.
-pub fn run(args: RunArgs) -> Result<()> {
+/// What the CLI keeps with a checkpointed run (`RunProgress::meta`, JSON).
+#[derive(Debug, Serialize, Deserialize)]
+struct Meta {
+    /// `--seed`.
+    seed: u64,
+    /// `--checkpoint-every`.
+    checkpoint_every: u64,
+}
+
+/// A fresh run from the arguments: body, agent and loop state.
+fn fresh(args: &RunArgs) -> Result<(SimHumanoid, Agent, RunProgress)> {
     let text = match &args.robot {
         None => JAMES_TOML.to_string(),
         Some(p) => std::fs::read_to_string(p)
@@ -69,8 +96,8 @@ pub fn run(args: RunArgs) -> Result<()> {
     if let Some(k) = args.learner {
         config = config.with_learner(k);
     }
-    let mut sim = SimHumanoid::new(body, args.seed);
-    let mut agent = Agent::new(config, &sim.info(), args.seed).context("building the agent")?;
+    let sim = SimHumanoid::new(body, args.seed);
+    let agent = Agent::new(config, &sim.info(), args.seed).context("building the agent")?;
     let settings = RunSettings {
         trials: args.trials,
         // a stream of its own, apart from the body's and the agent's
@@ -81,23 +108,64 @@ pub fn run(args: RunArgs) -> Result<()> {
         },
         ..RunSettings::default()
     };
+    let mut progress = RunProgress::new(settings, &sim);
+    progress.meta = serde_json::to_string(&Meta {
+        seed: args.seed,
+        checkpoint_every: args.checkpoint_every.unwrap_or(0),
+    })?;
+    Ok((sim, agent, progress))
+}
+
+/// Run `autoreach run`.
+pub fn run(args: RunArgs) -> Result<()> {
+    let (out, mut sim, mut agent, mut progress, meta) = match &args.resume {
+        None => {
+            let (sim, agent, progress) = fresh(&args)?;
+            let meta: Meta = serde_json::from_str(&progress.meta)?;
+            (args.out.clone(), sim, agent, progress, meta)
+        }
+        Some(dir) => {
+            let c = RunCheckpoint::load(&Checkpointer::in_dir(dir, 0))?;
+            let meta: Meta = serde_json::from_str(&c.progress.meta).with_context(|| {
+                format!(
+                    "checkpoint {} was not written by `autoreach run`",
+                    Checkpointer::in_dir(dir, 0).path().display()
+                )
+            })?;
+            (dir.clone(), c.sim, c.agent, c.progress, meta)
+        }
+    };
+    let every = args.checkpoint_every.unwrap_or(meta.checkpoint_every);
+    let ckpt = Checkpointer::in_dir(&out, every);
+    if every > 0 {
+        std::fs::create_dir_all(&out)
+            .with_context(|| format!("creating output folder {}", out.display()))?;
+    }
+    let trials = progress.settings.trials;
     let bar = if args.quiet {
         ProgressBar::hidden()
     } else {
-        ProgressBar::new(args.trials)
+        ProgressBar::new(trials)
     };
+    bar.set_position(progress.trials_done());
     bar.set_style(
         ProgressStyle::with_template("{bar:40} {pos}/{len} trials {msg} [{elapsed_precise}]")
             .context("progress template")?,
     );
-    let (rows, mut summary) = run::run(&mut sim, &mut agent, &settings, |_, rows| {
-        let ok = rows.iter().filter(|r| r.success).count();
-        bar.set_message(format!("success {:.3}", ok as f64 / rows.len() as f64));
-        bar.inc(1);
-    })?;
+    let mut summary = run::run_resumable(
+        &mut sim,
+        &mut agent,
+        &mut progress,
+        (every > 0).then_some(&ckpt),
+        |_, rows| {
+            let ok = rows.iter().filter(|r| r.success).count();
+            bar.set_message(format!("success {:.3}", ok as f64 / rows.len() as f64));
+            bar.inc(1);
+        },
+    )?;
     bar.finish();
-    summary.seed = args.seed;
-    run::write_outputs(&args.out, &rows, &summary)?;
+    summary.seed = meta.seed;
+    run::write_outputs(&out, &progress.rows, &summary)?;
     println!(
         "{} trials, success {:.3}, by block {:?}; ballistic error px by block {:?}; wall {:.1} s, tick p50 {:.1} us p99 {:.1} us; wrote {}",
         summary.trials,
@@ -111,7 +179,7 @@ pub fn run(args: RunArgs) -> Result<()> {
         summary.wall_s,
         summary.tick_us_p50,
         summary.tick_us_p99,
-        args.out.display()
+        out.display()
     );
     Ok(())
 }

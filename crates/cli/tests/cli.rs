@@ -153,3 +153,160 @@ fn bench_learners_custom_csv() {
     assert!(!stderr.contains("panicked"), "stderr: {stderr}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+// ---- resumable runs (issue 5) ----
+
+/// `trials.csv` and `summary.json` of `dir`, the summary without its
+/// wall-clock fields (wall_s, tick_us_p50, tick_us_p99).
+fn run_outputs(dir: &std::path::Path) -> (Vec<u8>, serde_json::Value) {
+    let csv = std::fs::read(dir.join("trials.csv")).expect("trials.csv");
+    let text = std::fs::read_to_string(dir.join("summary.json")).expect("summary.json");
+    let mut summary: serde_json::Value = serde_json::from_str(&text).expect("summary JSON");
+    let map = summary.as_object_mut().expect("summary object");
+    for k in ["wall_s", "tick_us_p50", "tick_us_p99"] {
+        assert!(map.remove(k).is_some(), "summary lacks {k}");
+    }
+    (csv, summary)
+}
+
+/// Starts `autoreach args` as a child, waits until `ckpt` exists with
+/// content other than `not`, then SIGKILLs it; returns the checkpoint bytes
+/// seen. Panics if the child ended on its own first (then nothing would
+/// have been interrupted).
+fn kill_after_checkpoint(args: &[&str], ckpt: &std::path::Path, not: &[u8]) -> Vec<u8> {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_autoreach"))
+        .args(args)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .expect("spawn autoreach");
+    let seen = loop {
+        if let Some(status) = child.try_wait().expect("poll child") {
+            panic!("child ended ({status}) before it could be killed");
+        }
+        // the file is replaced by rename, so a read sees a whole checkpoint
+        match std::fs::read(ckpt) {
+            Ok(b) if b != not => break b,
+            _ => std::thread::sleep(std::time::Duration::from_millis(2)),
+        }
+    };
+    child.kill().expect("SIGKILL the child");
+    let status = child.wait().expect("reap child");
+    assert!(!status.success(), "killed child reported success");
+    seen
+}
+
+#[test]
+fn run_killed_twice_and_resumed_matches_an_uninterrupted_run() {
+    let dir = temp_dir("resume");
+    let (a, b) = (dir.join("a"), dir.join("b"));
+    let (a_s, b_s) = (
+        a.to_string_lossy().into_owned(),
+        b.to_string_lossy().into_owned(),
+    );
+    // 400 trials take about 0.7 s in release, the first checkpoint comes
+    // after 10: the kills land mid-run (asserted below: no outputs yet).
+    let common = ["run", "--trials", "400", "--seed", "3", "--quiet"];
+    let mut args = common.to_vec();
+    args.extend(["--out", &a_s]);
+    let out = autoreach(&args);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+
+    let ckpt = b.join("checkpoint.bin");
+    let mut args = common.to_vec();
+    args.extend(["--out", &b_s, "--checkpoint-every", "10"]);
+    let first = kill_after_checkpoint(&args, &ckpt, &[]);
+    assert!(
+        !b.join("trials.csv").exists(),
+        "the first kill came too late"
+    );
+    // resume, and kill the resumed run once it has checkpointed again
+    let resume = ["run", "--resume", &b_s, "--quiet"];
+    kill_after_checkpoint(&resume, &ckpt, &first);
+    assert!(
+        !b.join("trials.csv").exists(),
+        "the second kill came too late"
+    );
+    let out = autoreach(&resume);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+
+    let (csv_a, sum_a) = run_outputs(&a);
+    let (csv_b, sum_b) = run_outputs(&b);
+    assert_eq!(csv_a.len(), csv_b.len(), "trials.csv sizes differ");
+    assert!(csv_a == csv_b, "trials.csv differs after kill and resume");
+    assert_eq!(sum_a, sum_b);
+    assert_eq!(sum_b["trials"], 400);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn resuming_from_a_damaged_checkpoint_is_an_error_naming_the_file() {
+    let dir = temp_dir("damaged");
+    let d = dir.join("r");
+    let d_s = d.to_string_lossy().into_owned();
+    let out = autoreach(&[
+        "run",
+        "--trials",
+        "6",
+        "--quiet",
+        "--out",
+        &d_s,
+        "--checkpoint-every",
+        "3",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let ckpt = d.join("checkpoint.bin");
+    let good = std::fs::read(&ckpt).expect("checkpoint written");
+    let resume = ["run", "--resume", &d_s, "--quiet"];
+    let mut flipped = good.clone();
+    let mid = flipped.len() / 2;
+    flipped[mid] ^= 0x40;
+    let mut version = good.clone();
+    version[16] = version[16].wrapping_add(1);
+    let cases: [(&str, Vec<u8>, &str); 4] = [
+        ("a flipped byte", flipped, "corrupt"),
+        (
+            "a truncated file",
+            good[..good.len() - 100].to_vec(),
+            "truncated",
+        ),
+        (
+            "a foreign file",
+            b"{\"not\": \"a checkpoint\"}".to_vec(),
+            "not an autoreach checkpoint",
+        ),
+        ("another version", version, "format version"),
+    ];
+    for (what, bytes, expect) in cases {
+        std::fs::write(&ckpt, bytes).expect("write damaged checkpoint");
+        let out = autoreach(&resume);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{what}: resumed anyway");
+        assert!(
+            stderr.contains(&*ckpt.to_string_lossy()) && stderr.contains(expect),
+            "{what}: stderr {stderr}"
+        );
+        assert!(!stderr.contains("panicked"), "{what}: {stderr}");
+    }
+    // a missing checkpoint is an error too, not a fresh start
+    std::fs::remove_file(&ckpt).expect("remove");
+    let out = autoreach(&resume);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && stderr.contains("no checkpoint"),
+        "{stderr}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

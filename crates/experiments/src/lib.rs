@@ -4,5 +4,7 @@
 //! figures and the HTML report, plus the comparisons the paper lacked.
 //!
 //! - [`run`]: the lifelong run loop behind `autoreach run`.
+//! - [`checkpoint`]: atomic, versioned, self-checking checkpoints.
 
+pub mod checkpoint;
 pub mod run;

@@ -7,6 +7,12 @@
 //! the fixated point is reachable (ground truth) for the *current* body; or
 //! uniform in the reachable-space box with no rejection. The target ball is
 //! put at the fixation point of the drawn head configuration.
+//!
+//! Resumable: [`run_resumable`] carries the loop's own state in a
+//! [`RunProgress`] and, with a [`Checkpointer`], writes the whole run
+//! ([`RunCheckpoint`]: agent, simulator, progress) every N trials; resuming
+//! from it gives the same rows and the same deterministic summary fields as
+//! the uninterrupted run.
 
 use std::path::Path;
 use std::time::Instant;
@@ -14,11 +20,13 @@ use std::time::Instant;
 use autoreach_behavior::agent::Ending;
 use autoreach_behavior::{Agent, TrialOutcome};
 use autoreach_robot::ground_truth::{reachable_space_box, reaching_box, ReachOptions, Reacher};
-use autoreach_robot::{Body, SimHumanoid};
+use autoreach_robot::{Body, Perturbation, SimHumanoid};
 use nalgebra::Vector3;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
+
+use crate::checkpoint::{CheckpointError, Checkpointer};
 
 /// Where targets are drawn.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -29,6 +37,15 @@ pub enum Targets {
     Reaching,
     /// The reachable-space box, reachable or not (section 6.3).
     ReachableSpace,
+}
+
+/// A perturbation applied to the body just before a trial starts.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ScheduledPerturbation {
+    /// Index of the first trial that sees it.
+    pub before_trial: u64,
+    /// What changes.
+    pub perturbation: Perturbation,
 }
 
 /// Settings of a run.
@@ -45,6 +62,9 @@ pub struct RunSettings {
     /// A trial longer than this (body clock, s) aborts the run: the agent's
     /// own timeouts should end every trial far sooner.
     pub max_trial_s: f64,
+    /// Perturbation schedule (DESIGN.md 3.6), applied in order.
+    #[serde(default)]
+    pub perturbations: Vec<ScheduledPerturbation>,
 }
 
 impl Default for RunSettings {
@@ -55,6 +75,7 @@ impl Default for RunSettings {
             targets: Targets::Reaching,
             block: 50,
             max_trial_s: 60.0,
+            perturbations: Vec::new(),
         }
     }
 }
@@ -76,6 +97,17 @@ pub enum RunError {
         /// The limit.
         max_s: f64,
     },
+    /// A scheduled perturbation was refused by the body.
+    #[error("perturbation before trial {trial}: {reason}")]
+    Perturbation {
+        /// Trial index.
+        trial: u64,
+        /// The body's reason.
+        reason: String,
+    },
+    /// Writing or reading a checkpoint failed.
+    #[error(transparent)]
+    Checkpoint(#[from] CheckpointError),
     /// Writing the records failed.
     #[error("writing {path}: {reason}")]
     Io {
@@ -157,20 +189,22 @@ pub struct RunSummary {
     pub ballistic_error_px_by_block: Vec<Option<f64>>,
     /// Mean forward-map error before update (deg) per block.
     pub fwd_error_deg_by_block: Vec<Option<f64>>,
-    /// Wall-clock time of the loop (s).
+    /// Wall-clock time of the loop (s), summed over resumed segments
+    /// (not deterministic).
     pub wall_s: f64,
     /// Control ticks stepped.
     pub control_ticks: u64,
-    /// Median wall time of one tick, agent.step + body.act (us).
+    /// Median wall time of one tick, agent.step + body.act (us); of the
+    /// last segment only in a resumed run (not deterministic).
     pub tick_us_p50: f64,
-    /// 99th percentile of the tick wall time (us).
+    /// 99th percentile of the tick wall time (us); like `tick_us_p50`.
     pub tick_us_p99: f64,
     /// Body time simulated (s).
     pub body_time_s: f64,
 }
 
 /// Draws target head configurations.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct TargetSampler {
     rng: ChaCha8Rng,
     targets: Targets,
@@ -340,26 +374,159 @@ pub fn run(
     body: &mut SimHumanoid,
     agent: &mut Agent,
     settings: &RunSettings,
-    mut on_trial: impl FnMut(&TrialRow, &[TrialRow]),
+    on_trial: impl FnMut(&TrialRow, &[TrialRow]),
 ) -> Result<(Vec<TrialRow>, RunSummary), RunError> {
-    let mut sampler = TargetSampler::new(settings.targets, settings.seed);
-    let mut rows = Vec::with_capacity(settings.trials as usize);
-    let mut ticks_ns = Vec::new();
-    let t_body = body.time();
-    let wall = Instant::now();
-    for _ in 0..settings.trials {
-        let (target, reachable) = sampler.draw(body)?;
-        place_target(body, &target);
-        let o = run_trial(body, agent, settings.max_trial_s, &mut ticks_ns)?;
-        let r = row(body, &o, &target, reachable);
-        rows.push(r);
-        if let Some(r) = rows.last() {
-            on_trial(r, &rows);
+    let mut progress = RunProgress::new(settings.clone(), body);
+    let summary = run_resumable(body, agent, &mut progress, None, on_trial)?;
+    Ok((progress.rows, summary))
+}
+
+/// The run loop's own state: everything besides the agent and the body
+/// that a resumed run needs to continue exactly where it stopped.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct RunProgress {
+    /// The settings (trial count, target seed, perturbation schedule).
+    pub settings: RunSettings,
+    /// The target sampler, RNG state included.
+    sampler: TargetSampler,
+    /// Rows of the trials done; their count is the next trial's position.
+    pub rows: Vec<TrialRow>,
+    /// Control ticks stepped so far.
+    pub control_ticks: u64,
+    /// Body clock when the run started (s).
+    pub body_time_start: f64,
+    /// Wall time of the segments before the current one (s).
+    pub wall_s_before: f64,
+    /// Free text the caller keeps with the run (the CLI stores its
+    /// arguments as JSON), unread by the loop.
+    pub meta: String,
+}
+
+impl RunProgress {
+    /// A run that has not started, on `body` as it is now.
+    pub fn new(settings: RunSettings, body: &SimHumanoid) -> Self {
+        Self {
+            sampler: TargetSampler::new(settings.targets, settings.seed),
+            settings,
+            rows: Vec::new(),
+            control_ticks: 0,
+            body_time_start: body.time(),
+            wall_s_before: 0.0,
+            meta: String::new(),
         }
     }
-    let wall_s = wall.elapsed().as_secs_f64();
-    let summary = summarise(&rows, settings, wall_s, &mut ticks_ns, body.time() - t_body);
-    Ok((rows, summary))
+
+    /// Trials done.
+    pub fn trials_done(&self) -> u64 {
+        self.rows.len() as u64
+    }
+
+    /// Whether every trial is done.
+    pub fn finished(&self) -> bool {
+        self.trials_done() >= self.settings.trials
+    }
+}
+
+/// The whole state of a run, as checkpointed (kind [`RunCheckpoint::KIND`]).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct RunCheckpoint {
+    /// The agent: maps, controller state, trial counter, RNG.
+    pub agent: Agent,
+    /// The simulated body: true state, clock, RNG, applied perturbations.
+    pub sim: SimHumanoid,
+    /// The loop's own state.
+    pub progress: RunProgress,
+}
+
+/// Borrowed form of [`RunCheckpoint`] (same encoding), to save without cloning.
+#[derive(Serialize)]
+struct RunCheckpointRef<'a> {
+    agent: &'a Agent,
+    sim: &'a SimHumanoid,
+    progress: &'a RunProgress,
+}
+
+impl RunCheckpoint {
+    /// Kind tag of run checkpoints.
+    pub const KIND: &'static str = "run";
+
+    /// Reads a run checkpoint.
+    pub fn load(ckpt: &Checkpointer) -> Result<Self, CheckpointError> {
+        ckpt.load(Self::KIND)
+    }
+}
+
+/// Writes the run's state as a [`RunCheckpoint`].
+pub fn save_checkpoint(
+    ckpt: &Checkpointer,
+    body: &SimHumanoid,
+    agent: &Agent,
+    progress: &RunProgress,
+) -> Result<(), CheckpointError> {
+    ckpt.save(
+        RunCheckpoint::KIND,
+        &RunCheckpointRef {
+            agent,
+            sim: body,
+            progress,
+        },
+    )
+}
+
+/// The lifelong run from wherever `progress` stands to its last trial,
+/// checkpointing with `ckpt` when one is due (after every `every` trials).
+/// Scheduled perturbations are applied just before their trial. Returns
+/// the summary of all rows (`progress.rows`).
+pub fn run_resumable(
+    body: &mut SimHumanoid,
+    agent: &mut Agent,
+    progress: &mut RunProgress,
+    ckpt: Option<&Checkpointer>,
+    mut on_trial: impl FnMut(&TrialRow, &[TrialRow]),
+) -> Result<RunSummary, RunError> {
+    let mut ticks_ns = Vec::new();
+    let wall = Instant::now();
+    while !progress.finished() {
+        let index = progress.trials_done();
+        for p in progress
+            .settings
+            .perturbations
+            .iter()
+            .filter(|p| p.before_trial == index)
+        {
+            body.apply(p.perturbation)
+                .map_err(|e| RunError::Perturbation {
+                    trial: index,
+                    reason: e.to_string(),
+                })?;
+        }
+        let (target, reachable) = progress.sampler.draw(body)?;
+        place_target(body, &target);
+        let before = ticks_ns.len();
+        let o = run_trial(body, agent, progress.settings.max_trial_s, &mut ticks_ns)?;
+        progress.control_ticks += (ticks_ns.len() - before) as u64;
+        progress.rows.push(row(body, &o, &target, reachable));
+        if let Some(r) = progress.rows.last() {
+            on_trial(r, &progress.rows);
+        }
+        if let Some(c) = ckpt {
+            if c.due(progress.trials_done()) {
+                let mut p = progress.clone();
+                p.wall_s_before += wall.elapsed().as_secs_f64();
+                save_checkpoint(c, body, agent, &p)?;
+            }
+        }
+    }
+    let wall_s = progress.wall_s_before + wall.elapsed().as_secs_f64();
+    let mut summary = summarise(
+        &progress.rows,
+        &progress.settings,
+        wall_s,
+        &mut ticks_ns,
+        body.time() - progress.body_time_start,
+    );
+    summary.control_ticks = progress.control_ticks;
+    Ok(summary)
 }
 
 /// The summary of a run's rows and tick times.

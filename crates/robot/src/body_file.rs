@@ -203,7 +203,7 @@ pub enum VisionMode {
 }
 
 /// Limits of one joint, in the encoder frame (radians, rad/s).
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, Deserialize)]
 pub struct JointLimits {
     /// Joint name.
     pub name: String,
@@ -214,7 +214,7 @@ pub struct JointLimits {
 }
 
 /// A validated body description in SI units (radians, metres).
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, Deserialize)]
 pub struct BodyDescription {
     /// Body name.
     pub name: String,

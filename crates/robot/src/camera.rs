@@ -5,7 +5,7 @@ use nalgebra::{Vector2, Vector3};
 /// A pinhole camera with radial distortion `k1, k2`. Image coordinates have
 /// their origin at the top-left corner of the image; pixel `(i, j)` covers
 /// `[i, i+1) x [j, j+1)`.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Camera {
     /// Image width (px).
     pub width: u32,

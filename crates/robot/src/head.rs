@@ -4,7 +4,7 @@
 use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
 
 /// Physical head angles (radians, iCub signs): the link angles, not encoders.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct HeadAngles {
     /// Vergence `v` (> 0 converges; left pan = +v/2, right pan = -v/2).
     pub vergence: f64,
@@ -40,7 +40,7 @@ pub enum FixationError {
 }
 
 /// Closed-form head constants (DESIGN.md section 3.2; `P0, e_f, h_c, e_c, b`).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct HeadGeometry {
     /// Point on the neck pitch axis `P0` (the axis is parallel to y), m.
     pub pitch_axis_point: Vector3<f64>,
@@ -166,7 +166,7 @@ impl HeadGeometry {
 }
 
 /// Encoder map of one joint: `encoder = sign * angle + offset` (DESIGN.md 3.3).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct EncoderMap {
     /// +1 or -1.
     pub sign: f64,

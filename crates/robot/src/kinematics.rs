@@ -4,7 +4,7 @@
 use nalgebra::{Isometry3, Matrix3, Matrix3x4, Translation3, UnitQuaternion, Vector3, Vector4};
 
 /// One standard DH link: `H = RotZ(q + offset) TransZ(d) TransX(a) RotX(alpha)`.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct DhLink {
     /// Link length A (m).
     pub a: f64,
@@ -40,7 +40,7 @@ impl DhLink {
 
 /// The 4-joint arm: base transform, shoulder pitch, roll, yaw, elbow and the
 /// fixed wrist link whose end frame is the forearm frame (wrist centre).
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ArmChain {
     /// Root -> frame of the first actuated link.
     pub base: Isometry3<f64>,

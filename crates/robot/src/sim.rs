@@ -14,8 +14,9 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
 
 /// The simulated humanoid. Same seed and same commands give identical
-/// observations.
-#[derive(Debug, Clone)]
+/// observations. Serde-serialisable whole (checkpoints); the renderer is a
+/// buffer cache, rebuilt on demand after deserialisation.
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct SimHumanoid {
     nominal: BodyDescription,
     body: BodyDescription,
@@ -32,6 +33,7 @@ pub struct SimHumanoid {
     seq: u64,
     latest: Option<VisionFrame>,
     rng: ChaCha8Rng,
+    #[serde(skip)]
     renderer: Option<StereoRenderer>,
 }
 

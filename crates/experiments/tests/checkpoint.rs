@@ -1,0 +1,183 @@
+//! Checkpoints: a run resumed from a mid-run checkpoint continues exactly
+//! like the uninterrupted run (perturbations before and after the
+//! checkpoint included), and damaged files are typed errors naming the
+//! file, never panics.
+
+use autoreach_behavior::{Agent, AgentConfig};
+use autoreach_experiments::checkpoint::{self, CheckpointError, Checkpointer, FORMAT_VERSION};
+use autoreach_experiments::run::{
+    self, RunCheckpoint, RunProgress, RunSettings, ScheduledPerturbation, Targets,
+};
+use autoreach_robot::{Body, Perturbation, SimHumanoid};
+use nalgebra::Vector3;
+use std::path::{Path, PathBuf};
+
+fn fresh(seed: u64) -> (SimHumanoid, Agent) {
+    let sim = SimHumanoid::james(seed);
+    let agent = Agent::new(AgentConfig::default(), &sim.info(), seed).expect("agent");
+    (sim, agent)
+}
+
+fn temp_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("autoreach-ckpt-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    dir
+}
+
+fn settings() -> RunSettings {
+    RunSettings {
+        trials: 40,
+        seed: 5,
+        targets: Targets::Reaching,
+        perturbations: vec![
+            // one before the checkpoint at 20 (restored with the body) and
+            // one after it (applied by the resumed loop)
+            ScheduledPerturbation {
+                before_trial: 15,
+                perturbation: Perturbation::MarkerShift(Vector3::new(0.0, -0.03, 0.0)),
+            },
+            ScheduledPerturbation {
+                before_trial: 27,
+                perturbation: Perturbation::Recalibration {
+                    seed: 9,
+                    sigma: 0.02,
+                },
+            },
+        ],
+        ..RunSettings::default()
+    }
+}
+
+#[test]
+fn a_run_resumed_from_a_mid_run_checkpoint_equals_the_uninterrupted_run() {
+    let dir = temp_dir("resume");
+    let ckpt = Checkpointer::in_dir(&dir, 10);
+    let copy = dir.join("at20.bin");
+    let (mut sim, mut agent) = fresh(2);
+    let mut progress = RunProgress::new(settings(), &sim);
+    // after trial 30 is recorded, the file still holds the state after 20
+    let full = run::run_resumable(
+        &mut sim,
+        &mut agent,
+        &mut progress,
+        Some(&ckpt),
+        |_, rows| {
+            if rows.len() == 30 {
+                std::fs::copy(ckpt.path(), &copy).expect("copy checkpoint");
+            }
+        },
+    )
+    .expect("run");
+    let full_rows = progress.rows.clone();
+
+    // the same run without checkpointing: checkpointing changes nothing
+    let (mut sim2, mut agent2) = fresh(2);
+    let (plain_rows, _) = run::run(&mut sim2, &mut agent2, &settings(), |_, _| {}).expect("run");
+    assert_eq!(plain_rows, full_rows);
+
+    let mut c = RunCheckpoint::load(&Checkpointer::new(&copy, 0)).expect("load");
+    assert_eq!(c.progress.trials_done(), 20);
+    assert_eq!(c.agent.trials_done(), 20);
+    assert_eq!(c.progress.rows[..], full_rows[..20]);
+    let resumed = run::run_resumable(&mut c.sim, &mut c.agent, &mut c.progress, None, |_, _| {})
+        .expect("resume");
+    assert_eq!(c.progress.rows, full_rows);
+    // everything but the wall-clock fields
+    assert_eq!(resumed.control_ticks, full.control_ticks);
+    assert_eq!(resumed.body_time_s, full.body_time_s);
+    assert_eq!(resumed.success_rate_by_block, full.success_rate_by_block);
+    assert_eq!(
+        resumed.ballistic_error_px_by_block,
+        full.ballistic_error_px_by_block
+    );
+    assert_eq!(resumed.fwd_error_deg_by_block, full.fwd_error_deg_by_block);
+    // the body carried on from the same true state, perturbed twice
+    assert_eq!(c.sim.time(), sim.time());
+    assert_eq!(c.sim.hand_position(), sim.hand_position());
+    assert_eq!(c.sim.description(), sim.description());
+    assert_ne!(c.sim.description(), c.sim.nominal());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A real checkpoint of a run after 3 trials.
+fn small_checkpoint(path: &Path) -> Vec<u8> {
+    let (mut sim, mut agent) = fresh(1);
+    let mut progress = RunProgress::new(
+        RunSettings {
+            trials: 3,
+            ..RunSettings::default()
+        },
+        &sim,
+    );
+    run::run_resumable(&mut sim, &mut agent, &mut progress, None, |_, _| {}).expect("run");
+    run::save_checkpoint(&Checkpointer::new(path, 1), &sim, &agent, &progress).expect("save");
+    std::fs::read(path).expect("read back")
+}
+
+#[test]
+fn damaged_checkpoints_are_typed_errors_naming_the_file() {
+    let dir = temp_dir("damaged");
+    let path = dir.join("checkpoint.bin");
+    let good = small_checkpoint(&path);
+    let named = |e: &CheckpointError| e.to_string().contains(&*path.to_string_lossy());
+    let decode = |b: &[u8]| checkpoint::decode::<RunCheckpoint>(&path, RunCheckpoint::KIND, b);
+    assert!(decode(&good).is_ok());
+    // no temporary file is left behind by the atomic write
+    let leftovers: Vec<_> = std::fs::read_dir(&dir)
+        .expect("list")
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name() != "checkpoint.bin")
+        .collect();
+    assert!(leftovers.is_empty(), "{leftovers:?}");
+
+    // every truncation (a crash mid-write without the rename) is an error
+    for n in 0..good.len() {
+        match decode(&good[..n]) {
+            Err(e @ (CheckpointError::Truncated { .. } | CheckpointError::Foreign { .. })) => {
+                assert!(named(&e), "{e}")
+            }
+            other => panic!("prefix of {n} bytes: {other:?}"),
+        }
+    }
+    // any single flipped payload byte is caught (checksum), spread over the file
+    for i in (40..good.len()).step_by(97) {
+        let mut b = good.clone();
+        b[i] ^= 0x01;
+        match decode(&b) {
+            Err(e @ CheckpointError::Corrupt { .. }) => assert!(named(&e)),
+            other => panic!("flip at {i}: {other:?}"),
+        }
+    }
+    let mut b = good.clone();
+    b.extend_from_slice(b"junk");
+    assert!(matches!(decode(&b), Err(CheckpointError::Corrupt { .. })));
+    let mut b = good.clone();
+    b[16..20].copy_from_slice(&(FORMAT_VERSION + 1).to_le_bytes());
+    match decode(&b) {
+        Err(e @ CheckpointError::Version { found, .. }) => {
+            assert_eq!(found, FORMAT_VERSION + 1);
+            assert!(named(&e));
+        }
+        other => panic!("{other:?}"),
+    }
+    assert!(matches!(
+        decode(b"PK\x03\x04 a zip file, not ours"),
+        Err(CheckpointError::Foreign { .. })
+    ));
+    // the right file read as another kind of state
+    match checkpoint::decode::<RunCheckpoint>(&path, "reaching", &good) {
+        Err(e @ CheckpointError::Kind { .. }) => {
+            assert!(e.to_string().contains("`run`") && named(&e), "{e}")
+        }
+        other => panic!("{other:?}"),
+    }
+    let missing = dir.join("nothing.bin");
+    match checkpoint::load::<RunCheckpoint>(&missing, RunCheckpoint::KIND) {
+        Err(e @ CheckpointError::Missing { .. }) => {
+            assert!(e.to_string().contains("nothing.bin"))
+        }
+        other => panic!("{other:?}"),
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
