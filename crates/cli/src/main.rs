@@ -5,6 +5,7 @@ use anyhow::Result;
 use clap::{Parser, Subcommand};
 
 mod bench;
+mod experiment_cmd;
 mod robot_cmd;
 mod run_cmd;
 
@@ -23,6 +24,10 @@ enum Command {
     Robot(robot_cmd::RobotArgs),
     /// Learn to reach: the lifelong behaviour toward random targets.
     Run(run_cmd::RunArgs),
+    /// Run one experiment of the paper's section 6 (report, figures, data).
+    Experiment(experiment_cmd::ExperimentArgs),
+    /// Redo the paper's section 6: every experiment, report.html, figures.
+    Reproduce(experiment_cmd::ReproduceArgs),
     /// Benchmarks.
     Bench {
         /// What to benchmark.
@@ -36,6 +41,8 @@ fn main() -> Result<()> {
     match cli.command {
         Command::Robot(args) => robot_cmd::run(args),
         Command::Run(args) => run_cmd::run(args),
+        Command::Experiment(args) => experiment_cmd::experiment(args),
+        Command::Reproduce(args) => experiment_cmd::reproduce(args),
         Command::Bench { target } => bench::run(target),
     }
 }

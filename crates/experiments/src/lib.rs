@@ -4,7 +4,17 @@
 //! figures and the HTML report, plus the comparisons the paper lacked.
 //!
 //! - [`run`]: the lifelong run loop behind `autoreach run`.
+//! - [`reaching`]: experiment E1 (1200 trials, marker shift, recalibrations).
+//! - [`probes`]: ballistic (Fig. 5) and closed-loop (Fig. 7) probes on clones.
+//! - [`reproduce`]: the experiment registry behind `autoreach reproduce`.
+//! - [`report`]: the self-contained `report.html`.
+//! - [`figures`]: plotters figures with an embedded font (PNG + SVG).
 //! - [`checkpoint`]: atomic, versioned, self-checking checkpoints.
 
 pub mod checkpoint;
+pub mod figures;
+pub mod probes;
+pub mod reaching;
+pub mod report;
+pub mod reproduce;
 pub mod run;

@@ -1,0 +1,120 @@
+//! `autoreach experiment NAME` and `autoreach reproduce` (issue 5): parse,
+//! set up progress bars, dispatch to `autoreach_experiments::reproduce`.
+
+use std::collections::HashMap;
+use std::path::PathBuf;
+use std::sync::Mutex;
+
+use anyhow::{Context, Result};
+use autoreach_experiments::reproduce::{self, ExperimentName, Options, Progress};
+use clap::Args;
+use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
+
+/// Arguments of `autoreach experiment`.
+#[derive(Debug, Args)]
+pub struct ExperimentArgs {
+    /// The experiment: reaching (E1 with its ballistic and closed-loop
+    /// probes).
+    name: String,
+    /// Output folder (created if missing).
+    #[arg(long, default_value = "experiment-out")]
+    out: PathBuf,
+    /// Seed of the body, the agent and the targets.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// The shrunken protocol (CI): every trial number scaled by 1/4.
+    #[arg(long)]
+    quick: bool,
+    /// No progress bars.
+    #[arg(long)]
+    quiet: bool,
+}
+
+/// Arguments of `autoreach reproduce`.
+#[derive(Debug, Args)]
+pub struct ReproduceArgs {
+    /// Output folder (created if missing).
+    #[arg(long, default_value = "reproduce-out")]
+    out: PathBuf,
+    /// Number of seeds (1..=K), run in parallel; figures show mean and
+    /// s.d. bands over them.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..=1000))]
+    seeds: u64,
+    /// The shrunken protocols (CI): every trial number scaled by 1/4.
+    #[arg(long)]
+    quick: bool,
+    /// No progress bars.
+    #[arg(long)]
+    quiet: bool,
+}
+
+/// Runs `autoreach experiment`.
+pub fn experiment(args: ExperimentArgs) -> Result<()> {
+    let name = ExperimentName::parse(&args.name)?;
+    go(
+        Options {
+            out: args.out,
+            experiments: vec![name],
+            seeds: vec![args.seed],
+            quick: args.quick,
+        },
+        args.quiet,
+    )
+}
+
+/// Runs `autoreach reproduce`.
+pub fn reproduce(args: ReproduceArgs) -> Result<()> {
+    go(
+        Options {
+            out: args.out,
+            experiments: ExperimentName::ALL.to_vec(),
+            seeds: (1..=args.seeds).collect(),
+            quick: args.quick,
+        },
+        args.quiet,
+    )
+}
+
+fn go(opts: Options, quiet: bool) -> Result<()> {
+    let multi = MultiProgress::new();
+    if quiet {
+        multi.set_draw_target(indicatif::ProgressDrawTarget::hidden());
+    }
+    let style = ProgressStyle::with_template(
+        "{prefix:>18} {bar:40} {pos}/{len} trials [{elapsed_precise}]",
+    )
+    .context("progress template")?;
+    let mut bars = HashMap::new();
+    for &e in &opts.experiments {
+        for &s in &opts.seeds {
+            let b = multi.add(ProgressBar::new(reproduce::total_units(e, opts.quick)));
+            b.set_style(style.clone());
+            b.set_prefix(format!("{} seed {s}", e.name()));
+            bars.insert((e.name(), s), b);
+        }
+    }
+    let bars = Mutex::new(bars);
+    let outcome = reproduce::reproduce(&opts, &|p: Progress| {
+        if let Ok(b) = bars.lock() {
+            if let Some(bar) = b.get(&(p.experiment.name(), p.seed)) {
+                bar.set_position(p.done);
+                if p.done == p.total {
+                    bar.finish();
+                }
+            }
+        }
+    })
+    .with_context(|| format!("writing {}", opts.out.display()))?;
+    for (k, v) in &outcome.metrics {
+        println!("{k} = {v:.4}");
+    }
+    for k in &outcome.not_measured {
+        println!("{k}: not yet measured");
+    }
+    println!(
+        "wrote {} (report.html, metrics.json, figures/, data/) in {:.1} s",
+        opts.out.display(),
+        outcome.wall_s
+    );
+    Ok(())
+}

@@ -1,0 +1,163 @@
+//! Probes of the learned behaviour at learning stages (paper sections 6.1
+//! and 6.2), each on a *clone* of the agent and the body: the lifelong
+//! state is never touched, so nothing has to be restored.
+//!
+//! - [`ballistic_probe`] (Fig. 5, Table 1): the head put at each of the 8
+//!   Table 1 configurations (the paper's "simulated attention system"), the
+//!   open-loop posture of eq. 3 planned from the current arm posture, no
+//!   closed loop, no learning; the error is the ground-truth |x| of the hand
+//!   at that posture (the minimum-jerk motion ends there on the simulated
+//!   body), in pixels.
+//! - [`closed_loop_stage`] (Fig. 7): the closed-loop test movement (gaze
+//!   still, to the 8 goals at +-50 px and back) with learning frozen.
+
+use autoreach_behavior::Agent;
+use autoreach_robot::ground_truth::{table1, ReachOptions, Reacher};
+use autoreach_robot::{Body, SimHumanoid};
+use nalgebra::Vector3;
+use serde::{Deserialize, Serialize};
+
+use crate::run::{closed_loop_probe, visual_error_at, ProbeMovement, REACH_TOLERANCE_M};
+
+/// One ballistic probe: the 8 Table 1 reaches at one learning stage.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BallisticProbe {
+    /// Reaching trials done (= forward-map samples, the paper's x axis).
+    pub stage: u64,
+    /// Taken right after the perturbations scheduled at this trial.
+    pub after_perturbation: bool,
+    /// Error of each configuration (px); `None` when the hand ended out of
+    /// sight of a camera.
+    pub errors_px: Vec<Option<f64>>,
+    /// Whether each configuration's fixation point is reachable by the
+    /// current body (ground truth; a marker shift can move a Table 1 point
+    /// out of reach, and then the reach ends at the closest posture).
+    pub reachable: Vec<bool>,
+}
+
+impl BallisticProbe {
+    /// Errors of the reaches that ended with the hand in sight.
+    pub fn seen(&self) -> Vec<f64> {
+        self.errors_px.iter().flatten().copied().collect()
+    }
+
+    /// RMSE over the 8 configurations (px): sqrt(mean e^2) of the visible
+    /// ones; `None` if none was visible.
+    pub fn rmse(&self) -> Option<f64> {
+        let e = self.seen();
+        rms(&e)
+    }
+
+    /// RMSE over the configurations reachable by the current body.
+    pub fn rmse_reachable(&self) -> Option<f64> {
+        let e: Vec<f64> = self
+            .errors_px
+            .iter()
+            .zip(&self.reachable)
+            .filter_map(|(e, &r)| if r { *e } else { None })
+            .collect();
+        rms(&e)
+    }
+}
+
+/// sqrt(mean x^2); `None` if empty.
+fn rms(e: &[f64]) -> Option<f64> {
+    (!e.is_empty()).then(|| (e.iter().map(|x| x * x).sum::<f64>() / e.len() as f64).sqrt())
+}
+
+/// The Fig. 5 probe at `stage` on clones of `body` and `agent`.
+pub fn ballistic_probe(
+    body: &SimHumanoid,
+    agent: &Agent,
+    stage: u64,
+    after_perturbation: bool,
+) -> BallisticProbe {
+    let mut agent = agent.clone();
+    let q_c = body.clone().sense().q_arm;
+    let reacher = Reacher::new(
+        body.description(),
+        ReachOptions {
+            tolerance: REACH_TOLERANCE_M,
+            ..ReachOptions::default()
+        },
+    );
+    let reachable = table1()
+        .iter()
+        .map(|q| reacher.reach_head(q).reachable)
+        .collect();
+    let errors_px = table1()
+        .iter()
+        .map(|q_head| {
+            let (q, _, _) = agent.open_loop_posture(q_head, &q_c);
+            visual_error_at(body, q_head, &q)
+        })
+        .collect();
+    BallisticProbe {
+        stage,
+        after_perturbation,
+        errors_px,
+        reachable,
+    }
+}
+
+/// Table 1 with each configuration's fixation point on `body` (m, in the
+/// body's root frame): rows (index from 1, q_head in encoder deg, point).
+pub fn table1_points(body: &SimHumanoid) -> Vec<(usize, [f64; 3], Option<[f64; 3]>)> {
+    let desc = body.description();
+    table1()
+        .iter()
+        .enumerate()
+        .map(|(i, q)| {
+            let p = desc
+                .head
+                .fixation_point(&desc.decode_head(q))
+                .ok()
+                .map(|p: Vector3<f64>| [p[0], p[1], p[2]]);
+            (
+                i + 1,
+                [q[0].to_degrees(), q[1].to_degrees(), q[2].to_degrees()],
+                p,
+            )
+        })
+        .collect()
+}
+
+/// The closed-loop test movement at one learning stage (Fig. 7).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ClosedLoopStage {
+    /// Reaching trials done.
+    pub stage: u64,
+    /// Inverse-map samples at that stage.
+    pub inverse_samples: u64,
+    /// The movements (to each goal and back); empty if the hand was lost.
+    pub movements: Vec<ProbeMovement>,
+}
+
+impl ClosedLoopStage {
+    /// Median straightness (path length / straight distance) of the
+    /// movements: robust to a movement that starts next to its goal.
+    pub fn median_straightness(&self) -> Option<f64> {
+        median(self.movements.iter().map(|m| m.straightness).collect())
+    }
+}
+
+/// Median of `v`; `None` if empty.
+pub fn median(mut v: Vec<f64>) -> Option<f64> {
+    if v.is_empty() {
+        return None;
+    }
+    v.sort_by(f64::total_cmp);
+    Some(0.5 * (v[(v.len() - 1) / 2] + v[v.len() / 2]))
+}
+
+/// The Fig. 7 probe at `stage` on clones, learning frozen: the hand starts
+/// at the fixation point where the last trial left it.
+pub fn closed_loop_stage(body: &SimHumanoid, agent: &Agent, stage: u64) -> ClosedLoopStage {
+    let (mut b, mut a) = (body.clone(), agent.clone());
+    let inverse_samples = a.map_stats().inverse.samples;
+    ClosedLoopStage {
+        stage,
+        inverse_samples,
+        movements: closed_loop_probe(&mut b, &mut a, false).unwrap_or_default(),
+    }
+}

@@ -1,0 +1,317 @@
+//! Experiment `reaching` (E1, paper section 6 and 6.1-6.2): 1200 lifelong
+//! reaching trials into the reaching box, the hand marker shifted 6 cm
+//! along the forearm at trial 500, encoder recalibrations at trials 800 and
+//! 1000; per-trial records ([`TrialRow`]), the hand's visual trajectories
+//! of representative early trials (Fig. 4), ballistic probes at learning
+//! stages (Fig. 5, Table 1) and closed-loop probes (Fig. 7).
+//!
+//! The loop is [`crate::run`]'s (the same target sampler, placement, trial
+//! records) plus the perturbation schedule, the probes (on clones, between
+//! trials) and an optional per-tick trajectory capture.
+
+use autoreach_behavior::agent::Phase;
+use autoreach_behavior::{Agent, AgentConfig, TrialOutcome};
+use autoreach_robot::{Body, Perturbation, SimHumanoid};
+use nalgebra::Vector3;
+use serde::{Deserialize, Serialize};
+
+use crate::probes::{ballistic_probe, closed_loop_stage, BallisticProbe, ClosedLoopStage};
+use crate::run::{self, place_target, RunError, TargetSampler, Targets, TrialRow};
+
+/// Settings of the `reaching` experiment.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ReachingSettings {
+    /// Reaching trials (paper: 1200).
+    pub trials: u64,
+    /// The marker shift happens before this trial (paper: 500).
+    pub shift_at: u64,
+    /// The shift in the forearm frame (m): 6 cm along the forearm.
+    pub shift_m: [f64; 3],
+    /// Encoder recalibrations before these trials (paper: about 800, 1000).
+    pub recalibrations: Vec<u64>,
+    /// Standard deviation of each recalibration's encoder offsets (deg).
+    /// The paper gives no value ("small changes"): 1 deg is our choice.
+    pub recalibration_sigma_deg: f64,
+    /// Stages (trials done) of the ballistic probes (Fig. 5).
+    pub ballistic_stages: Vec<u64>,
+    /// Stages of the closed-loop probes (Fig. 7; paper: 25, 100, 500, 1200).
+    pub closed_loop_stages: Vec<u64>,
+    /// Trials whose hand trajectory is captured (Fig. 4).
+    pub capture_trials: Vec<u64>,
+    /// A trial longer than this (body s) aborts the run.
+    pub max_trial_s: f64,
+}
+
+impl ReachingSettings {
+    /// The paper's protocol: 1200 trials, shift at 500, recalibrations at
+    /// 800 and 1000; ballistic probes at 0, 25, 50, 100, 200, ..., 1200 and
+    /// densely after the shift (510, 525, 550, 575).
+    pub fn paper() -> Self {
+        let mut ballistic = vec![0, 25, 50];
+        ballistic.extend((1..=12).map(|k| 100 * k));
+        ballistic.extend([510, 525, 550, 575, 650, 750, 810, 850, 1010, 1050]);
+        ballistic.sort_unstable();
+        Self {
+            trials: 1200,
+            shift_at: 500,
+            shift_m: [0.0, -0.06, 0.0],
+            recalibrations: vec![800, 1000],
+            recalibration_sigma_deg: 1.0,
+            ballistic_stages: ballistic,
+            closed_loop_stages: vec![25, 100, 500, 1200],
+            capture_trials: vec![0, 2, 5, 10, 25, 50, 200, 499],
+            max_trial_s: 60.0,
+        }
+    }
+
+    /// `--quick`: every trial number of [`Self::paper`] scaled by `f` (0 <
+    /// f <= 1), duplicates removed; the same code runs.
+    pub fn scaled(f: f64) -> Self {
+        let p = Self::paper();
+        let s = |t: u64| ((t as f64) * f).round() as u64;
+        let v = |xs: &[u64]| {
+            let mut o: Vec<u64> = xs.iter().map(|&t| s(t)).collect();
+            o.dedup();
+            o
+        };
+        Self {
+            trials: s(p.trials),
+            shift_at: s(p.shift_at),
+            recalibrations: v(&p.recalibrations),
+            ballistic_stages: v(&p.ballistic_stages),
+            closed_loop_stages: v(&p.closed_loop_stages),
+            capture_trials: v(&p.capture_trials),
+            ..p
+        }
+    }
+
+    /// The quick protocol: [`Self::scaled`] by 1/4 (300 trials).
+    pub fn quick() -> Self {
+        Self::scaled(0.25)
+    }
+}
+
+/// One point of a captured hand trajectory (Fig. 4).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct TrajectoryPoint {
+    /// Trial index.
+    pub trial: u64,
+    /// Body time since the trial began (s).
+    pub t_s: f64,
+    /// x1 of the hand (mean horizontal px, ground truth, no noise).
+    pub x1: f64,
+    /// x2 of the hand (mean vertical px).
+    pub x2: f64,
+    /// In the closed-loop phase (else the open loop).
+    pub closed_loop: bool,
+}
+
+/// What one perturbation did and when.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PerturbationEvent {
+    /// Applied before this trial.
+    pub trial: u64,
+    /// `marker_shift` or `recalibration`.
+    pub kind: String,
+}
+
+/// The records of one `reaching` run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ReachingRecords {
+    /// The seed (body, agent; the targets use a stream derived from it).
+    pub seed: u64,
+    /// The settings.
+    pub settings: ReachingSettings,
+    /// One row per trial.
+    pub trials: Vec<TrialRow>,
+    /// Perturbations applied.
+    pub events: Vec<PerturbationEvent>,
+    /// Ballistic probes (Fig. 5).
+    pub ballistic: Vec<BallisticProbe>,
+    /// Closed-loop probes (Fig. 7).
+    pub closed_loop: Vec<ClosedLoopStage>,
+    /// Captured trajectories (Fig. 4).
+    pub trajectories: Vec<TrajectoryPoint>,
+}
+
+/// The seed of the target stream of seed `seed` (as `autoreach run`).
+pub fn target_seed(seed: u64) -> u64 {
+    seed ^ 0x7461_7267_6574
+}
+
+/// A fresh default body and agent for `seed`.
+pub fn fresh(seed: u64) -> Result<(SimHumanoid, Agent), RunError> {
+    let sim = SimHumanoid::james(seed);
+    let agent =
+        Agent::new(AgentConfig::default(), &sim.info(), seed).map_err(|e| RunError::Io {
+            path: "agent".into(),
+            reason: e.to_string(),
+        })?;
+    Ok((sim, agent))
+}
+
+/// One trial, like [`run::run_trial`], capturing the hand's (x1, x2) each
+/// tick of the open and closed loops into `out` when `capture`.
+pub fn trial_capturing(
+    body: &mut SimHumanoid,
+    agent: &mut Agent,
+    max_s: f64,
+    capture: bool,
+    out: &mut Vec<TrajectoryPoint>,
+) -> Result<TrialOutcome, RunError> {
+    if !capture {
+        return run::run_trial(body, agent, max_s, &mut Vec::new());
+    }
+    let start = body.time();
+    let trial = agent.trials_done();
+    loop {
+        let obs = body.sense();
+        let cmd = agent.step(&obs);
+        let _ = body.act(&cmd);
+        let closed = match agent.phase() {
+            Phase::OpenLoop { .. } => Some(false),
+            Phase::ClosedLoop { .. } => Some(true),
+            _ => None,
+        };
+        if let (Some(closed_loop), Some(x)) = (closed, body.hand_visual_state()) {
+            out.push(TrajectoryPoint {
+                trial,
+                t_s: body.time() - start,
+                x1: x[1],
+                x2: x[2],
+                closed_loop,
+            });
+        }
+        if let Some(o) = agent.take_outcome() {
+            return Ok(o);
+        }
+        if body.time() - start > max_s {
+            return Err(RunError::Stuck { trial, max_s });
+        }
+    }
+}
+
+/// Runs the `reaching` experiment for `seed`; `progress(trials done)`
+/// after each trial.
+pub fn run_reaching(
+    settings: &ReachingSettings,
+    seed: u64,
+    progress: &(dyn Fn(u64) + Sync),
+) -> Result<ReachingRecords, RunError> {
+    let (mut sim, mut agent) = fresh(seed)?;
+    let mut sampler = TargetSampler::new(Targets::Reaching, target_seed(seed));
+    let mut rec = ReachingRecords {
+        seed,
+        settings: settings.clone(),
+        trials: Vec::with_capacity(settings.trials as usize),
+        events: Vec::new(),
+        ballistic: Vec::new(),
+        closed_loop: Vec::new(),
+        trajectories: Vec::new(),
+    };
+    for t in 0..=settings.trials {
+        if settings.ballistic_stages.contains(&t) {
+            rec.ballistic.push(ballistic_probe(&sim, &agent, t, false));
+        }
+        if settings.closed_loop_stages.contains(&t) {
+            rec.closed_loop.push(closed_loop_stage(&sim, &agent, t));
+        }
+        if t == settings.trials {
+            break;
+        }
+        let mut perturbed = false;
+        if t == settings.shift_at {
+            let [a, b, c] = settings.shift_m;
+            apply(&mut sim, Perturbation::MarkerShift(Vector3::new(a, b, c)))?;
+            rec.events.push(PerturbationEvent {
+                trial: t,
+                kind: "marker_shift".into(),
+            });
+            perturbed = true;
+        }
+        if settings.recalibrations.contains(&t) {
+            let p = Perturbation::Recalibration {
+                seed: seed.wrapping_mul(1_000_003).wrapping_add(t),
+                sigma: settings.recalibration_sigma_deg.to_radians(),
+            };
+            apply(&mut sim, p)?;
+            rec.events.push(PerturbationEvent {
+                trial: t,
+                kind: "recalibration".into(),
+            });
+            perturbed = true;
+        }
+        if perturbed && settings.ballistic_stages.contains(&t) {
+            rec.ballistic.push(ballistic_probe(&sim, &agent, t, true));
+        }
+        let (target, reachable) = sampler.draw(&sim)?;
+        place_target(&mut sim, &target);
+        let capture = settings.capture_trials.contains(&t);
+        let o = trial_capturing(
+            &mut sim,
+            &mut agent,
+            settings.max_trial_s,
+            capture,
+            &mut rec.trajectories,
+        )?;
+        rec.trials.push(run::row(&sim, &o, &target, reachable));
+        progress(t + 1);
+    }
+    Ok(rec)
+}
+
+fn apply(sim: &mut SimHumanoid, p: Perturbation) -> Result<(), RunError> {
+    sim.apply(p).map_err(|e| RunError::Io {
+        path: "perturbation".into(),
+        reason: e.to_string(),
+    })
+}
+
+impl ReachingRecords {
+    /// Success rate over trials from index `from` on (`reaching.success_rate_after_25`).
+    pub fn success_rate_from(&self, from: usize) -> Option<f64> {
+        let r = self.trials.get(from..)?;
+        (!r.is_empty()).then(|| r.iter().filter(|r| r.success).count() as f64 / r.len() as f64)
+    }
+
+    /// The ballistic probe at `stage` (after the perturbation when `after`).
+    pub fn probe(&self, stage: u64, after: bool) -> Option<&BallisticProbe> {
+        self.ballistic
+            .iter()
+            .find(|p| p.stage == stage && p.after_perturbation == after)
+    }
+
+    /// RMSE (px) of the probe before the marker shift.
+    pub fn rmse_at_shift(&self) -> Option<f64> {
+        self.probe(self.settings.shift_at, false)?.rmse()
+    }
+
+    /// RMSE (px) right after the marker shift (paper: 62 px).
+    pub fn rmse_after_shift(&self) -> Option<f64> {
+        self.probe(self.settings.shift_at, true)?.rmse()
+    }
+
+    /// RMSE (px) at the end.
+    pub fn rmse_at_end(&self) -> Option<f64> {
+        self.probe(self.settings.trials, false)?.rmse()
+    }
+
+    /// Trials after the shift until the first probe whose RMSE is back to
+    /// at most `factor` times the pre-shift RMSE (`None`: never).
+    pub fn trials_to_recover_from_shift(&self, factor: f64) -> Option<u64> {
+        let pre = self.rmse_at_shift()?;
+        self.ballistic
+            .iter()
+            .filter(|p| p.stage > self.settings.shift_at)
+            .find(|p| p.rmse().is_some_and(|r| r <= factor * pre))
+            .map(|p| p.stage - self.settings.shift_at)
+    }
+
+    /// Median closed-loop straightness at the last probe stage.
+    pub fn straightness_at_end(&self) -> Option<f64> {
+        self.closed_loop
+            .iter()
+            .find(|s| s.stage == self.settings.trials)?
+            .median_straightness()
+    }
+}

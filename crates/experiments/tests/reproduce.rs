@@ -1,0 +1,97 @@
+//! Evidence for `autoreach reproduce` (issue 5) on the quick protocol: the
+//! outputs are complete, the same seed gives byte-identical data files,
+//! and the quick reaching run shows the paper's shape (learning, then a
+//! jump of the ballistic error at the marker shift).
+
+use std::path::{Path, PathBuf};
+
+use autoreach_experiments::reproduce::{reproduce, ExperimentName, Options};
+
+fn out(tag: &str) -> PathBuf {
+    std::env::temp_dir().join(format!("autoreach-reproduce-{tag}-{}", std::process::id()))
+}
+
+fn run(dir: &Path) -> autoreach_experiments::reproduce::Outcome {
+    let _ = std::fs::remove_dir_all(dir);
+    reproduce(
+        &Options {
+            out: dir.to_path_buf(),
+            experiments: ExperimentName::ALL.to_vec(),
+            seeds: vec![1],
+            quick: true,
+        },
+        &|_| {},
+    )
+    .expect("reproduce --quick")
+}
+
+#[test]
+fn quick_reproduce_is_complete_deterministic_and_learns() {
+    let (a, b) = (out("a"), out("b"));
+    let oa = run(&a);
+    let ob = run(&b);
+
+    // Same seed, same data, byte for byte.
+    let mut csvs: Vec<_> = std::fs::read_dir(a.join("data"))
+        .expect("data dir")
+        .map(|e| e.expect("entry").file_name())
+        .collect();
+    csvs.sort();
+    assert!(csvs.len() >= 5, "{csvs:?}");
+    for f in &csvs {
+        let x = std::fs::read(a.join("data").join(f)).expect("csv a");
+        let y = std::fs::read(b.join("data").join(f)).expect("csv b");
+        assert!(x == y, "{f:?} differs between two runs of seed 1");
+    }
+    let mut ma = oa.metrics.clone();
+    let mut mb = ob.metrics.clone();
+    ma.remove("wall_s");
+    mb.remove("wall_s");
+    assert_eq!(ma, mb);
+
+    // Every figure as PNG and SVG; the report inlines SVG and lists the
+    // metrics of experiments not yet built as not measured.
+    for f in [
+        "fig4_trajectories",
+        "fig5_ballistic_rmse",
+        "fig6_forward_error",
+        "fig7_closed_loop",
+    ] {
+        for ext in ["png", "svg"] {
+            let p = a.join("figures").join(format!("{f}.{ext}"));
+            assert!(std::fs::metadata(&p).expect("figure").len() > 1000, "{p:?}");
+        }
+    }
+    let html = std::fs::read_to_string(a.join("report.html")).expect("report");
+    assert!(html.contains("<svg") && html.contains("not yet measured"));
+    let metrics: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(a.join("metrics.json")).expect("metrics"))
+            .expect("json");
+    for k in [
+        "reaching.success_rate_after_25",
+        "ballistic.rmse_px_at_500",
+        "ballistic.rmse_px_after_shift",
+        "ballistic.rmse_px_at_1200",
+        "closed_loop.straightness_at_1200",
+        "wall_s",
+    ] {
+        assert!(metrics[k].is_f64(), "{k} missing");
+    }
+    // no value for what was not measured
+    assert!(metrics.get("reachable.auc").is_none());
+
+    // The paper's shape on the quick protocol (shift at trial 125), seed 1.
+    // Measured: success after trial 25 0.99 (seeds 2, 3: 0.96, 0.93; the
+    // recalibrations cost a few reaches); ballistic RMSE 17 px before the
+    // shift from 46 px at trial 0, and 77 px right after it (seeds 2, 3:
+    // 7 -> 74, 5 -> 79 px).
+    let m = &oa.metrics;
+    assert!(m["reaching.success_rate_after_25"] >= 0.9, "{m:?}");
+    assert!(m["ballistic.rmse_px_at_500"] < 30.0, "{m:?}");
+    assert!(
+        m["ballistic.rmse_px_after_shift"] > 2.0 * m["ballistic.rmse_px_at_500"],
+        "{m:?}"
+    );
+    let _ = std::fs::remove_dir_all(&a);
+    let _ = std::fs::remove_dir_all(&b);
+}
