@@ -10,10 +10,12 @@
 //! - [`report`]: the self-contained `report.html`.
 //! - [`figures`]: plotters figures with an embedded font (PNG + SVG).
 //! - [`checkpoint`]: atomic, versioned, self-checking checkpoints.
+//! - [`reachable_space`]: the reachable-space map experiment (Figs. 9-10).
 
 pub mod checkpoint;
 pub mod figures;
 pub mod probes;
+pub mod reachable_space;
 pub mod reaching;
 pub mod report;
 pub mod reproduce;

@@ -1,0 +1,765 @@
+//! The `reachable-space` experiment (paper section 6.3, Figs. 9-10): a
+//! newborn agent makes `trials` reaches (1400 in the paper) toward targets
+//! uniform in the reachable-space box, reachable or not, learning its
+//! reachable-space map along the way (section 5.5); then the map is read out
+//!
+//! - on the paper's slices: pitch/vergence at yaw 90 deg (Fig. 9, right) and
+//!   vergence/yaw at pitch -30, -15, 0, 15, 30 deg (Fig. 10), with the ground
+//!   truth alongside;
+//! - on a held-out grid of cell centres over the whole box, against ground
+//!   truth (the paper had none): accuracy at `threshold`, ROC AUC, Brier
+//!   score and a calibration table (predicted probability bins vs observed
+//!   reachable fraction).
+//!
+//! Ground truth is [`Reacher::reach_head`] with the run's 3 mm tolerance
+//! ([`REACH_TOLERANCE_M`]). Where the map is null (no receptive field
+//! active) its answer counts as probability 0 ("no evidence of
+//! reachability"); the null fraction is reported.
+//!
+//! Known weakness, measured rather than tuned away: near neck yaw 90 deg the
+//! gaze fails to fixate some targets; such trials end `target_not_found`
+//! and teach the map nothing. [`ReachableMetrics`] splits the failure rate,
+//! the null fraction, accuracy and AUC at `fixation_band_yaw_deg`.
+
+use std::path::{Path, PathBuf};
+
+use autoreach_behavior::{Agent, AgentConfig};
+use autoreach_robot::ground_truth::{reachable_space_box, ReachOptions, Reacher};
+use autoreach_robot::{Body, SimHumanoid};
+use nalgebra::Vector3;
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::checkpoint::Checkpointer;
+use crate::run::{
+    self, RunCheckpoint, RunError, RunProgress, RunSettings, Targets, TrialRow, REACH_TOLERANCE_M,
+};
+
+/// Settings of the experiment.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ReachableSpaceSettings {
+    /// Reaching trials of the learning phase (paper: 1400).
+    pub trials: u64,
+    /// Cells per axis of each slice.
+    pub slice_cells: usize,
+    /// Held-out grid: cells per axis [vergence, yaw, pitch] (cell centres).
+    pub holdout: [usize; 3],
+    /// Bins of predicted probability in the calibration table.
+    pub calibration_bins: usize,
+    /// Decision threshold on P(reachable) for the accuracy.
+    pub threshold: f64,
+    /// Yaw of the pitch/vergence slice (encoder deg; paper: 90).
+    pub yaw_slice_deg: f64,
+    /// Pitches of the vergence/yaw slices (encoder deg).
+    pub pitch_slices_deg: Vec<f64>,
+    /// Metrics are also split at this yaw (deg): at and above it the gaze
+    /// is known to fail to fixate some targets.
+    pub fixation_band_yaw_deg: f64,
+    /// The agent.
+    pub agent: AgentConfig,
+}
+
+impl Default for ReachableSpaceSettings {
+    /// The paper's protocol: 1400 trials; slices of 41 x 41 cells; a
+    /// held-out grid of 11 x 17 x 13 cells (2431 points).
+    fn default() -> Self {
+        Self {
+            trials: 1400,
+            slice_cells: 41,
+            holdout: [11, 17, 13],
+            calibration_bins: 10,
+            threshold: 0.5,
+            yaw_slice_deg: 90.0,
+            pitch_slices_deg: vec![-30.0, -15.0, 0.0, 15.0, 30.0],
+            fixation_band_yaw_deg: 80.0,
+            agent: AgentConfig::default(),
+        }
+    }
+}
+
+impl ReachableSpaceSettings {
+    /// `--quick`: the same code on 400 trials and coarser grids.
+    pub fn quick() -> Self {
+        Self {
+            trials: 400,
+            slice_cells: 15,
+            holdout: [5, 9, 7],
+            calibration_bins: 5,
+            ..Self::default()
+        }
+    }
+}
+
+/// Why the experiment failed.
+#[derive(Debug, thiserror::Error)]
+pub enum ReachableSpaceError {
+    /// The learning run failed.
+    #[error(transparent)]
+    Run(#[from] RunError),
+    /// The agent could not be built.
+    #[error("building the agent: {0}")]
+    Agent(String),
+    /// Invalid settings.
+    #[error("reachable-space setting {field}: {reason}")]
+    Settings {
+        /// The field.
+        field: &'static str,
+        /// What is wrong.
+        reason: String,
+    },
+    /// Writing an output failed.
+    #[error("writing {}: {reason}", path.display())]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The error.
+        reason: String,
+    },
+}
+
+/// One map slice: the map and the ground truth on a grid of two head joints
+/// with the third fixed.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Slice {
+    /// Short name (`yaw90`, `pitch-30`, ...).
+    pub name: String,
+    /// Joint on the horizontal axis (0 vergence, 1 yaw, 2 pitch).
+    pub x_joint: usize,
+    /// Joint on the vertical axis.
+    pub y_joint: usize,
+    /// The fixed joint and its value (deg).
+    pub fixed: (usize, f64),
+    /// Horizontal grid (deg).
+    pub xs_deg: Vec<f64>,
+    /// Vertical grid (deg).
+    pub ys_deg: Vec<f64>,
+    /// Map output, `p[iy][ix]`, None where null.
+    pub p: Vec<Vec<Option<f64>>>,
+    /// Ground truth, `truth[iy][ix]`.
+    pub truth: Vec<Vec<bool>>,
+}
+
+/// One held-out grid point.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct HoldoutPoint {
+    /// Vergence (encoder deg).
+    pub vergence_deg: f64,
+    /// Yaw (encoder deg).
+    pub yaw_deg: f64,
+    /// Pitch (encoder deg).
+    pub pitch_deg: f64,
+    /// Map output (None: null).
+    pub p: Option<f64>,
+    /// Ground truth.
+    pub reachable: bool,
+}
+
+/// One bin of the calibration table.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct CalibrationBin {
+    /// Lower edge of predicted probability.
+    pub p_lo: f64,
+    /// Upper edge.
+    pub p_hi: f64,
+    /// Held-out points in the bin.
+    pub count: usize,
+    /// Mean predicted probability (None if empty).
+    pub mean_predicted: Option<f64>,
+    /// Fraction truly reachable (None if empty).
+    pub observed_reachable: Option<f64>,
+}
+
+/// Scores of the map on a set of held-out points.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Scores {
+    /// Points scored.
+    pub n: usize,
+    /// Fraction classified right at the threshold (null = 0).
+    pub accuracy: f64,
+    /// ROC AUC (None if one class is absent).
+    pub auc: Option<f64>,
+    /// Mean squared error of the probability.
+    pub brier: f64,
+    /// Fraction of points where the map is null.
+    pub null_fraction: f64,
+    /// Fraction truly reachable.
+    pub reachable_fraction: f64,
+}
+
+/// The experiment's metrics (`reachable.*` in `metrics.json`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ReachableMetrics {
+    /// Accuracy on the held-out grid (`reachable.accuracy`).
+    pub accuracy: f64,
+    /// ROC AUC on the held-out grid (`reachable.auc`).
+    pub auc: Option<f64>,
+    /// All scores on the held-out grid.
+    pub holdout: Scores,
+    /// Scores at yaw below the fixation band.
+    pub below_band: Scores,
+    /// Scores at yaw in the band (>= `fixation_band_yaw_deg`).
+    pub in_band: Scores,
+    /// Expected calibration error: count-weighted |mean predicted -
+    /// observed| over the bins.
+    pub calibration_error: f64,
+    /// Fraction of learning trials whose target was never fixated.
+    pub target_not_found_rate: f64,
+    /// The same, among targets drawn at yaw below the band.
+    pub target_not_found_rate_below_band: f64,
+    /// The same, among targets drawn in the band.
+    pub target_not_found_rate_in_band: f64,
+    /// Fraction of learning trials that reached their target.
+    pub success_rate: f64,
+    /// Success rate among ground-truth reachable targets.
+    pub success_rate_reachable: f64,
+    /// Label noise: fraction of the map's S = 0 samples (failed reaches,
+    /// target fixated) whose target was reachable (ground truth). The
+    /// S = 1 samples are hand fixations, reachable by construction.
+    pub false_unreachable_label_rate: f64,
+    /// Samples the reachable map learned.
+    pub map_samples: u64,
+    /// Its receptive fields.
+    pub map_receptive_fields: usize,
+}
+
+impl ReachableMetrics {
+    /// Flat `(key, value)` pairs for `metrics.json` (`reachable.accuracy`,
+    /// `reachable.auc`, ...); absent values are left out.
+    pub fn entries(&self) -> Vec<(String, f64)> {
+        let mut v = vec![
+            ("reachable.accuracy", Some(self.accuracy)),
+            ("reachable.auc", self.auc),
+            ("reachable.brier", Some(self.holdout.brier)),
+            ("reachable.calibration_error", Some(self.calibration_error)),
+            ("reachable.null_fraction", Some(self.holdout.null_fraction)),
+            (
+                "reachable.accuracy_below_band",
+                Some(self.below_band.accuracy),
+            ),
+            ("reachable.accuracy_in_band", Some(self.in_band.accuracy)),
+            ("reachable.auc_below_band", self.below_band.auc),
+            ("reachable.auc_in_band", self.in_band.auc),
+            (
+                "reachable.null_fraction_in_band",
+                Some(self.in_band.null_fraction),
+            ),
+            (
+                "reachable.target_not_found_rate",
+                Some(self.target_not_found_rate),
+            ),
+            (
+                "reachable.target_not_found_rate_in_band",
+                Some(self.target_not_found_rate_in_band),
+            ),
+            ("reachable.success_rate", Some(self.success_rate)),
+            (
+                "reachable.false_unreachable_label_rate",
+                Some(self.false_unreachable_label_rate),
+            ),
+        ];
+        v.retain(|(_, x)| x.is_some());
+        v.into_iter()
+            .filter_map(|(k, x)| x.map(|x| (k.to_string(), x)))
+            .collect()
+    }
+}
+
+/// Everything the experiment produced.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ReachableSpaceRecords {
+    /// The settings.
+    pub settings: ReachableSpaceSettings,
+    /// The seed (body, agent; targets from a derived stream).
+    pub seed: u64,
+    /// The learning trials.
+    pub trials: Vec<TrialRow>,
+    /// Fig. 9 (first) and Fig. 10 slices.
+    pub slices: Vec<Slice>,
+    /// The held-out grid.
+    pub holdout: Vec<HoldoutPoint>,
+    /// Calibration table on the held-out grid.
+    pub calibration: Vec<CalibrationBin>,
+    /// Metrics.
+    pub metrics: ReachableMetrics,
+}
+
+/// Seed of the target stream, apart from the body's and the agent's (the
+/// same derivation as `autoreach run`).
+fn target_seed(seed: u64) -> u64 {
+    seed ^ 0x7461_7267_6574
+}
+
+/// Runs the experiment from scratch, without checkpoints.
+pub fn reachable_space(
+    settings: &ReachableSpaceSettings,
+    seed: u64,
+) -> Result<ReachableSpaceRecords, ReachableSpaceError> {
+    reachable_space_with(settings, seed, None, false, |_, _| {})
+}
+
+/// Runs the experiment; the learning run checkpoints with `ckpt` (a
+/// [`RunCheckpoint`]) and, when `resume`, continues from its checkpoint
+/// (which must exist). `on_trial` sees each learning trial.
+pub fn reachable_space_with(
+    settings: &ReachableSpaceSettings,
+    seed: u64,
+    ckpt: Option<&Checkpointer>,
+    resume: bool,
+    on_trial: impl FnMut(&TrialRow, &[TrialRow]),
+) -> Result<ReachableSpaceRecords, ReachableSpaceError> {
+    validate(settings)?;
+    let (mut sim, mut agent, mut progress) = match (ckpt, resume) {
+        (Some(c), true) => {
+            let c = RunCheckpoint::load(c).map_err(RunError::from)?;
+            (c.sim, c.agent, c.progress)
+        }
+        _ => {
+            let sim = SimHumanoid::james(seed);
+            let agent = Agent::new(settings.agent.clone(), &sim.info(), seed)
+                .map_err(|e| ReachableSpaceError::Agent(e.to_string()))?;
+            let rs = RunSettings {
+                trials: settings.trials,
+                seed: target_seed(seed),
+                targets: Targets::ReachableSpace,
+                ..RunSettings::default()
+            };
+            let progress = RunProgress::new(rs, &sim);
+            (sim, agent, progress)
+        }
+    };
+    run::run_resumable(&mut sim, &mut agent, &mut progress, ckpt, on_trial)?;
+    Ok(evaluate(settings, seed, &sim, &agent, progress.rows))
+}
+
+fn validate(s: &ReachableSpaceSettings) -> Result<(), ReachableSpaceError> {
+    let bad = |field, reason: &str| {
+        Err(ReachableSpaceError::Settings {
+            field,
+            reason: reason.to_string(),
+        })
+    };
+    if s.slice_cells < 2 {
+        return bad("slice_cells", "must be >= 2");
+    }
+    if s.holdout.contains(&0) {
+        return bad("holdout", "every axis needs >= 1 cell");
+    }
+    if s.calibration_bins == 0 {
+        return bad("calibration_bins", "must be >= 1");
+    }
+    if !(s.threshold > 0.0 && s.threshold < 1.0) {
+        return bad("threshold", "must be in (0, 1)");
+    }
+    Ok(())
+}
+
+/// Reads the map of `agent` out against ground truth on the body of `sim`.
+pub fn evaluate(
+    settings: &ReachableSpaceSettings,
+    seed: u64,
+    sim: &SimHumanoid,
+    agent: &Agent,
+    trials: Vec<TrialRow>,
+) -> ReachableSpaceRecords {
+    let reacher = Reacher::new(
+        sim.description(),
+        ReachOptions {
+            tolerance: REACH_TOLERANCE_M,
+            ..ReachOptions::default()
+        },
+    );
+    let map = agent.reachable_map();
+    let probe = |q_deg: [f64; 3]| {
+        let q = Vector3::from_fn(|i, _| q_deg[i].to_radians());
+        (map.probability(&q), reacher.reach_head(&q).reachable)
+    };
+    let (lo, hi) = reachable_space_box();
+    let (lo, hi) = (lo.map(f64::to_degrees), hi.map(f64::to_degrees));
+    let lin = |j: usize, n: usize| -> Vec<f64> {
+        (0..n)
+            .map(|i| lo[j] + (hi[j] - lo[j]) * i as f64 / (n - 1) as f64)
+            .collect()
+    };
+    let n = settings.slice_cells;
+    let slice = |name: String, x_joint: usize, y_joint: usize, fixed: (usize, f64)| {
+        let (xs, ys) = (lin(x_joint, n), lin(y_joint, n));
+        let mut p = Vec::with_capacity(n);
+        let mut truth = Vec::with_capacity(n);
+        for &y in &ys {
+            let (mut pr, mut tr) = (Vec::with_capacity(n), Vec::with_capacity(n));
+            for &x in &xs {
+                let mut q = [0.0; 3];
+                q[x_joint] = x;
+                q[y_joint] = y;
+                q[fixed.0] = fixed.1;
+                let (pp, t) = probe(q);
+                pr.push(pp);
+                tr.push(t);
+            }
+            p.push(pr);
+            truth.push(tr);
+        }
+        Slice {
+            name,
+            x_joint,
+            y_joint,
+            fixed,
+            xs_deg: xs,
+            ys_deg: ys,
+            p,
+            truth,
+        }
+    };
+    let mut slices = vec![slice(
+        format!("yaw{}", settings.yaw_slice_deg),
+        0,
+        2,
+        (1, settings.yaw_slice_deg),
+    )];
+    for &pitch in &settings.pitch_slices_deg {
+        slices.push(slice(format!("pitch{pitch}"), 1, 0, (2, pitch)));
+    }
+
+    let centre =
+        |j: usize, i: usize, k: usize| lo[j] + (hi[j] - lo[j]) * (i as f64 + 0.5) / k as f64;
+    let [nv, ny, np] = settings.holdout;
+    let mut holdout = Vec::with_capacity(nv * ny * np);
+    for iv in 0..nv {
+        for iy in 0..ny {
+            for ip in 0..np {
+                let q = [centre(0, iv, nv), centre(1, iy, ny), centre(2, ip, np)];
+                let (p, reachable) = probe(q);
+                holdout.push(HoldoutPoint {
+                    vergence_deg: q[0],
+                    yaw_deg: q[1],
+                    pitch_deg: q[2],
+                    p,
+                    reachable,
+                });
+            }
+        }
+    }
+    let calibration = calibration(&holdout, settings.calibration_bins);
+    let band = settings.fixation_band_yaw_deg;
+    let t = settings.threshold;
+    let all: Vec<&HoldoutPoint> = holdout.iter().collect();
+    let below: Vec<&HoldoutPoint> = holdout.iter().filter(|h| h.yaw_deg < band).collect();
+    let inside: Vec<&HoldoutPoint> = holdout.iter().filter(|h| h.yaw_deg >= band).collect();
+    let scores_all = scores(&all, t);
+    let rate = |rows: &[&TrialRow], f: &dyn Fn(&TrialRow) -> bool| {
+        if rows.is_empty() {
+            0.0
+        } else {
+            rows.iter().filter(|r| f(r)).count() as f64 / rows.len() as f64
+        }
+    };
+    let nf = |r: &TrialRow| r.outcome == "target_not_found";
+    let rows: Vec<&TrialRow> = trials.iter().collect();
+    let rows_below: Vec<&TrialRow> = trials.iter().filter(|r| r.target_yaw_deg < band).collect();
+    let rows_in: Vec<&TrialRow> = trials.iter().filter(|r| r.target_yaw_deg >= band).collect();
+    let reachable_rows: Vec<&TrialRow> = trials.iter().filter(|r| r.target_reachable).collect();
+    let zero_labels: Vec<&TrialRow> = trials
+        .iter()
+        .filter(|r| !r.success && r.outcome != "target_not_found" && r.outcome != "skipped")
+        .collect();
+    let stats = agent.map_stats().reachable;
+    let total: usize = calibration.iter().map(|b| b.count).sum();
+    let calibration_error = calibration
+        .iter()
+        .filter_map(|b| Some(b.count as f64 * (b.mean_predicted? - b.observed_reachable?).abs()))
+        .sum::<f64>()
+        / total.max(1) as f64;
+    let metrics = ReachableMetrics {
+        accuracy: scores_all.accuracy,
+        auc: scores_all.auc,
+        holdout: scores_all,
+        below_band: scores(&below, t),
+        in_band: scores(&inside, t),
+        calibration_error,
+        target_not_found_rate: rate(&rows, &nf),
+        target_not_found_rate_below_band: rate(&rows_below, &nf),
+        target_not_found_rate_in_band: rate(&rows_in, &nf),
+        success_rate: rate(&rows, &|r| r.success),
+        success_rate_reachable: rate(&reachable_rows, &|r| r.success),
+        false_unreachable_label_rate: rate(&zero_labels, &|r| r.target_reachable),
+        map_samples: stats.samples,
+        map_receptive_fields: stats.receptive_fields,
+    };
+    ReachableSpaceRecords {
+        settings: settings.clone(),
+        seed,
+        trials,
+        slices,
+        holdout,
+        calibration,
+        metrics,
+    }
+}
+
+/// Scores of points at threshold `t` (null = probability 0).
+pub fn scores(points: &[&HoldoutPoint], t: f64) -> Scores {
+    let n = points.len();
+    if n == 0 {
+        return Scores {
+            n,
+            accuracy: 0.0,
+            auc: None,
+            brier: 0.0,
+            null_fraction: 0.0,
+            reachable_fraction: 0.0,
+        };
+    }
+    let p = |h: &HoldoutPoint| h.p.unwrap_or(0.0);
+    let y = |h: &HoldoutPoint| if h.reachable { 1.0 } else { 0.0 };
+    let right = points.iter().filter(|h| (p(h) >= t) == h.reachable).count();
+    let brier = points.iter().map(|h| (p(h) - y(h)).powi(2)).sum::<f64>() / n as f64;
+    let pairs: Vec<(f64, bool)> = points.iter().map(|h| (p(h), h.reachable)).collect();
+    Scores {
+        n,
+        accuracy: right as f64 / n as f64,
+        auc: roc_auc(&pairs),
+        brier,
+        null_fraction: points.iter().filter(|h| h.p.is_none()).count() as f64 / n as f64,
+        reachable_fraction: points.iter().filter(|h| h.reachable).count() as f64 / n as f64,
+    }
+}
+
+/// ROC AUC of scores against labels (Mann-Whitney U, ties count half);
+/// None if either class is absent.
+pub fn roc_auc(scored: &[(f64, bool)]) -> Option<f64> {
+    let mut v: Vec<(f64, bool)> = scored.to_vec();
+    v.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let pos = v.iter().filter(|x| x.1).count();
+    let neg = v.len() - pos;
+    if pos == 0 || neg == 0 {
+        return None;
+    }
+    // average ranks (1-based) over ties
+    let mut rank_sum = 0.0;
+    let mut i = 0;
+    while i < v.len() {
+        let mut j = i;
+        while j + 1 < v.len() && v[j + 1].0 == v[i].0 {
+            j += 1;
+        }
+        let avg = (i + j) as f64 / 2.0 + 1.0;
+        rank_sum += avg * v[i..=j].iter().filter(|x| x.1).count() as f64;
+        i = j + 1;
+    }
+    let u = rank_sum - (pos * (pos + 1)) as f64 / 2.0;
+    Some(u / (pos as f64 * neg as f64))
+}
+
+/// Calibration table with `bins` equal bins of predicted probability (null
+/// = 0; the last bin includes 1).
+pub fn calibration(points: &[HoldoutPoint], bins: usize) -> Vec<CalibrationBin> {
+    let b = bins.max(1);
+    let mut sums = vec![(0usize, 0.0f64, 0usize); b];
+    for h in points {
+        let p = h.p.unwrap_or(0.0);
+        let k = ((p * b as f64).floor() as usize).min(b - 1);
+        sums[k].0 += 1;
+        sums[k].1 += p;
+        sums[k].2 += usize::from(h.reachable);
+    }
+    sums.iter()
+        .enumerate()
+        .map(|(k, &(count, sp, sr))| CalibrationBin {
+            p_lo: k as f64 / b as f64,
+            p_hi: (k + 1) as f64 / b as f64,
+            count,
+            mean_predicted: (count > 0).then(|| sp / count as f64),
+            observed_reachable: (count > 0).then(|| sr as f64 / count as f64),
+        })
+        .collect()
+}
+
+const JOINTS: [&str; 3] = ["vergence", "yaw", "pitch"];
+
+/// Writes `DIR/data/reachable_{trials,slices,holdout,calibration}.csv`,
+/// `DIR/data/reachable_metrics.json` and the figures
+/// `DIR/figures/reachable_fig9.{png,svg}` and `reachable_fig10.{png,svg}`;
+/// returns the paths written.
+pub fn write_outputs(
+    dir: &Path,
+    rec: &ReachableSpaceRecords,
+) -> Result<Vec<PathBuf>, ReachableSpaceError> {
+    let io = |p: &Path, e: &dyn std::fmt::Display| ReachableSpaceError::Io {
+        path: p.to_path_buf(),
+        reason: e.to_string(),
+    };
+    let data = dir.join("data");
+    let figs = dir.join("figures");
+    for d in [&data, &figs] {
+        std::fs::create_dir_all(d).map_err(|e| io(d, &e))?;
+    }
+    let mut written = Vec::new();
+    let mut csv_out = |name: &str,
+                       fill: &mut dyn FnMut(&mut csv::Writer<std::fs::File>) -> csv::Result<()>|
+     -> Result<(), ReachableSpaceError> {
+        let path = data.join(name);
+        let mut w = csv::Writer::from_path(&path).map_err(|e| io(&path, &e))?;
+        fill(&mut w).map_err(|e| io(&path, &e))?;
+        w.flush().map_err(|e| io(&path, &e))?;
+        written.push(path);
+        Ok(())
+    };
+    csv_out("reachable_trials.csv", &mut |w| {
+        rec.trials.iter().try_for_each(|r| w.serialize(r))
+    })?;
+    csv_out("reachable_holdout.csv", &mut |w| {
+        rec.holdout.iter().try_for_each(|r| w.serialize(r))
+    })?;
+    csv_out("reachable_calibration.csv", &mut |w| {
+        rec.calibration.iter().try_for_each(|r| w.serialize(r))
+    })?;
+    csv_out("reachable_slices.csv", &mut |w| {
+        w.write_record([
+            "slice",
+            "vergence_deg",
+            "yaw_deg",
+            "pitch_deg",
+            "p",
+            "reachable",
+        ])?;
+        for s in &rec.slices {
+            for (iy, y) in s.ys_deg.iter().enumerate() {
+                for (ix, x) in s.xs_deg.iter().enumerate() {
+                    let mut q = [0.0; 3];
+                    q[s.x_joint] = *x;
+                    q[s.y_joint] = *y;
+                    q[s.fixed.0] = s.fixed.1;
+                    let p = s.p[iy][ix].map(|p| p.to_string()).unwrap_or_default();
+                    w.write_record([
+                        s.name.clone(),
+                        q[0].to_string(),
+                        q[1].to_string(),
+                        q[2].to_string(),
+                        p,
+                        s.truth[iy][ix].to_string(),
+                    ])?;
+                }
+            }
+        }
+        Ok(())
+    })?;
+    let mpath = data.join("reachable_metrics.json");
+    let text = serde_json::to_string_pretty(&rec.metrics).map_err(|e| io(&mpath, &e))?;
+    std::fs::write(&mpath, text + "\n").map_err(|e| io(&mpath, &e))?;
+    written.push(mpath);
+
+    let fig9: Vec<&Slice> = rec.slices.iter().take(1).collect();
+    let fig10: Vec<&Slice> = rec.slices.iter().skip(1).collect();
+    for (name, title, panels) in [
+        (
+            "reachable_fig9",
+            "Fig. 9: pitch/vergence at yaw 90 deg",
+            fig9,
+        ),
+        (
+            "reachable_fig10",
+            "Fig. 10: reachable-space map, vergence/yaw at five pitches",
+            fig10,
+        ),
+    ] {
+        if panels.is_empty() {
+            continue;
+        }
+        let t = format!(
+            "{title} ({} trials; black: P = 1; red: true boundary, reachable side)",
+            rec.trials.len()
+        );
+        let png = figs.join(format!("{name}.png"));
+        let svg = figs.join(format!("{name}.svg"));
+        let size = ((40 + 300 * panels.len() as u32).max(640), 380);
+        heat_maps(
+            BitMapBackend::new(&png, size).into_drawing_area(),
+            &t,
+            &panels,
+        )
+        .map_err(|e| io(&png, &e))?;
+        heat_maps(SVGBackend::new(&svg, size).into_drawing_area(), &t, &panels)
+            .map_err(|e| io(&svg, &e))?;
+        written.push(png);
+        written.push(svg);
+    }
+    Ok(written)
+}
+
+/// Draws slices side by side as grey-level heat maps (black = 1), with the
+/// ground-truth boundary as red dots (cells whose truth differs from a
+/// neighbour's), and presents the drawing.
+pub fn heat_maps<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    title: &str,
+    slices: &[&Slice],
+) -> Result<(), String> {
+    crate::figures::register_font();
+    let e = |x: &dyn std::fmt::Display| x.to_string();
+    root.fill(&WHITE).map_err(|x| e(&x))?;
+    let root = root.titled(title, ("sans-serif", 15)).map_err(|x| e(&x))?;
+    let panels = root.split_evenly((1, slices.len().max(1)));
+    for (area, s) in panels.iter().zip(slices) {
+        let (x0, x1) = (s.xs_deg[0], s.xs_deg[s.xs_deg.len() - 1]);
+        let (y0, y1) = (s.ys_deg[0], s.ys_deg[s.ys_deg.len() - 1]);
+        let (dx, dy) = (
+            (x1 - x0) / (s.xs_deg.len() - 1) as f64,
+            (y1 - y0) / (s.ys_deg.len() - 1) as f64,
+        );
+        let mut chart = ChartBuilder::on(area)
+            .caption(
+                format!("{} = {} deg", JOINTS[s.fixed.0], s.fixed.1),
+                ("sans-serif", 14),
+            )
+            .margin(8)
+            .x_label_area_size(34)
+            .y_label_area_size(40)
+            .build_cartesian_2d(x0 - dx / 2.0..x1 + dx / 2.0, y0 - dy / 2.0..y1 + dy / 2.0)
+            .map_err(|x| e(&x))?;
+        chart
+            .configure_mesh()
+            .disable_mesh()
+            .x_desc(format!("{} (deg)", JOINTS[s.x_joint]))
+            .y_desc(format!("{} (deg)", JOINTS[s.y_joint]))
+            .label_style(("sans-serif", 12))
+            .draw()
+            .map_err(|x| e(&x))?;
+        let cells = s.ys_deg.iter().enumerate().flat_map(|(iy, &y)| {
+            s.xs_deg.iter().enumerate().map(move |(ix, &x)| {
+                let p = s.p[iy][ix].unwrap_or(0.0);
+                let g = (255.0 * (1.0 - p)).round() as u8;
+                Rectangle::new(
+                    [(x - dx / 2.0, y - dy / 2.0), (x + dx / 2.0, y + dy / 2.0)],
+                    RGBColor(g, g, g).filled(),
+                )
+            })
+        });
+        chart.draw_series(cells).map_err(|x| e(&x))?;
+        let mut edge = Vec::new();
+        for iy in 0..s.ys_deg.len() {
+            for ix in 0..s.xs_deg.len() {
+                let t = s.truth[iy][ix];
+                let differs = (ix + 1 < s.xs_deg.len() && s.truth[iy][ix + 1] != t)
+                    || (iy + 1 < s.ys_deg.len() && s.truth[iy + 1][ix] != t);
+                if differs && t {
+                    edge.push((s.xs_deg[ix], s.ys_deg[iy]));
+                }
+                if differs && !t {
+                    // mark the reachable side of the boundary
+                    if ix + 1 < s.xs_deg.len() && s.truth[iy][ix + 1] {
+                        edge.push((s.xs_deg[ix + 1], s.ys_deg[iy]));
+                    }
+                    if iy + 1 < s.ys_deg.len() && s.truth[iy + 1][ix] {
+                        edge.push((s.xs_deg[ix], s.ys_deg[iy + 1]));
+                    }
+                }
+            }
+        }
+        chart
+            .draw_series(edge.into_iter().map(|c| Circle::new(c, 2, RED.filled())))
+            .map_err(|x| e(&x))?;
+    }
+    root.present().map_err(|x| e(&x))?;
+    Ok(())
+}

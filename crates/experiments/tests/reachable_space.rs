@@ -1,0 +1,118 @@
+//! The reachable-space experiment (paper section 6.3): the map learned
+//! during reaching separates reachable from unreachable head
+//! configurations on a held-out grid, its scores are computed right, and
+//! its outputs are written.
+
+use autoreach_experiments::reachable_space::{
+    self, calibration, roc_auc, HoldoutPoint, ReachableSpaceSettings,
+};
+
+#[test]
+fn roc_auc_and_calibration_on_known_cases() {
+    // perfect ranking, inverted ranking, all tied, one class only
+    let perfect = [(0.1, false), (0.2, false), (0.8, true), (0.9, true)];
+    assert_eq!(roc_auc(&perfect), Some(1.0));
+    let inverted: Vec<_> = perfect.iter().map(|&(p, y)| (1.0 - p, y)).collect();
+    assert_eq!(roc_auc(&inverted), Some(0.0));
+    assert_eq!(roc_auc(&[(0.5, true), (0.5, false)]), Some(0.5));
+    assert_eq!(roc_auc(&[(0.3, true), (0.7, true)]), None);
+    // 1 of the 3 negatives outranks 1 of the 2 positives: U = 5 of 6
+    let mixed = [
+        (0.1, false),
+        (0.2, false),
+        (0.6, false),
+        (0.5, true),
+        (0.9, true),
+    ];
+    assert!((roc_auc(&mixed).expect("both classes") - 5.0 / 6.0).abs() < 1e-12);
+
+    let pt = |p: Option<f64>, reachable| HoldoutPoint {
+        vergence_deg: 0.0,
+        yaw_deg: 0.0,
+        pitch_deg: 0.0,
+        p,
+        reachable,
+    };
+    let pts = [
+        pt(None, false),
+        pt(Some(0.05), true),
+        pt(Some(1.0), true),
+        pt(Some(0.95), false),
+    ];
+    let c = calibration(&pts, 2);
+    assert_eq!(c.len(), 2);
+    assert_eq!((c[0].count, c[1].count), (2, 2));
+    assert_eq!(c[0].observed_reachable, Some(0.5));
+    assert!((c[1].mean_predicted.expect("filled") - 0.975).abs() < 1e-12);
+}
+
+#[test]
+fn quick_reachable_space_map_matches_ground_truth_and_writes_outputs() {
+    let settings = ReachableSpaceSettings::quick();
+    let rec = reachable_space::reachable_space(&settings, 1).expect("experiment");
+    let m = &rec.metrics;
+    eprintln!("quick metrics: {m:#?}");
+    assert_eq!(rec.trials.len() as u64, settings.trials);
+    let [a, b, c] = settings.holdout;
+    assert_eq!(rec.holdout.len(), a * b * c);
+    assert_eq!(
+        rec.calibration.iter().map(|b| b.count).sum::<usize>(),
+        rec.holdout.len()
+    );
+    assert_eq!(rec.slices.len(), 1 + settings.pitch_slices_deg.len());
+    // The held-out grid is mixed (about 85% of the box is reachable,
+    // DESIGN.md 3.3), so always answering "reachable" scores about 0.85
+    // and a constant map has AUC 0.5. After 400 trials the map must beat
+    // the base rate and rank clearly better than chance (seed 1 measured
+    // accuracy 0.90, AUC 0.98 on this coarse grid). The 0.95 / 0.97
+    // are for the full protocol (see `full_protocol_metrics`).
+    let frac = m.holdout.reachable_fraction;
+    assert!((0.6..0.95).contains(&frac), "reachable fraction {frac}");
+    assert!(
+        m.accuracy > frac.max(1.0 - frac),
+        "accuracy {} vs base rate {frac}",
+        m.accuracy
+    );
+    let auc = m.auc.expect("both classes on the grid");
+    assert!(auc > 0.85, "auc {auc}");
+
+    let dir = std::env::temp_dir().join(format!("autoreach-reach-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let written = reachable_space::write_outputs(&dir, &rec).expect("write");
+    for name in [
+        "data/reachable_trials.csv",
+        "data/reachable_slices.csv",
+        "data/reachable_holdout.csv",
+        "data/reachable_calibration.csv",
+        "data/reachable_metrics.json",
+        "figures/reachable_fig9.png",
+        "figures/reachable_fig10.svg",
+    ] {
+        let p = dir.join(name);
+        assert!(written.contains(&p), "{name} not reported");
+        let len = std::fs::metadata(&p).map(|m| m.len()).unwrap_or(0);
+        assert!(len > 100, "{name}: {len} bytes");
+    }
+    let svg = std::fs::read_to_string(dir.join("figures/reachable_fig10.svg")).expect("svg");
+    assert!(svg.contains("vergence (deg)") && svg.contains("pitch = 30 deg"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The full protocol (1400 trials, fine grids): prints the metrics.
+/// `REACHABLE_SEED=1 cargo test --release -p autoreach-experiments --test reachable_space -- --ignored --nocapture`
+#[test]
+#[ignore = "full protocol, about 30 s; run on demand"]
+fn full_protocol_metrics() {
+    let seed = std::env::var("REACHABLE_SEED")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(1);
+    let rec = reachable_space::reachable_space(&ReachableSpaceSettings::default(), seed)
+        .expect("experiment");
+    println!("{:#?}", rec.metrics);
+    println!("{:#?}", rec.calibration);
+    let dir = std::path::PathBuf::from(
+        std::env::var("REACHABLE_OUT").unwrap_or_else(|_| "/tmp/reachable-full".into()),
+    );
+    reachable_space::write_outputs(&dir, &rec).expect("write");
+}
