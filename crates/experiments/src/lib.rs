@@ -11,7 +11,9 @@
 //! - [`figures`]: plotters figures with an embedded font (PNG + SVG).
 //! - [`checkpoint`]: atomic, versioned, self-checking checkpoints.
 //! - [`reachable_space`]: the reachable-space map experiment (Figs. 9-10).
+//! - [`babbling`]: motor babbling against goal-directed learning.
 
+pub mod babbling;
 pub mod checkpoint;
 pub mod figures;
 pub mod probes;
