@@ -6,6 +6,8 @@
 //! - [`run`]: the lifelong run loop behind `autoreach run`.
 //! - [`reaching`]: experiment E1 (1200 trials, marker shift, recalibrations).
 //! - [`probes`]: ballistic (Fig. 5) and closed-loop (Fig. 7) probes on clones.
+//! - [`probes_rotation`]: experiment `rotation` (Fig. 8).
+//! - [`probes_init_map`]: experiment `init-map` (Fig. 3).
 //! - [`reproduce`]: the experiment registry behind `autoreach reproduce`.
 //! - [`report`]: the self-contained `report.html`.
 //! - [`figures`]: plotters figures with an embedded font (PNG + SVG).
@@ -17,6 +19,8 @@ pub mod babbling;
 pub mod checkpoint;
 pub mod figures;
 pub mod probes;
+pub mod probes_init_map;
+pub mod probes_rotation;
 pub mod reachable_space;
 pub mod reaching;
 pub mod report;

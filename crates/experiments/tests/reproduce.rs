@@ -52,10 +52,12 @@ fn quick_reproduce_is_complete_deterministic_and_learns() {
     // Every figure as PNG and SVG; the report inlines SVG and lists the
     // metrics of experiments not yet built as not measured.
     for f in [
+        "fig3_init_map",
         "fig4_trajectories",
         "fig5_ballistic_rmse",
         "fig6_forward_error",
         "fig7_closed_loop",
+        "fig8_rotation",
     ] {
         for ext in ["png", "svg"] {
             let p = a.join("figures").join(format!("{f}.{ext}"));
@@ -73,6 +75,7 @@ fn quick_reproduce_is_complete_deterministic_and_learns() {
         "ballistic.rmse_px_after_shift",
         "ballistic.rmse_px_at_1200",
         "closed_loop.straightness_at_1200",
+        "rotation.iterations_to_recover",
         "wall_s",
     ] {
         assert!(metrics[k].is_f64(), "{k} missing");
@@ -92,6 +95,9 @@ fn quick_reproduce_is_complete_deterministic_and_learns() {
         m["ballistic.rmse_px_after_shift"] > 2.0 * m["ballistic.rmse_px_at_500"],
         "{m:?}"
     );
+    // Rotation (quick: 300 training trials, 8 iterations): recovered
+    // within the iterations run; measured 1-2 iterations on seeds 1-4.
+    assert!(m["rotation.iterations_to_recover"] <= 8.0, "{m:?}");
     let _ = std::fs::remove_dir_all(&a);
     let _ = std::fs::remove_dir_all(&b);
 }

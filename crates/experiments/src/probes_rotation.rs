@@ -1,0 +1,162 @@
+//! Experiment `rotation` (paper section 6.2, Fig. 8): after a lifelong
+//! training run, the visual space is rotated 45 deg counter-clockwise about
+//! x0 and the closed-loop test movement (gaze still, to the 8 goals at
+//! +-50 px and back) is repeated with learning on; the straightness of each
+//! iteration shows the visuo-arm inverse map re-adapting. Then the rotation
+//! is removed and the same is done again (the paper: "a similar effect").
+//!
+//! Each iteration starts with one ordinary reaching trial to the target
+//! still in place: it brings the hand back to the fixation point if the
+//! previous iteration lost it, and learns as usual.
+
+use autoreach_robot::Perturbation;
+use serde::{Deserialize, Serialize};
+
+use crate::probes::median;
+use crate::reaching::{fresh, target_seed};
+use crate::run::{self, closed_loop_probe, ProbeMovement, RunError, RunSettings, Targets};
+
+/// Settings of the `rotation` experiment.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RotationSettings {
+    /// Reaching trials before the rotation (no other perturbation).
+    pub train_trials: u64,
+    /// Rotation angle (deg, counter-clockwise; paper: 45).
+    pub angle_deg: f64,
+    /// Test-movement iterations with the rotation on, and again after it is
+    /// removed.
+    pub iterations: usize,
+    /// Recovered: median straightness at most this factor times the one
+    /// before the rotation.
+    pub recover_factor: f64,
+}
+
+impl RotationSettings {
+    /// The paper's protocol: after 1200 trials, 45 deg, 12 iterations each
+    /// way (the paper saw recovery after about 8).
+    pub fn paper() -> Self {
+        Self {
+            train_trials: 1200,
+            angle_deg: 45.0,
+            iterations: 12,
+            recover_factor: 1.1,
+        }
+    }
+
+    /// `--quick`: 300 training trials, 8 iterations.
+    pub fn quick() -> Self {
+        Self {
+            train_trials: 300,
+            iterations: 8,
+            ..Self::paper()
+        }
+    }
+}
+
+/// One iteration of the test movement.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RotationIteration {
+    /// `before`, `rotated` or `removed`.
+    pub phase: String,
+    /// Iteration within the phase, from 1 (0 for `before`).
+    pub iteration: usize,
+    /// Median straightness of its movements (`None`: the hand was lost).
+    pub straightness: Option<f64>,
+    /// The movements.
+    pub movements: Vec<ProbeMovement>,
+}
+
+/// The records of one `rotation` run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RotationRecords {
+    /// The seed.
+    pub seed: u64,
+    /// The settings.
+    pub settings: RotationSettings,
+    /// The iterations, in order: before, rotated 1..n, removed 1..n.
+    pub iterations: Vec<RotationIteration>,
+}
+
+impl RotationRecords {
+    /// Straightness before the rotation.
+    pub fn baseline(&self) -> Option<f64> {
+        self.iterations
+            .iter()
+            .find(|i| i.phase == "before")?
+            .straightness
+    }
+
+    /// First iteration of `phase` whose median straightness is at most
+    /// `recover_factor` times the baseline (`rotation.iterations_to_recover`
+    /// for `rotated`); `None`: not within the iterations run.
+    pub fn iterations_to_recover(&self, phase: &str) -> Option<usize> {
+        let limit = self.settings.recover_factor * self.baseline()?;
+        self.iterations
+            .iter()
+            .filter(|i| i.phase == phase)
+            .find(|i| i.straightness.is_some_and(|s| s <= limit))
+            .map(|i| i.iteration)
+    }
+
+    /// The worst straightness of the first two iterations of `phase`.
+    pub fn peak(&self, phase: &str) -> Option<f64> {
+        self.iterations
+            .iter()
+            .filter(|i| i.phase == phase)
+            .take(2)
+            .filter_map(|i| i.straightness)
+            .reduce(f64::max)
+    }
+}
+
+/// Runs the `rotation` experiment for `seed`; `progress(units done)`, one
+/// unit per training trial and per iteration.
+pub fn run_rotation(
+    settings: &RotationSettings,
+    seed: u64,
+    progress: &(dyn Fn(u64) + Sync),
+) -> Result<RotationRecords, RunError> {
+    let (mut sim, mut agent) = fresh(seed)?;
+    let train = RunSettings {
+        trials: settings.train_trials,
+        seed: target_seed(seed),
+        targets: Targets::Reaching,
+        ..RunSettings::default()
+    };
+    run::run(&mut sim, &mut agent, &train, |r, _| progress(r.index + 1))?;
+    let mut done = settings.train_trials;
+    let mut iterations = Vec::new();
+    let probe = |sim: &mut _, agent: &mut _, phase: &str, iteration| {
+        let movements = closed_loop_probe(sim, agent, true).unwrap_or_default();
+        RotationIteration {
+            phase: phase.to_string(),
+            iteration,
+            straightness: median(movements.iter().map(|m| m.straightness).collect()),
+            movements,
+        }
+    };
+    iterations.push(probe(&mut sim, &mut agent, "before", 0));
+    for (phase, angle) in [("rotated", settings.angle_deg), ("removed", 0.0)] {
+        sim.apply(Perturbation::VisualRotation(angle.to_radians()))
+            .map_err(|e| RunError::Io {
+                path: "perturbation".into(),
+                reason: e.to_string(),
+            })?;
+        for it in 1..=settings.iterations {
+            run::run_trial(&mut sim, &mut agent, 60.0, &mut Vec::new())?;
+            iterations.push(probe(&mut sim, &mut agent, phase, it));
+            done += 1;
+            progress(done);
+        }
+    }
+    Ok(RotationRecords {
+        seed,
+        settings: settings.clone(),
+        iterations,
+    })
+}
+
+/// Units of progress of `settings` (training trials + iterations).
+pub fn rotation_units(settings: &RotationSettings) -> u64 {
+    settings.train_trials + 2 * settings.iterations as u64
+}
