@@ -101,7 +101,7 @@ fn quick_reachable_space_map_matches_ground_truth_and_writes_outputs() {
 /// The full protocol (1400 trials, fine grids): prints the metrics.
 /// `REACHABLE_SEED=1 cargo test --release -p autoreach-experiments --test reachable_space -- --ignored --nocapture`
 #[test]
-#[ignore = "full protocol, about 30 s; run on demand"]
+#[ignore = "full protocol, about 12 s; run on demand"]
 fn full_protocol_metrics() {
     let seed = std::env::var("REACHABLE_SEED")
         .ok()
@@ -115,4 +115,41 @@ fn full_protocol_metrics() {
         std::env::var("REACHABLE_OUT").unwrap_or_else(|_| "/tmp/reachable-full".into()),
     );
     reachable_space::write_outputs(&dir, &rec).expect("write");
+}
+
+#[test]
+fn a_resumed_reachable_space_run_gives_the_same_records() {
+    use autoreach_experiments::checkpoint::Checkpointer;
+    let settings = ReachableSpaceSettings {
+        trials: 120,
+        slice_cells: 5,
+        holdout: [3, 4, 3],
+        ..ReachableSpaceSettings::quick()
+    };
+    let dir = std::env::temp_dir().join(format!("autoreach-reach-ckpt-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let ckpt = Checkpointer::in_dir(&dir, 50);
+    let copy = dir.join("at50.bin");
+    let full =
+        reachable_space::reachable_space_with(&settings, 4, Some(&ckpt), false, |_, rows| {
+            if rows.len() == 60 {
+                std::fs::copy(ckpt.path(), &copy).expect("copy checkpoint");
+            }
+        })
+        .expect("full run");
+    let resumed = reachable_space::reachable_space_with(
+        &settings,
+        4,
+        Some(&Checkpointer::new(&copy, 50)),
+        true,
+        |_, _| {},
+    )
+    .expect("resumed run");
+    assert_eq!(resumed, full);
+    // and the same as without checkpoints at all
+    assert_eq!(
+        reachable_space::reachable_space(&settings, 4).expect("plain"),
+        full
+    );
+    let _ = std::fs::remove_dir_all(&dir);
 }
