@@ -23,6 +23,7 @@
 
 use std::path::{Path, PathBuf};
 
+use autoreach_behavior::reachable::ReachableMap;
 use autoreach_behavior::{Agent, AgentConfig};
 use autoreach_robot::ground_truth::{reachable_space_box, ReachOptions, Reacher};
 use autoreach_robot::{Body, SimHumanoid};
@@ -217,6 +218,11 @@ pub struct ReachableMetrics {
     /// target fixated) whose target was reachable (ground truth). The
     /// S = 1 samples are hand fixations, reachable by construction.
     pub false_unreachable_label_rate: f64,
+    /// Diagnostic: the same learner trained on the same fixated targets in
+    /// the same order but with ground-truth labels (one sample per target),
+    /// scored on the held-out grid: what the map could reach without the
+    /// label noise of failed reaches to reachable targets.
+    pub clean_labels: Scores,
     /// Samples the reachable map learned.
     pub map_samples: u64,
     /// Its receptive fields.
@@ -253,6 +259,11 @@ impl ReachableMetrics {
                 Some(self.target_not_found_rate_in_band),
             ),
             ("reachable.success_rate", Some(self.success_rate)),
+            (
+                "reachable.clean_label_accuracy",
+                Some(self.clean_labels.accuracy),
+            ),
+            ("reachable.clean_label_auc", self.clean_labels.auc),
             (
                 "reachable.false_unreachable_label_rate",
                 Some(self.false_unreachable_label_rate),
@@ -464,6 +475,7 @@ pub fn evaluate(
         .filter(|r| !r.success && r.outcome != "target_not_found" && r.outcome != "skipped")
         .collect();
     let stats = agent.map_stats().reachable;
+    let clean_labels = clean_label_scores(settings, &trials, &holdout);
     let total: usize = calibration.iter().map(|b| b.count).sum();
     let calibration_error = calibration
         .iter()
@@ -483,6 +495,7 @@ pub fn evaluate(
         success_rate: rate(&rows, &|r| r.success),
         success_rate_reachable: rate(&reachable_rows, &|r| r.success),
         false_unreachable_label_rate: rate(&zero_labels, &|r| r.target_reachable),
+        clean_labels,
         map_samples: stats.samples,
         map_receptive_fields: stats.receptive_fields,
     };
@@ -495,6 +508,34 @@ pub fn evaluate(
         calibration,
         metrics,
     }
+}
+
+/// The clean-label diagnostic of [`ReachableMetrics::clean_labels`].
+fn clean_label_scores(
+    settings: &ReachableSpaceSettings,
+    trials: &[TrialRow],
+    holdout: &[HoldoutPoint],
+) -> Scores {
+    let Ok(mut map) = ReachableMap::new(&settings.agent.maps.reachable) else {
+        return scores(&[], settings.threshold);
+    };
+    let deg = |a: f64, b: f64, c: f64| Vector3::new(a.to_radians(), b.to_radians(), c.to_radians());
+    for r in trials
+        .iter()
+        .filter(|r| r.outcome != "target_not_found" && r.outcome != "skipped")
+    {
+        let q = deg(r.target_vergence_deg, r.target_yaw_deg, r.target_pitch_deg);
+        let _ = map.train(&q, r.target_reachable);
+    }
+    let points: Vec<HoldoutPoint> = holdout
+        .iter()
+        .map(|h| HoldoutPoint {
+            p: map.probability(&deg(h.vergence_deg, h.yaw_deg, h.pitch_deg)),
+            ..*h
+        })
+        .collect();
+    let refs: Vec<&HoldoutPoint> = points.iter().collect();
+    scores(&refs, settings.threshold)
 }
 
 /// Scores of points at threshold `t` (null = probability 0).
