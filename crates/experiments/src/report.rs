@@ -47,6 +47,8 @@ pub struct Page<'a> {
     pub metrics: &'a BTreeMap<String, f64>,
     /// Metric keys not measured.
     pub not_measured: &'a [String],
+    /// The metric keys shown first (issue 5's list), the rest at the end.
+    pub headline: &'a [&'a str],
 }
 
 /// Escapes text for HTML.
@@ -92,12 +94,14 @@ pub fn html(page: &Page) -> String {
     ] {
         h.push_str(&format!("<tr><th>{k}</th><td>{}</td></tr>\n", esc(&v)));
     }
-    h.push_str("</table>\n<h2>Metrics</h2>\n<table><tr><th>key</th><th>value</th></tr>\n");
-    for (k, v) in page.metrics {
-        h.push_str(&format!(
-            "<tr><td><code>{}</code></td><td>{v:.4}</td></tr>\n",
-            esc(k)
-        ));
+    h.push_str("</table>\n<h2>Headline metrics</h2>\n<table><tr><th>key</th><th>value</th></tr>\n");
+    for k in page.headline {
+        if let Some(v) = page.metrics.get(*k) {
+            h.push_str(&format!(
+                "<tr><td><code>{}</code></td><td>{v:.4}</td></tr>\n",
+                esc(k)
+            ));
+        }
     }
     for k in page.not_measured {
         h.push_str(&format!(
@@ -126,6 +130,15 @@ pub fn html(page: &Page) -> String {
             esc(&s.text)
         ));
     }
-    h.push_str("</body></html>\n");
+    h.push_str(
+        "<section><h2>All metrics (metrics.json)</h2>\n<table><tr><th>key</th><th>value</th></tr>\n",
+    );
+    for (k, v) in page.metrics {
+        h.push_str(&format!(
+            "<tr><td><code>{}</code></td><td>{v:.4}</td></tr>\n",
+            esc(k)
+        ));
+    }
+    h.push_str("</table></section>\n</body></html>\n");
     h
 }

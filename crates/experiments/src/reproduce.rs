@@ -14,10 +14,14 @@ use std::time::Instant;
 use rayon::prelude::*;
 use serde::Serialize;
 
+use crate::babbling::{babbling, BabblingError, BabblingRecords, BabblingSettings};
 use crate::figures::{mean_sd, Figure, FigureError, Panel, Series, Style};
 use crate::probes::table1_points;
 use crate::probes_init_map::{run_init_map, InitMapRecords, InitMapSettings};
 use crate::probes_rotation::{rotation_units, run_rotation, RotationRecords, RotationSettings};
+use crate::reachable_space::{
+    reachable_space_with, ReachableSpaceError, ReachableSpaceRecords, ReachableSpaceSettings,
+};
 use crate::reaching::{fresh, run_reaching, ReachingRecords, ReachingSettings};
 use crate::report::{self, Comparison, Section};
 use crate::run::ProbeMovement;
@@ -40,14 +44,20 @@ pub enum ExperimentError {
         /// The error.
         reason: String,
     },
+    /// The reachable-space experiment failed.
+    #[error(transparent)]
+    ReachableSpace(#[from] ReachableSpaceError),
+    /// The babbling comparison failed.
+    #[error(transparent)]
+    Babbling(#[from] BabblingError),
     /// No experiment of that name.
     #[error("unknown experiment {0:?}; known: {known}", known = ExperimentName::ALL.map(|e| e.name()).join(", "))]
     Unknown(String),
 }
 
-/// The experiments of the registry. The reachable-space, babbling and
-/// analytic experiments are not in it yet (the report lists their
-/// metrics as not yet measured).
+/// The experiments of the registry (the analytic-model comparison is not
+/// in it yet). A metric key of issue 5 whose experiment did not run is
+/// listed in the report as not yet measured, never given a value.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 pub enum ExperimentName {
     /// E1 with its ballistic (Fig. 5) and closed-loop (Fig. 7) probes.
@@ -56,14 +66,20 @@ pub enum ExperimentName {
     Rotation,
     /// The initialization map (Fig. 3).
     InitMap,
+    /// The reachable-space map (Figs. 9-10), [`crate::reachable_space`].
+    ReachableSpace,
+    /// Motor babbling against goal-directed learning, [`crate::babbling`].
+    Babbling,
 }
 
 impl ExperimentName {
     /// Every registered experiment, in report order.
-    pub const ALL: [ExperimentName; 3] = [
+    pub const ALL: [ExperimentName; 5] = [
         ExperimentName::InitMap,
         ExperimentName::Reaching,
         ExperimentName::Rotation,
+        ExperimentName::ReachableSpace,
+        ExperimentName::Babbling,
     ];
 
     /// The command-line name.
@@ -72,6 +88,8 @@ impl ExperimentName {
             ExperimentName::Reaching => "reaching",
             ExperimentName::Rotation => "rotation",
             ExperimentName::InitMap => "init-map",
+            ExperimentName::ReachableSpace => "reachable-space",
+            ExperimentName::Babbling => "babbling",
         }
     }
 
@@ -93,6 +111,10 @@ pub enum Records {
     Rotation(RotationRecords),
     /// `init-map`.
     InitMap(InitMapRecords),
+    /// `reachable-space`.
+    ReachableSpace(Box<ReachableSpaceRecords>),
+    /// `babbling`.
+    Babbling(Box<BabblingRecords>),
 }
 
 /// A progress report: `done` of `total` units of `experiment` for `seed`.
@@ -126,7 +148,16 @@ pub fn total_units(e: ExperimentName, quick: bool) -> u64 {
     match e {
         ExperimentName::Reaching => reaching_settings(quick).trials,
         ExperimentName::Rotation => rotation_units(&rotation_settings(quick)),
-        ExperimentName::InitMap => 1,
+        ExperimentName::InitMap | ExperimentName::Babbling => 1,
+        ExperimentName::ReachableSpace => reachable_settings(quick).trials,
+    }
+}
+
+fn reachable_settings(quick: bool) -> ReachableSpaceSettings {
+    if quick {
+        ReachableSpaceSettings::quick()
+    } else {
+        ReachableSpaceSettings::default()
     }
 }
 
@@ -189,6 +220,34 @@ pub fn run_experiment(
                 total: 1,
             });
             Ok(Records::InitMap(r))
+        }
+        ExperimentName::ReachableSpace => {
+            let s = reachable_settings(quick);
+            let total = s.trials;
+            let r = reachable_space_with(&s, seed, None, false, |row, _| {
+                progress(Progress {
+                    experiment: e,
+                    seed,
+                    done: row.index + 1,
+                    total,
+                })
+            })?;
+            Ok(Records::ReachableSpace(Box::new(r)))
+        }
+        ExperimentName::Babbling => {
+            let s = if quick {
+                BabblingSettings::quick()
+            } else {
+                BabblingSettings::default()
+            };
+            let r = babbling(&s, seed)?;
+            progress(Progress {
+                experiment: e,
+                seed,
+                done: 1,
+                total: 1,
+            });
+            Ok(Records::Babbling(Box::new(r)))
         }
     }
 }
@@ -289,6 +348,26 @@ pub fn reproduce(
     if !rotation.is_empty() {
         sections.extend(rotation_outputs(&rotation, &data, &figs, &mut metrics)?);
     }
+    let reach: Vec<&ReachableSpaceRecords> = results
+        .iter()
+        .filter_map(|r| match r {
+            Records::ReachableSpace(r) => Some(r.as_ref()),
+            _ => None,
+        })
+        .collect();
+    if !reach.is_empty() {
+        sections.extend(reachable_outputs(&reach, &opts.out, &mut metrics)?);
+    }
+    let babble: Vec<&BabblingRecords> = results
+        .iter()
+        .filter_map(|r| match r {
+            Records::Babbling(r) => Some(r.as_ref()),
+            _ => None,
+        })
+        .collect();
+    if !babble.is_empty() {
+        sections.extend(babbling_outputs(&babble, &opts.out, &mut metrics)?);
+    }
     let wall_s = wall.elapsed().as_secs_f64();
     metrics.insert("wall_s".to_string(), wall_s);
     let not_measured: Vec<String> = METRIC_KEYS
@@ -317,6 +396,7 @@ pub fn reproduce(
         sections: &sections,
         metrics: &outcome.metrics,
         not_measured: &outcome.not_measured,
+        headline: &METRIC_KEYS.map(|(k, _)| k),
     });
     let rpath = opts.out.join("report.html");
     std::fs::write(&rpath, html).map_err(|e| io(&rpath, e))?;
@@ -1135,5 +1215,164 @@ fn init_map_outputs(
                 ),
             },
         ],
+    }])
+}
+
+/// Mean over seeds of each `(key, value)` entry.
+fn put_entries(metrics: &mut BTreeMap<String, f64>, per_seed: &[Vec<(String, f64)>]) {
+    let mut keys: Vec<&String> = per_seed.iter().flatten().map(|(k, _)| k).collect();
+    keys.sort();
+    keys.dedup();
+    for k in keys {
+        let v = per_seed
+            .iter()
+            .map(|e| e.iter().find(|(kk, _)| kk == k).map(|(_, x)| *x))
+            .collect();
+        put(metrics, k, v);
+    }
+}
+
+/// The `reachable-space` outputs (the experiment's own files for the first
+/// seed, its figures inlined) and metrics averaged over seeds.
+fn reachable_outputs(
+    recs: &[&ReachableSpaceRecords],
+    out: &Path,
+    metrics: &mut BTreeMap<String, f64>,
+) -> Result<Vec<Section>, ExperimentError> {
+    let k = recs.len();
+    let first = recs[0];
+    crate::reachable_space::write_outputs(out, first)?;
+    let entries: Vec<Vec<(String, f64)>> = recs.iter().map(|r| r.metrics.entries()).collect();
+    put_entries(metrics, &entries);
+    let get = |key: &str| {
+        let v: Vec<f64> = entries
+            .iter()
+            .filter_map(|e| e.iter().find(|(kk, _)| kk == key).map(|(_, x)| *x))
+            .collect();
+        mean_sd(&v)
+    };
+    let mut sections = Vec::new();
+    for (name, title) in [
+        (
+            "reachable_fig9",
+            "Fig. 9: reachable-space map, pitch/vergence at yaw 90 deg",
+        ),
+        (
+            "reachable_fig10",
+            "Fig. 10: reachable-space map, vergence/yaw at five pitches",
+        ),
+    ] {
+        let path = out.join("figures").join(format!("{name}.svg"));
+        let svg = std::fs::read_to_string(&path).map_err(|e| io(&path, e))?;
+        let comparisons = if name == "reachable_fig9" {
+            vec![
+                Comparison {
+                    what: "accuracy on a held-out grid (threshold 0.5)".into(),
+                    paper: "not measured (maps shown only)".into(),
+                    ours: fmt_ms(get("reachable.accuracy"), "", k),
+                },
+                Comparison {
+                    what: "ROC AUC".into(),
+                    paper: "not measured".into(),
+                    ours: fmt_ms(get("reachable.auc"), "", k),
+                },
+            ]
+        } else {
+            vec![]
+        };
+        sections.push(Section {
+            title: title.into(),
+            svg,
+            text: format!(
+                "A fresh agent, {} trials into the reachable-space box, reachable targets and not; the map's estimate of P(reachable) against ground truth (seed {}). Module `reachable_space`.",
+                first.settings.trials, first.seed
+            ),
+            comparisons,
+        });
+    }
+    Ok(sections)
+}
+
+/// The `babbling` outputs and a figure of its learning curves.
+fn babbling_outputs(
+    recs: &[&BabblingRecords],
+    out: &Path,
+    metrics: &mut BTreeMap<String, f64>,
+) -> Result<Vec<Section>, ExperimentError> {
+    let k = recs.len();
+    let first = recs[0];
+    crate::babbling::write_outputs(out, first)?;
+    let entries: Vec<Vec<(String, f64)>> = recs.iter().map(|r| r.metrics.entries()).collect();
+    put_entries(metrics, &entries);
+    let ratio = mean_sd(
+        &recs
+            .iter()
+            .map(|r| r.metrics.movements_ratio)
+            .collect::<Vec<_>>(),
+    );
+    let methods = ["goal_directed", "babbling", "babble_then_reach"];
+    let series = methods
+        .iter()
+        .enumerate()
+        .map(|(i, m)| {
+            let mut movements: Vec<u64> = first
+                .curve
+                .iter()
+                .filter(|p| p.method == *m)
+                .map(|p| p.movements)
+                .collect();
+            movements.sort_unstable();
+            movements.dedup();
+            let mut pts = Vec::new();
+            let mut band = Vec::new();
+            for mv in movements {
+                let v: Vec<f64> = recs
+                    .iter()
+                    .filter_map(|r| {
+                        r.curve
+                            .iter()
+                            .find(|p| p.method == *m && p.movements == mv)?
+                            .rmse_px
+                    })
+                    .collect();
+                if let Some((mean, sd)) = mean_sd(&v) {
+                    pts.push((mv as f64, mean));
+                    band.push((mv as f64, (mean - sd).max(0.0), mean + sd));
+                }
+            }
+            Series::line(m.replace('_', " "), i, pts).with_band(if k > 1 { band } else { vec![] })
+        })
+        .collect();
+    let fig = Figure::single(
+        "babbling_curves",
+        Panel {
+            title: "ballistic RMSE vs arm movements: goal-directed vs motor babbling".into(),
+            x_label: "arm movements".into(),
+            y_label: "RMSE over the 8 Table 1 targets (px)".into(),
+            series,
+            ..Panel::default()
+        },
+    );
+    let figs = out.join("figures");
+    Ok(vec![Section {
+        title: "Comparison the paper lacked: motor babbling".into(),
+        svg: fig.write(&figs)?,
+        text: format!(
+            "Goal-directed learning ({} movements) against babbling (up to {}x as many) and babble-then-reach on the same budget; seed {}. Module `babbling`.",
+            first.settings.budget, first.settings.babble_factor, first.seed
+        ),
+        comparisons: vec![Comparison {
+            what: "babbling movements needed for the goal-directed RMSE, / budget".into(),
+            paper: "not measured (the paper argues goal-directed exploration is cheaper)".into(),
+            ours: format!(
+                "{}{}",
+                fmt_ms(ratio, "x", k),
+                if recs.iter().any(|r| !r.metrics.babbling_reached) {
+                    " (a lower bound: babbling did not reach it within its movements)"
+                } else {
+                    ""
+                }
+            ),
+        }],
     }])
 }

@@ -49,8 +49,8 @@ fn quick_reproduce_is_complete_deterministic_and_learns() {
     mb.remove("wall_s");
     assert_eq!(ma, mb);
 
-    // Every figure as PNG and SVG; the report inlines SVG and lists the
-    // metrics of experiments not yet built as not measured.
+    // Every figure as PNG and SVG; the report inlines SVG; every metric key
+    // of issue 5 is measured.
     for f in [
         "fig3_init_map",
         "fig4_trajectories",
@@ -58,6 +58,9 @@ fn quick_reproduce_is_complete_deterministic_and_learns() {
         "fig6_forward_error",
         "fig7_closed_loop",
         "fig8_rotation",
+        "reachable_fig9",
+        "reachable_fig10",
+        "babbling_curves",
     ] {
         for ext in ["png", "svg"] {
             let p = a.join("figures").join(format!("{f}.{ext}"));
@@ -65,7 +68,7 @@ fn quick_reproduce_is_complete_deterministic_and_learns() {
         }
     }
     let html = std::fs::read_to_string(a.join("report.html")).expect("report");
-    assert!(html.contains("<svg") && html.contains("not yet measured"));
+    assert!(html.contains("<svg") && html.contains("Headline metrics"));
     let metrics: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(a.join("metrics.json")).expect("metrics"))
             .expect("json");
@@ -76,12 +79,14 @@ fn quick_reproduce_is_complete_deterministic_and_learns() {
         "ballistic.rmse_px_at_1200",
         "closed_loop.straightness_at_1200",
         "rotation.iterations_to_recover",
+        "reachable.accuracy",
+        "reachable.auc",
+        "babbling.movements_ratio",
         "wall_s",
     ] {
         assert!(metrics[k].is_f64(), "{k} missing");
     }
-    // no value for what was not measured
-    assert!(metrics.get("reachable.auc").is_none());
+    assert!(oa.not_measured.is_empty(), "{:?}", oa.not_measured);
 
     // The paper's shape on the quick protocol (shift at trial 125), seed 1.
     // Measured: success after trial 25 0.99 (seeds 2, 3: 0.96, 0.93; the
