@@ -11,6 +11,7 @@
 
 use autoreach_behavior::agent::Phase;
 use autoreach_behavior::{Agent, AgentConfig, TrialOutcome};
+use autoreach_learn::LearnerKind;
 use autoreach_robot::{Body, Perturbation, SimHumanoid};
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
@@ -40,6 +41,10 @@ pub struct ReachingSettings {
     pub capture_trials: Vec<u64>,
     /// A trial longer than this (body s) aborts the run.
     pub max_trial_s: f64,
+    /// The learner of all four maps (the paper: RFWR; LWPR for the learner
+    /// comparison).
+    #[serde(default)]
+    pub learner: LearnerKind,
 }
 
 impl ReachingSettings {
@@ -61,6 +66,7 @@ impl ReachingSettings {
             closed_loop_stages: vec![25, 100, 500, 1200],
             capture_trials: vec![0, 2, 5, 10, 25, 50, 200, 499],
             max_trial_s: 60.0,
+            learner: LearnerKind::Rfwr,
         }
     }
 
@@ -141,12 +147,17 @@ pub fn target_seed(seed: u64) -> u64 {
 
 /// A fresh default body and agent for `seed`.
 pub fn fresh(seed: u64) -> Result<(SimHumanoid, Agent), RunError> {
+    fresh_with(seed, LearnerKind::Rfwr)
+}
+
+/// A fresh default body and an agent with `learner` for all maps.
+pub fn fresh_with(seed: u64, learner: LearnerKind) -> Result<(SimHumanoid, Agent), RunError> {
     let sim = SimHumanoid::james(seed);
-    let agent =
-        Agent::new(AgentConfig::default(), &sim.info(), seed).map_err(|e| RunError::Io {
-            path: "agent".into(),
-            reason: e.to_string(),
-        })?;
+    let config = AgentConfig::default().with_learner(learner);
+    let agent = Agent::new(config, &sim.info(), seed).map_err(|e| RunError::Io {
+        path: "agent".into(),
+        reason: e.to_string(),
+    })?;
     Ok((sim, agent))
 }
 
@@ -198,7 +209,7 @@ pub fn run_reaching(
     seed: u64,
     progress: &(dyn Fn(u64) + Sync),
 ) -> Result<ReachingRecords, RunError> {
-    let (mut sim, mut agent) = fresh(seed)?;
+    let (mut sim, mut agent) = fresh_with(seed, settings.learner)?;
     let mut sampler = TargetSampler::new(Targets::Reaching, target_seed(seed));
     let mut rec = ReachingRecords {
         seed,

@@ -14,6 +14,8 @@ use std::time::Instant;
 use rayon::prelude::*;
 use serde::Serialize;
 
+use autoreach_learn::LearnerKind;
+
 use crate::babbling::{babbling, BabblingError, BabblingRecords, BabblingSettings};
 use crate::figures::{mean_sd, Figure, FigureError, Panel, Series, Style};
 use crate::probes::table1_points;
@@ -56,7 +58,7 @@ pub enum ExperimentError {
 }
 
 /// The experiments of the registry (the analytic-model comparison is not
-/// in it yet). A metric key of issue 5 whose experiment did not run is
+/// in it yet; the LWPR run compares learners on the reaching metrics). A metric key of issue 5 whose experiment did not run is
 /// listed in the report as not yet measured, never given a value.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 pub enum ExperimentName {
@@ -70,16 +72,20 @@ pub enum ExperimentName {
     ReachableSpace,
     /// Motor babbling against goal-directed learning, [`crate::babbling`].
     Babbling,
+    /// `reaching` with LWPR for every map instead of RFWR (the learner
+    /// comparison the paper lacked).
+    ReachingLwpr,
 }
 
 impl ExperimentName {
     /// Every registered experiment, in report order.
-    pub const ALL: [ExperimentName; 5] = [
+    pub const ALL: [ExperimentName; 6] = [
         ExperimentName::InitMap,
         ExperimentName::Reaching,
         ExperimentName::Rotation,
         ExperimentName::ReachableSpace,
         ExperimentName::Babbling,
+        ExperimentName::ReachingLwpr,
     ];
 
     /// The command-line name.
@@ -90,6 +96,7 @@ impl ExperimentName {
             ExperimentName::InitMap => "init-map",
             ExperimentName::ReachableSpace => "reachable-space",
             ExperimentName::Babbling => "babbling",
+            ExperimentName::ReachingLwpr => "reaching-lwpr",
         }
     }
 
@@ -115,6 +122,8 @@ pub enum Records {
     ReachableSpace(Box<ReachableSpaceRecords>),
     /// `babbling`.
     Babbling(Box<BabblingRecords>),
+    /// `reaching-lwpr`.
+    ReachingLwpr(ReachingRecords),
 }
 
 /// A progress report: `done` of `total` units of `experiment` for `seed`.
@@ -146,7 +155,7 @@ pub struct Options {
 /// The total work units of `e` (for progress bars).
 pub fn total_units(e: ExperimentName, quick: bool) -> u64 {
     match e {
-        ExperimentName::Reaching => reaching_settings(quick).trials,
+        ExperimentName::Reaching | ExperimentName::ReachingLwpr => reaching_settings(quick).trials,
         ExperimentName::Rotation => rotation_units(&rotation_settings(quick)),
         ExperimentName::InitMap | ExperimentName::Babbling => 1,
         ExperimentName::ReachableSpace => reachable_settings(quick).trials,
@@ -185,8 +194,11 @@ pub fn run_experiment(
     progress: &(dyn Fn(Progress) + Sync),
 ) -> Result<Records, ExperimentError> {
     match e {
-        ExperimentName::Reaching => {
-            let s = reaching_settings(quick);
+        ExperimentName::Reaching | ExperimentName::ReachingLwpr => {
+            let mut s = reaching_settings(quick);
+            if e == ExperimentName::ReachingLwpr {
+                s.learner = LearnerKind::Lwpr;
+            }
             let total = s.trials;
             let r = run_reaching(&s, seed, &|done| {
                 progress(Progress {
@@ -196,7 +208,11 @@ pub fn run_experiment(
                     total,
                 })
             })?;
-            Ok(Records::Reaching(r))
+            Ok(if e == ExperimentName::ReachingLwpr {
+                Records::ReachingLwpr(r)
+            } else {
+                Records::Reaching(r)
+            })
         }
         ExperimentName::Rotation => {
             let s = rotation_settings(quick);
@@ -367,6 +383,22 @@ pub fn reproduce(
         .collect();
     if !babble.is_empty() {
         sections.extend(babbling_outputs(&babble, &opts.out, &mut metrics)?);
+    }
+    let lwpr: Vec<&ReachingRecords> = results
+        .iter()
+        .filter_map(|r| match r {
+            Records::ReachingLwpr(r) => Some(r),
+            _ => None,
+        })
+        .collect();
+    if !lwpr.is_empty() {
+        sections.extend(learner_outputs(
+            &reaching,
+            &lwpr,
+            &data,
+            &figs,
+            &mut metrics,
+        )?);
     }
     let wall_s = wall.elapsed().as_secs_f64();
     metrics.insert("wall_s".to_string(), wall_s);
@@ -1374,5 +1406,90 @@ fn babbling_outputs(
                 }
             ),
         }],
+    }])
+}
+
+/// A reaching metric of one seed's records.
+type ReachingMetric = fn(&ReachingRecords) -> Option<f64>;
+
+/// The learner comparison: `reaching` with LWPR beside RFWR (when run).
+fn learner_outputs(
+    rfwr: &[&ReachingRecords],
+    lwpr: &[&ReachingRecords],
+    data: &Path,
+    figs: &Path,
+    metrics: &mut BTreeMap<String, f64>,
+) -> Result<Vec<Section>, ExperimentError> {
+    let k = lwpr.len();
+    for r in lwpr {
+        write_csv(
+            &data.join(format!("reaching_lwpr_trials_seed{}.csv", r.seed)),
+            &r.trials,
+        )?;
+    }
+    let rows: [(&str, &str, ReachingMetric); 5] = [
+        ("reaching.success_rate_after_25", "", |r| {
+            r.success_rate_from(25)
+        }),
+        ("ballistic.rmse_px_at_500", "px", |r| r.rmse_at_shift()),
+        ("ballistic.rmse_px_after_shift", "px", |r| {
+            r.rmse_after_shift()
+        }),
+        ("ballistic.rmse_px_at_1200", "px", |r| r.rmse_at_end()),
+        ("closed_loop.straightness_at_1200", "", |r| {
+            r.straightness_at_end()
+        }),
+    ];
+    let mut comparisons = Vec::new();
+    for (key, unit, f) in rows {
+        let l = put(
+            metrics,
+            &format!("lwpr.{key}"),
+            lwpr.iter().map(|r| f(r)).collect(),
+        );
+        let v: Vec<f64> = rfwr.iter().filter_map(|r| f(r)).collect();
+        comparisons.push(Comparison {
+            what: format!("{key}: RFWR (the paper's) vs LWPR"),
+            paper: fmt_ms(mean_sd(&v), unit, rfwr.len()),
+            ours: fmt_ms(l, unit, k),
+        });
+    }
+    let curve = |recs: &[&ReachingRecords]| -> Vec<(f64, f64)> {
+        let mut order: Vec<(u64, bool)> = recs[0]
+            .ballistic
+            .iter()
+            .map(|p| (p.stage, p.after_perturbation))
+            .collect();
+        order.sort_unstable();
+        order
+            .into_iter()
+            .filter_map(|(st, aft)| {
+                let v: Vec<f64> = recs
+                    .iter()
+                    .filter_map(|r| r.probe(st, aft)?.rmse())
+                    .collect();
+                mean_sd(&v).map(|(m, _)| (st as f64 + if aft { 0.5 } else { 0.0 }, m))
+            })
+            .collect()
+    };
+    let mut series = vec![Series::line("LWPR", 1, curve(lwpr))];
+    if !rfwr.is_empty() {
+        series.insert(0, Series::line("RFWR", 0, curve(rfwr)));
+    }
+    let fig = Figure::single(
+        "learners_ballistic_rmse",
+        Panel {
+            title: "ballistic RMSE: RFWR vs LWPR for every map".into(),
+            x_label: "trials (forward-map samples)".into(),
+            y_label: "RMSE over the 8 Table 1 targets (px)".into(),
+            series,
+            ..Panel::default()
+        },
+    );
+    Ok(vec![Section {
+        title: "Comparison the paper lacked: RFWR vs LWPR".into(),
+        svg: fig.write(figs)?,
+        text: "The reaching experiment (same protocol, seeds and perturbations) with LWPR for all four maps. In the table the \"paper\" column holds RFWR, the paper's learner, run here.".into(),
+        comparisons,
     }])
 }

@@ -61,6 +61,7 @@ fn quick_reproduce_is_complete_deterministic_and_learns() {
         "reachable_fig9",
         "reachable_fig10",
         "babbling_curves",
+        "learners_ballistic_rmse",
     ] {
         for ext in ["png", "svg"] {
             let p = a.join("figures").join(format!("{f}.{ext}"));
