@@ -241,41 +241,39 @@ pub fn table1() -> [Vector3<f64>; 8] {
     ]
 }
 
+/// An `n^3` grid (n >= 2) over the body's head ranges, 1e-6 rad inside the
+/// bounds, for the ground-truth consistency checks below.
+fn head_grid(body: &BodyDescription, n: usize) -> impl Iterator<Item = HeadAngles> {
+    let r = body.head_physical_ranges();
+    let n = n.max(2);
+    let at = move |k: usize, i: usize| {
+        r[k].min() + 1e-6 + (r[k].span() - 2e-6) * i as f64 / (n - 1) as f64
+    };
+    (0..n * n * n).map(move |i| HeadAngles {
+        vergence: at(0, i / (n * n)),
+        yaw: at(1, (i / n) % n),
+        pitch: at(2, i % n),
+    })
+}
+
 /// Largest angle error (rad) of the round trip head angles -> fixation point
 /// -> head angles over an `n^3` grid of the body's head ranges.
 pub fn fixation_roundtrip_max_error(body: &BodyDescription, n: usize) -> f64 {
-    let r = body.head_physical_ranges();
-    let n = n.max(2);
-    let at = |k: usize, i: usize| {
-        // stay 1e-6 rad inside the bounds
-        let span = r[k].span() - 2e-6;
-        r[k].min() + 1e-6 + span * i as f64 / (n - 1) as f64
-    };
-    let mut worst = 0.0f64;
-    for a in 0..n {
-        for b in 0..n {
-            for c in 0..n {
-                let h = HeadAngles {
-                    vergence: at(0, a),
-                    yaw: at(1, b),
-                    pitch: at(2, c),
-                };
-                let err = match body
-                    .head
-                    .fixation_point(&h)
-                    .and_then(|p| body.head.fixate(&p))
-                {
-                    Ok(g) => (g.vergence - h.vergence)
-                        .abs()
-                        .max((g.yaw - h.yaw).abs())
-                        .max((g.pitch - h.pitch).abs()),
-                    Err(_) => f64::INFINITY,
-                };
-                worst = worst.max(err);
+    head_grid(body, n)
+        .map(|h| {
+            match body
+                .head
+                .fixation_point(&h)
+                .and_then(|p| body.head.fixate(&p))
+            {
+                Ok(g) => (g.vergence - h.vergence)
+                    .abs()
+                    .max((g.yaw - h.yaw).abs())
+                    .max((g.pitch - h.pitch).abs()),
+                Err(_) => f64::INFINITY,
             }
-        }
-    }
-    worst
+        })
+        .fold(0.0, f64::max)
 }
 
 /// Largest distance (m) between the closed-form fixation point and the
@@ -283,38 +281,23 @@ pub fn fixation_roundtrip_max_error(body: &BodyDescription, n: usize) -> f64 {
 /// two camera optical axes, over an `n^3` grid of the head ranges: checks
 /// that the cameras the simulator renders with look where the formula says.
 pub fn camera_triangulation_max_error(body: &BodyDescription, n: usize) -> f64 {
-    let r = body.head_physical_ranges();
-    let n = n.max(2);
-    let at =
-        |k: usize, i: usize| r[k].min() + 1e-6 + (r[k].span() - 2e-6) * i as f64 / (n - 1) as f64;
-    let mut worst = 0.0f64;
-    for a in 0..n {
-        for b in 0..n {
-            for c in 0..n {
-                let h = HeadAngles {
-                    vergence: at(0, a),
-                    yaw: at(1, b),
-                    pitch: at(2, c),
-                };
-                let err = body
-                    .head
-                    .frames(&h)
-                    .ok()
-                    .and_then(|f| {
-                        let [l, rr] = f.eyes;
-                        let z = |t: &nalgebra::Isometry3<f64>| t.rotation * Vector3::z();
-                        let p = crate::head::triangulate(
-                            &l.translation.vector,
-                            &z(&l),
-                            &rr.translation.vector,
-                            &z(&rr),
-                        )?;
-                        Some((p - f.fixation).norm())
-                    })
-                    .unwrap_or(f64::INFINITY);
-                worst = worst.max(err);
-            }
-        }
-    }
-    worst
+    head_grid(body, n)
+        .map(|h| {
+            body.head
+                .frames(&h)
+                .ok()
+                .and_then(|f| {
+                    let [l, rr] = f.eyes;
+                    let z = |t: &nalgebra::Isometry3<f64>| t.rotation * Vector3::z();
+                    let p = crate::head::triangulate(
+                        &l.translation.vector,
+                        &z(&l),
+                        &rr.translation.vector,
+                        &z(&rr),
+                    )?;
+                    Some((p - f.fixation).norm())
+                })
+                .unwrap_or(f64::INFINITY)
+        })
+        .fold(0.0, f64::max)
 }
