@@ -168,18 +168,8 @@ struct Record {
     seed: Option<u64>,
     /// Mean over outputs of the per-output nMSE.
     nmse: f64,
-    /// Per-output nMSE.
-    nmse_outputs: Vec<f64>,
-    n_rfs: usize,
-    /// Thread CPU microseconds per update call.
-    update_us: f64,
-    /// Thread CPU microseconds per predict call.
-    predict_us: f64,
-    /// rf_bytes() / n_rfs.
-    bytes_per_rf: usize,
-    n_updates: usize,
-    n_predictions: usize,
-    prequential: bool,
+    #[serde(flatten)]
+    measured: Measured,
 }
 
 /// Runs `autoreach bench <target>`.
@@ -241,11 +231,16 @@ fn clock_read_cost_us() -> f64 {
 }
 
 /// What one run measured.
+#[derive(Debug, Clone, Serialize)]
 struct Measured {
+    /// Per-output nMSE.
     nmse_outputs: Vec<f64>,
     n_rfs: usize,
+    /// Thread CPU microseconds per update call.
     update_us: f64,
+    /// Thread CPU microseconds per predict call.
     predict_us: f64,
+    /// rf_bytes() / n_rfs.
     bytes_per_rf: usize,
     n_updates: usize,
     n_predictions: usize,
@@ -260,14 +255,7 @@ impl Measured {
             learner: kind.name(),
             seed,
             nmse: self.nmse_outputs.iter().sum::<f64>() / n,
-            nmse_outputs: self.nmse_outputs,
-            n_rfs: self.n_rfs,
-            update_us: self.update_us,
-            predict_us: self.predict_us,
-            bytes_per_rf: self.bytes_per_rf,
-            n_updates: self.n_updates,
-            n_predictions: self.n_predictions,
-            prequential: self.prequential,
+            measured: self,
         }
     }
 }
@@ -635,10 +623,10 @@ impl Report {
                     r.learner.into(),
                     seed,
                     format!("{:.4}", r.nmse),
-                    r.n_rfs.to_string(),
-                    format!("{:.3}", r.update_us),
-                    format!("{:.3}", r.predict_us),
-                    r.bytes_per_rf.to_string(),
+                    r.measured.n_rfs.to_string(),
+                    format!("{:.3}", r.measured.update_us),
+                    format!("{:.3}", r.measured.predict_us),
+                    r.measured.bytes_per_rf.to_string(),
                 ])
             )?;
         }
@@ -670,10 +658,10 @@ impl Report {
                     group[0].learner.into(),
                     group.len().to_string(),
                     format!("{:.4}", med(|r| r.nmse)),
-                    med(|r| r.n_rfs as f64).to_string(),
-                    format!("{:.3}", med(|r| r.update_us)),
-                    format!("{:.3}", med(|r| r.predict_us)),
-                    med(|r| r.bytes_per_rf as f64).to_string(),
+                    med(|r| r.measured.n_rfs as f64).to_string(),
+                    format!("{:.3}", med(|r| r.measured.update_us)),
+                    format!("{:.3}", med(|r| r.measured.predict_us)),
+                    med(|r| r.measured.bytes_per_rf as f64).to_string(),
                 ])
             )?;
         }
