@@ -1,6 +1,6 @@
 //! Experiment `reaching` (E1, paper section 6 and 6.1-6.2): 1200 lifelong
 //! reaching trials into the reaching box, the hand marker shifted 6 cm
-//! along the forearm at trial 500, encoder recalibrations at trials 800 and
+//! sideways from the wrist at trial 500, encoder recalibrations at trials 800 and
 //! 1000; per-trial records ([`TrialRow`]), the hand's visual trajectories
 //! of representative early trials (Fig. 4), ballistic probes at learning
 //! stages (Fig. 5, Table 1) and closed-loop probes (Fig. 7).
@@ -26,7 +26,15 @@ pub struct ReachingSettings {
     pub trials: u64,
     /// The marker shift happens before this trial (paper: 500).
     pub shift_at: u64,
-    /// The shift in the forearm frame (m): 6 cm along the forearm.
+    /// The shift in the forearm frame (m). The paper gives only its size
+    /// (6 cm, "like a modification of the links length or the use of a
+    /// tool"); we shift along the forearm frame's z, perpendicular to the
+    /// forearm, because that is the direction consistent with what the
+    /// paper reports: the error jumps to about 62 px (here 49-69 px over
+    /// seeds 1-10) and every Table 1 point stays reachable, so the RMSE can
+    /// come down again (Fig. 5). Along the forearm (`[0, -0.06, 0]`, a 44%
+    /// longer forearm) puts 4 of the 8 Table 1 points out of reach; the
+    /// other sideways directions put 1 (x) or 6 (-z) out of reach.
     pub shift_m: [f64; 3],
     /// Encoder recalibrations before these trials (paper: about 800, 1000).
     pub recalibrations: Vec<u64>,
@@ -59,7 +67,7 @@ impl ReachingSettings {
         Self {
             trials: 1200,
             shift_at: 500,
-            shift_m: [0.0, -0.06, 0.0],
+            shift_m: [0.0, 0.0, 0.06],
             recalibrations: vec![800, 1000],
             recalibration_sigma_deg: 1.0,
             ballistic_stages: ballistic,

@@ -42,7 +42,7 @@ const EPS: f64 = 1e-9;
 #[test]
 fn marker_shift_moves_only_the_hand() {
     let (mut a, mut b) = pair();
-    // 6 cm along the forearm axis (paper, trial 500)
+    // 6 cm sideways from the wrist (forearm frame z; the paper's trial 500)
     b.apply(Perturbation::MarkerShift(Vector3::new(0.0, 0.0, 0.06)))
         .expect("valid");
     let (sa, sb) = (snapshot(&mut a), snapshot(&mut b));
