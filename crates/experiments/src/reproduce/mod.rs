@@ -1,0 +1,466 @@
+//! `autoreach reproduce` and `autoreach experiment NAME` (issue 5): the
+//! registry of the paper's experiments (section 6), run for one or more
+//! seeds in parallel (rayon), written as `DIR/data/*.csv`,
+//! `DIR/figures/*.png|svg`, `DIR/metrics.json` and `DIR/report.html`.
+//!
+//! Each experiment is a function from settings and a seed to a records
+//! struct ([`Records`]); figures, metrics and report sections are drawn
+//! from the records of all seeds afterwards.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use rayon::prelude::*;
+use serde::Serialize;
+
+use autoreach_learn::LearnerKind;
+
+use crate::babbling::{babbling, BabblingError, BabblingRecords, BabblingSettings};
+use crate::figures::{mean_sd, FigureError};
+use crate::probes_init_map::{run_init_map, InitMapRecords, InitMapSettings};
+use crate::probes_rotation::{rotation_units, run_rotation, RotationRecords, RotationSettings};
+use crate::reachable_space::{
+    reachable_space_with, ReachableSpaceError, ReachableSpaceRecords, ReachableSpaceSettings,
+};
+use crate::reaching::{run_reaching, ReachingRecords, ReachingSettings};
+use crate::report;
+use crate::run::RunError;
+
+mod other_out;
+mod probes_out;
+mod reaching_out;
+
+use other_out::{babbling_outputs, learner_outputs, reachable_outputs};
+use probes_out::{init_map_outputs, rotation_outputs};
+use reaching_out::reaching_outputs;
+
+/// Why an experiment or its outputs failed.
+#[derive(Debug, thiserror::Error)]
+pub enum ExperimentError {
+    /// The run itself failed.
+    #[error(transparent)]
+    Run(#[from] RunError),
+    /// A figure failed.
+    #[error(transparent)]
+    Figure(#[from] FigureError),
+    /// Writing an output failed.
+    #[error("writing {path}: {reason}")]
+    Io {
+        /// The file.
+        path: String,
+        /// The error.
+        reason: String,
+    },
+    /// The reachable-space experiment failed.
+    #[error(transparent)]
+    ReachableSpace(#[from] ReachableSpaceError),
+    /// The babbling comparison failed.
+    #[error(transparent)]
+    Babbling(#[from] BabblingError),
+    /// No experiment of that name.
+    #[error("unknown experiment {0:?}; known: {known}", known = ExperimentName::ALL.map(|e| e.name()).join(", "))]
+    Unknown(String),
+}
+
+/// The experiments of the registry (the analytic-model comparison is not
+/// in it yet; the LWPR run compares learners on the reaching metrics). A metric key of issue 5 whose experiment did not run is
+/// listed in the report as not yet measured, never given a value.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub enum ExperimentName {
+    /// E1 with its ballistic (Fig. 5) and closed-loop (Fig. 7) probes.
+    Reaching,
+    /// The 45 deg visual rotation (Fig. 8).
+    Rotation,
+    /// The initialization map (Fig. 3).
+    InitMap,
+    /// The reachable-space map (Figs. 9-10), [`crate::reachable_space`].
+    ReachableSpace,
+    /// Motor babbling against goal-directed learning, [`crate::babbling`].
+    Babbling,
+    /// `reaching` with LWPR for every map instead of RFWR (the learner
+    /// comparison the paper lacked).
+    ReachingLwpr,
+}
+
+impl ExperimentName {
+    /// Every registered experiment, in report order.
+    pub const ALL: [ExperimentName; 6] = [
+        ExperimentName::InitMap,
+        ExperimentName::Reaching,
+        ExperimentName::Rotation,
+        ExperimentName::ReachableSpace,
+        ExperimentName::Babbling,
+        ExperimentName::ReachingLwpr,
+    ];
+
+    /// The command-line name.
+    pub fn name(self) -> &'static str {
+        match self {
+            ExperimentName::Reaching => "reaching",
+            ExperimentName::Rotation => "rotation",
+            ExperimentName::InitMap => "init-map",
+            ExperimentName::ReachableSpace => "reachable-space",
+            ExperimentName::Babbling => "babbling",
+            ExperimentName::ReachingLwpr => "reaching-lwpr",
+        }
+    }
+
+    /// Parses a command-line name.
+    pub fn parse(s: &str) -> Result<Self, ExperimentError> {
+        Self::ALL
+            .into_iter()
+            .find(|e| e.name() == s)
+            .ok_or_else(|| ExperimentError::Unknown(s.to_string()))
+    }
+}
+
+/// The records of one experiment for one seed.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub enum Records {
+    /// `reaching`.
+    Reaching(ReachingRecords),
+    /// `rotation`.
+    Rotation(RotationRecords),
+    /// `init-map`.
+    InitMap(InitMapRecords),
+    /// `reachable-space`.
+    ReachableSpace(Box<ReachableSpaceRecords>),
+    /// `babbling`.
+    Babbling(Box<BabblingRecords>),
+    /// `reaching-lwpr`.
+    ReachingLwpr(ReachingRecords),
+}
+
+/// A progress report: `done` of `total` units of `experiment` for `seed`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Progress {
+    /// The experiment.
+    pub experiment: ExperimentName,
+    /// The seed.
+    pub seed: u64,
+    /// Units done (trials).
+    pub done: u64,
+    /// Units in all.
+    pub total: u64,
+}
+
+/// Options of a reproduce or experiment run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Options {
+    /// Output folder.
+    pub out: PathBuf,
+    /// Experiments to run.
+    pub experiments: Vec<ExperimentName>,
+    /// Seeds (one run per seed and experiment, in parallel).
+    pub seeds: Vec<u64>,
+    /// The shrunken protocols (CI).
+    pub quick: bool,
+}
+
+/// The total work units of `e` (for progress bars).
+pub fn total_units(e: ExperimentName, quick: bool) -> u64 {
+    match e {
+        ExperimentName::Reaching | ExperimentName::ReachingLwpr => reaching_settings(quick).trials,
+        ExperimentName::Rotation => rotation_units(&rotation_settings(quick)),
+        ExperimentName::InitMap | ExperimentName::Babbling => 1,
+        ExperimentName::ReachableSpace => reachable_settings(quick).trials,
+    }
+}
+
+fn reachable_settings(quick: bool) -> ReachableSpaceSettings {
+    if quick {
+        ReachableSpaceSettings::quick()
+    } else {
+        ReachableSpaceSettings::default()
+    }
+}
+
+fn rotation_settings(quick: bool) -> RotationSettings {
+    if quick {
+        RotationSettings::quick()
+    } else {
+        RotationSettings::paper()
+    }
+}
+
+fn reaching_settings(quick: bool) -> ReachingSettings {
+    if quick {
+        ReachingSettings::quick()
+    } else {
+        ReachingSettings::paper()
+    }
+}
+
+/// Runs experiment `e` for `seed`.
+pub fn run_experiment(
+    e: ExperimentName,
+    quick: bool,
+    seed: u64,
+    progress: &(dyn Fn(Progress) + Sync),
+) -> Result<Records, ExperimentError> {
+    match e {
+        ExperimentName::Reaching | ExperimentName::ReachingLwpr => {
+            let mut s = reaching_settings(quick);
+            if e == ExperimentName::ReachingLwpr {
+                s.learner = LearnerKind::Lwpr;
+            }
+            let total = s.trials;
+            let r = run_reaching(&s, seed, &|done| {
+                progress(Progress {
+                    experiment: e,
+                    seed,
+                    done,
+                    total,
+                })
+            })?;
+            Ok(if e == ExperimentName::ReachingLwpr {
+                Records::ReachingLwpr(r)
+            } else {
+                Records::Reaching(r)
+            })
+        }
+        ExperimentName::Rotation => {
+            let s = rotation_settings(quick);
+            let total = rotation_units(&s);
+            let r = run_rotation(&s, seed, &|done| {
+                progress(Progress {
+                    experiment: e,
+                    seed,
+                    done,
+                    total,
+                })
+            })?;
+            Ok(Records::Rotation(r))
+        }
+        ExperimentName::InitMap => {
+            let r = run_init_map(&InitMapSettings::default(), seed)?;
+            progress(Progress {
+                experiment: e,
+                seed,
+                done: 1,
+                total: 1,
+            });
+            Ok(Records::InitMap(r))
+        }
+        ExperimentName::ReachableSpace => {
+            let s = reachable_settings(quick);
+            let total = s.trials;
+            let r = reachable_space_with(&s, seed, None, false, |row, _| {
+                progress(Progress {
+                    experiment: e,
+                    seed,
+                    done: row.index + 1,
+                    total,
+                })
+            })?;
+            Ok(Records::ReachableSpace(Box::new(r)))
+        }
+        ExperimentName::Babbling => {
+            let s = if quick {
+                BabblingSettings::quick()
+            } else {
+                BabblingSettings::default()
+            };
+            let r = babbling(&s, seed)?;
+            progress(Progress {
+                experiment: e,
+                seed,
+                done: 1,
+                total: 1,
+            });
+            Ok(Records::Babbling(Box::new(r)))
+        }
+    }
+}
+
+/// What a run produced.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Outcome {
+    /// The metrics (the keys of issue 5 that were measured).
+    pub metrics: BTreeMap<String, f64>,
+    /// Keys of issue 5 not measured by this run.
+    pub not_measured: Vec<String>,
+    /// Wall time (s).
+    pub wall_s: f64,
+}
+
+/// Every metric key of issue 5, with the experiment that measures it.
+pub const METRIC_KEYS: [(&str, &str); 10] = [
+    ("reaching.success_rate_after_25", "reaching"),
+    ("ballistic.rmse_px_at_500", "reaching"),
+    ("ballistic.rmse_px_after_shift", "reaching"),
+    ("ballistic.rmse_px_at_1200", "reaching"),
+    ("closed_loop.straightness_at_1200", "reaching"),
+    ("rotation.iterations_to_recover", "rotation"),
+    ("reachable.accuracy", "reachable-space"),
+    ("reachable.auc", "reachable-space"),
+    ("babbling.movements_ratio", "babbling"),
+    ("wall_s", "all"),
+];
+
+pub(crate) fn io(p: &Path, e: impl std::fmt::Display) -> ExperimentError {
+    ExperimentError::Io {
+        path: p.display().to_string(),
+        reason: e.to_string(),
+    }
+}
+
+pub(crate) fn write_csv<T: Serialize>(
+    path: &Path,
+    rows: impl IntoIterator<Item = T>,
+) -> Result<(), ExperimentError> {
+    let mut w = csv::Writer::from_path(path).map_err(|e| io(path, e))?;
+    for r in rows {
+        w.serialize(r).map_err(|e| io(path, e))?;
+    }
+    w.flush().map_err(|e| io(path, e))
+}
+
+/// Runs `opts`, writing every output under `opts.out`; `progress` is called
+/// from the worker threads.
+pub fn reproduce(
+    opts: &Options,
+    progress: &(dyn Fn(Progress) + Sync),
+) -> Result<Outcome, ExperimentError> {
+    let wall = Instant::now();
+    let data = opts.out.join("data");
+    let figs = opts.out.join("figures");
+    for d in [&opts.out, &data, &figs] {
+        std::fs::create_dir_all(d).map_err(|e| io(d, e))?;
+    }
+    let jobs: Vec<(ExperimentName, u64)> = opts
+        .experiments
+        .iter()
+        .flat_map(|&e| opts.seeds.iter().map(move |&s| (e, s)))
+        .collect();
+    let results: Vec<Records> = jobs
+        .par_iter()
+        .map(|&(e, s)| run_experiment(e, opts.quick, s, progress))
+        .collect::<Result<_, _>>()?;
+    let mut metrics = BTreeMap::new();
+    let mut sections = Vec::new();
+    let init: Vec<&InitMapRecords> = results
+        .iter()
+        .filter_map(|r| match r {
+            Records::InitMap(r) => Some(r),
+            _ => None,
+        })
+        .collect();
+    if !init.is_empty() {
+        sections.extend(init_map_outputs(&init, &data, &figs)?);
+    }
+    let reaching: Vec<&ReachingRecords> = results
+        .iter()
+        .filter_map(|r| match r {
+            Records::Reaching(r) => Some(r),
+            _ => None,
+        })
+        .collect();
+    if !reaching.is_empty() {
+        sections.extend(reaching_outputs(&reaching, &data, &figs, &mut metrics)?);
+    }
+    let rotation: Vec<&RotationRecords> = results
+        .iter()
+        .filter_map(|r| match r {
+            Records::Rotation(r) => Some(r),
+            _ => None,
+        })
+        .collect();
+    if !rotation.is_empty() {
+        sections.extend(rotation_outputs(&rotation, &data, &figs, &mut metrics)?);
+    }
+    let reach: Vec<&ReachableSpaceRecords> = results
+        .iter()
+        .filter_map(|r| match r {
+            Records::ReachableSpace(r) => Some(r.as_ref()),
+            _ => None,
+        })
+        .collect();
+    if !reach.is_empty() {
+        sections.extend(reachable_outputs(&reach, &opts.out, &mut metrics)?);
+    }
+    let babble: Vec<&BabblingRecords> = results
+        .iter()
+        .filter_map(|r| match r {
+            Records::Babbling(r) => Some(r.as_ref()),
+            _ => None,
+        })
+        .collect();
+    if !babble.is_empty() {
+        sections.extend(babbling_outputs(&babble, &opts.out, &mut metrics)?);
+    }
+    let lwpr: Vec<&ReachingRecords> = results
+        .iter()
+        .filter_map(|r| match r {
+            Records::ReachingLwpr(r) => Some(r),
+            _ => None,
+        })
+        .collect();
+    if !lwpr.is_empty() {
+        sections.extend(learner_outputs(
+            &reaching,
+            &lwpr,
+            &data,
+            &figs,
+            &mut metrics,
+        )?);
+    }
+    let wall_s = wall.elapsed().as_secs_f64();
+    metrics.insert("wall_s".to_string(), wall_s);
+    let not_measured: Vec<String> = METRIC_KEYS
+        .iter()
+        .filter(|(k, _)| !metrics.contains_key(*k))
+        .map(|(k, e)| format!("{k} (experiment `{e}`)"))
+        .collect();
+    let outcome = Outcome {
+        metrics,
+        not_measured,
+        wall_s,
+    };
+    let mpath = opts.out.join("metrics.json");
+    let text = serde_json::to_string_pretty(&outcome.metrics).map_err(|e| io(&mpath, e))?;
+    std::fs::write(&mpath, text + "\n").map_err(|e| io(&mpath, e))?;
+    let html = report::html(&report::Page {
+        version: env!("CARGO_PKG_VERSION"),
+        seeds: &opts.seeds,
+        quick: opts.quick,
+        experiments: &opts
+            .experiments
+            .iter()
+            .map(|e| e.name())
+            .collect::<Vec<_>>(),
+        wall_s,
+        sections: &sections,
+        metrics: &outcome.metrics,
+        not_measured: &outcome.not_measured,
+        headline: &METRIC_KEYS.map(|(k, _)| k),
+    });
+    let rpath = opts.out.join("report.html");
+    std::fs::write(&rpath, html).map_err(|e| io(&rpath, e))?;
+    Ok(outcome)
+}
+
+/// Mean over seeds of the values that exist, inserted as `key` (and
+/// `key.sd` with several seeds).
+pub(crate) fn put(
+    metrics: &mut BTreeMap<String, f64>,
+    key: &str,
+    v: Vec<Option<f64>>,
+) -> Option<(f64, f64)> {
+    let v: Vec<f64> = v.into_iter().flatten().collect();
+    let (m, sd) = mean_sd(&v)?;
+    metrics.insert(key.to_string(), m);
+    if v.len() > 1 {
+        metrics.insert(format!("{key}.sd"), sd);
+    }
+    Some((m, sd))
+}
+
+pub(crate) fn fmt_ms(v: Option<(f64, f64)>, unit: &str, seeds: usize) -> String {
+    match v {
+        Some((m, sd)) if seeds > 1 => format!("{m:.2} {unit} (s.d. {sd:.2} over {seeds} seeds)"),
+        Some((m, _)) => format!("{m:.2} {unit}"),
+        None => "not measured".into(),
+    }
+}

@@ -1,0 +1,254 @@
+//! Outputs of `reachable-space`, `babbling` and the comparisons the paper
+//! lacked (learners, analytic model).
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use super::{fmt_ms, io, put, write_csv, ExperimentError};
+use crate::babbling::BabblingRecords;
+use crate::figures::{mean_sd, Figure, Panel, Series};
+use crate::reachable_space::ReachableSpaceRecords;
+use crate::reaching::ReachingRecords;
+use crate::report::{Comparison, Section};
+fn put_entries(metrics: &mut BTreeMap<String, f64>, per_seed: &[Vec<(String, f64)>]) {
+    let mut keys: Vec<&String> = per_seed.iter().flatten().map(|(k, _)| k).collect();
+    keys.sort();
+    keys.dedup();
+    for k in keys {
+        let v = per_seed
+            .iter()
+            .map(|e| e.iter().find(|(kk, _)| kk == k).map(|(_, x)| *x))
+            .collect();
+        put(metrics, k, v);
+    }
+}
+
+/// The `reachable-space` outputs (the experiment's own files for the first
+/// seed, its figures inlined) and metrics averaged over seeds.
+pub(super) fn reachable_outputs(
+    recs: &[&ReachableSpaceRecords],
+    out: &Path,
+    metrics: &mut BTreeMap<String, f64>,
+) -> Result<Vec<Section>, ExperimentError> {
+    let k = recs.len();
+    let first = recs[0];
+    crate::reachable_space::write_outputs(out, first)?;
+    let entries: Vec<Vec<(String, f64)>> = recs.iter().map(|r| r.metrics.entries()).collect();
+    put_entries(metrics, &entries);
+    let get = |key: &str| {
+        let v: Vec<f64> = entries
+            .iter()
+            .filter_map(|e| e.iter().find(|(kk, _)| kk == key).map(|(_, x)| *x))
+            .collect();
+        mean_sd(&v)
+    };
+    let mut sections = Vec::new();
+    for (name, title) in [
+        (
+            "reachable_fig9",
+            "Fig. 9: reachable-space map, pitch/vergence at yaw 90 deg",
+        ),
+        (
+            "reachable_fig10",
+            "Fig. 10: reachable-space map, vergence/yaw at five pitches",
+        ),
+    ] {
+        let path = out.join("figures").join(format!("{name}.svg"));
+        let svg = std::fs::read_to_string(&path).map_err(|e| io(&path, e))?;
+        let comparisons = if name == "reachable_fig9" {
+            vec![
+                Comparison {
+                    what: "accuracy on a held-out grid (threshold 0.5)".into(),
+                    paper: "not measured (maps shown only)".into(),
+                    ours: fmt_ms(get("reachable.accuracy"), "", k),
+                },
+                Comparison {
+                    what: "ROC AUC".into(),
+                    paper: "not measured".into(),
+                    ours: fmt_ms(get("reachable.auc"), "", k),
+                },
+            ]
+        } else {
+            vec![]
+        };
+        sections.push(Section {
+            title: title.into(),
+            svg,
+            text: format!(
+                "A fresh agent, {} trials into the reachable-space box, reachable targets and not; the map's estimate of P(reachable) against ground truth (seed {}). Module `reachable_space`.",
+                first.settings.trials, first.seed
+            ),
+            comparisons,
+        });
+    }
+    Ok(sections)
+}
+
+/// The `babbling` outputs and a figure of its learning curves.
+pub(super) fn babbling_outputs(
+    recs: &[&BabblingRecords],
+    out: &Path,
+    metrics: &mut BTreeMap<String, f64>,
+) -> Result<Vec<Section>, ExperimentError> {
+    let k = recs.len();
+    let first = recs[0];
+    crate::babbling::write_outputs(out, first)?;
+    let entries: Vec<Vec<(String, f64)>> = recs.iter().map(|r| r.metrics.entries()).collect();
+    put_entries(metrics, &entries);
+    let ratio = mean_sd(
+        &recs
+            .iter()
+            .map(|r| r.metrics.movements_ratio)
+            .collect::<Vec<_>>(),
+    );
+    let methods = ["goal_directed", "babbling", "babble_then_reach"];
+    let series = methods
+        .iter()
+        .enumerate()
+        .map(|(i, m)| {
+            let mut movements: Vec<u64> = first
+                .curve
+                .iter()
+                .filter(|p| p.method == *m)
+                .map(|p| p.movements)
+                .collect();
+            movements.sort_unstable();
+            movements.dedup();
+            let mut pts = Vec::new();
+            let mut band = Vec::new();
+            for mv in movements {
+                let v: Vec<f64> = recs
+                    .iter()
+                    .filter_map(|r| {
+                        r.curve
+                            .iter()
+                            .find(|p| p.method == *m && p.movements == mv)?
+                            .rmse_px
+                    })
+                    .collect();
+                if let Some((mean, sd)) = mean_sd(&v) {
+                    pts.push((mv as f64, mean));
+                    band.push((mv as f64, (mean - sd).max(0.0), mean + sd));
+                }
+            }
+            Series::line(m.replace('_', " "), i, pts).with_band(if k > 1 { band } else { vec![] })
+        })
+        .collect();
+    let fig = Figure::single(
+        "babbling_curves",
+        Panel {
+            title: "ballistic RMSE vs arm movements: goal-directed vs motor babbling".into(),
+            x_label: "arm movements".into(),
+            y_label: "RMSE over the 8 Table 1 targets (px)".into(),
+            series,
+            ..Panel::default()
+        },
+    );
+    let figs = out.join("figures");
+    Ok(vec![Section {
+        title: "Comparison the paper lacked: motor babbling".into(),
+        svg: fig.write(&figs)?,
+        text: format!(
+            "Goal-directed learning ({} movements) against babbling (up to {}x as many) and babble-then-reach on the same budget; seed {}. Module `babbling`.",
+            first.settings.budget, first.settings.babble_factor, first.seed
+        ),
+        comparisons: vec![Comparison {
+            what: "babbling movements needed for the goal-directed RMSE, / budget".into(),
+            paper: "not measured (the paper argues goal-directed exploration is cheaper)".into(),
+            ours: format!(
+                "{}{}",
+                fmt_ms(ratio, "x", k),
+                if recs.iter().any(|r| !r.metrics.babbling_reached) {
+                    " (a lower bound: babbling did not reach it within its movements)"
+                } else {
+                    ""
+                }
+            ),
+        }],
+    }])
+}
+
+/// A reaching metric of one seed's records.
+type ReachingMetric = fn(&ReachingRecords) -> Option<f64>;
+
+/// The learner comparison: `reaching` with LWPR beside RFWR (when run).
+pub(super) fn learner_outputs(
+    rfwr: &[&ReachingRecords],
+    lwpr: &[&ReachingRecords],
+    data: &Path,
+    figs: &Path,
+    metrics: &mut BTreeMap<String, f64>,
+) -> Result<Vec<Section>, ExperimentError> {
+    let k = lwpr.len();
+    for r in lwpr {
+        write_csv(
+            &data.join(format!("reaching_lwpr_trials_seed{}.csv", r.seed)),
+            &r.trials,
+        )?;
+    }
+    let rows: [(&str, &str, ReachingMetric); 5] = [
+        ("reaching.success_rate_after_25", "", |r| {
+            r.success_rate_from(25)
+        }),
+        ("ballistic.rmse_px_at_500", "px", |r| r.rmse_at_shift()),
+        ("ballistic.rmse_px_after_shift", "px", |r| {
+            r.rmse_after_shift()
+        }),
+        ("ballistic.rmse_px_at_1200", "px", |r| r.rmse_at_end()),
+        ("closed_loop.straightness_at_1200", "", |r| {
+            r.straightness_at_end()
+        }),
+    ];
+    let mut comparisons = Vec::new();
+    for (key, unit, f) in rows {
+        let l = put(
+            metrics,
+            &format!("lwpr.{key}"),
+            lwpr.iter().map(|r| f(r)).collect(),
+        );
+        let v: Vec<f64> = rfwr.iter().filter_map(|r| f(r)).collect();
+        comparisons.push(Comparison {
+            what: format!("{key}: RFWR (the paper's) vs LWPR"),
+            paper: fmt_ms(mean_sd(&v), unit, rfwr.len()),
+            ours: fmt_ms(l, unit, k),
+        });
+    }
+    let curve = |recs: &[&ReachingRecords]| -> Vec<(f64, f64)> {
+        let mut order: Vec<(u64, bool)> = recs[0]
+            .ballistic
+            .iter()
+            .map(|p| (p.stage, p.after_perturbation))
+            .collect();
+        order.sort_unstable();
+        order
+            .into_iter()
+            .filter_map(|(st, aft)| {
+                let v: Vec<f64> = recs
+                    .iter()
+                    .filter_map(|r| r.probe(st, aft)?.rmse())
+                    .collect();
+                mean_sd(&v).map(|(m, _)| (st as f64 + if aft { 0.5 } else { 0.0 }, m))
+            })
+            .collect()
+    };
+    let mut series = vec![Series::line("LWPR", 1, curve(lwpr))];
+    if !rfwr.is_empty() {
+        series.insert(0, Series::line("RFWR", 0, curve(rfwr)));
+    }
+    let fig = Figure::single(
+        "learners_ballistic_rmse",
+        Panel {
+            title: "ballistic RMSE: RFWR vs LWPR for every map".into(),
+            x_label: "trials (forward-map samples)".into(),
+            y_label: "RMSE over the 8 Table 1 targets (px)".into(),
+            series,
+            ..Panel::default()
+        },
+    );
+    Ok(vec![Section {
+        title: "Comparison the paper lacked: RFWR vs LWPR".into(),
+        svg: fig.write(figs)?,
+        text: "The reaching experiment (same protocol, seeds and perturbations) with LWPR for all four maps. In the table the \"paper\" column holds RFWR, the paper's learner, run here.".into(),
+        comparisons,
+    }])
+}

@@ -1,0 +1,333 @@
+//! Outputs of the closed-loop experiments: `rotation` (Fig. 8) and
+//! `init-map` (Fig. 3).
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use serde::Serialize;
+
+use super::{fmt_ms, put, write_csv, ExperimentError};
+use crate::figures::{mean_sd, Figure, Panel, Series, Style};
+use crate::probes_init_map::InitMapRecords;
+use crate::probes_rotation::RotationRecords;
+use crate::report::{Comparison, Section};
+use crate::run::ProbeMovement;
+#[derive(Serialize)]
+struct MovementCsvRow<'a> {
+    seed: u64,
+    phase: &'a str,
+    iteration: usize,
+    movement: usize,
+    goal_x1: f64,
+    goal_x2: f64,
+    straightness: f64,
+    reached: bool,
+    path: String,
+}
+
+fn path_text(m: &ProbeMovement) -> String {
+    m.path
+        .iter()
+        .map(|p| format!("{:.2}:{:.2}", p[0], p[1]))
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
+fn movement_panel(title: String, ms: &[ProbeMovement], lim: f64) -> Panel {
+    Panel {
+        title,
+        x_label: "x1 (px)".into(),
+        y_label: "x2 (px)".into(),
+        series: ms
+            .iter()
+            .enumerate()
+            .map(|(i, m)| {
+                Series::line("", i / 2, m.path.iter().map(|p| (p[0], p[1])).collect())
+                    .styled(Style::Thin)
+            })
+            .collect(),
+        x_range: Some((-lim, lim)),
+        y_range: Some((-lim, lim)),
+        ..Panel::default()
+    }
+}
+
+/// Writes the `rotation` data and Fig. 8; fills its metrics.
+pub(super) fn rotation_outputs(
+    recs: &[&RotationRecords],
+    data: &Path,
+    figs: &Path,
+    metrics: &mut BTreeMap<String, f64>,
+) -> Result<Vec<Section>, ExperimentError> {
+    let k = recs.len();
+    for r in recs {
+        let s = r.seed;
+        write_csv(
+            &data.join(format!("rotation_seed{s}.csv")),
+            r.iterations.iter().flat_map(|it| {
+                it.movements
+                    .iter()
+                    .enumerate()
+                    .map(move |(i, m)| MovementCsvRow {
+                        seed: s,
+                        phase: &it.phase,
+                        iteration: it.iteration,
+                        movement: i,
+                        goal_x1: m.goal[1],
+                        goal_x2: m.goal[2],
+                        straightness: m.straightness,
+                        reached: m.reached,
+                        path: path_text(m),
+                    })
+            }),
+        )?;
+    }
+    let first = recs[0];
+    let n = first.settings.iterations;
+    let rec = put(
+        metrics,
+        "rotation.iterations_to_recover",
+        recs.iter()
+            .map(|r| r.iterations_to_recover("rotated").map(|i| i as f64))
+            .collect(),
+    );
+    let rec_removed = put(
+        metrics,
+        "rotation.iterations_to_recover_removed",
+        recs.iter()
+            .map(|r| r.iterations_to_recover("removed").map(|i| i as f64))
+            .collect(),
+    );
+    let base = put(
+        metrics,
+        "rotation.straightness_before",
+        recs.iter().map(|r| r.baseline()).collect(),
+    );
+    let peak = put(
+        metrics,
+        "rotation.straightness_peak",
+        recs.iter().map(|r| r.peak("rotated")).collect(),
+    );
+    let not_rec = recs
+        .iter()
+        .filter(|r| r.iterations_to_recover("rotated").is_none())
+        .count();
+    // straightness per iteration: rotated 1..n at x = 1..n, removed at n+1..2n
+    let mut series = Vec::new();
+    for (ci, phase) in ["rotated", "removed"].into_iter().enumerate() {
+        let mut pts = Vec::new();
+        let mut band = Vec::new();
+        for it in 1..=n {
+            let v: Vec<f64> = recs
+                .iter()
+                .filter_map(|r| {
+                    r.iterations
+                        .iter()
+                        .find(|i| i.phase == phase && i.iteration == it)?
+                        .straightness
+                })
+                .collect();
+            if let Some((m, sd)) = mean_sd(&v) {
+                let x = (it + ci * n) as f64;
+                pts.push((x, m));
+                band.push((x, (m - sd).max(0.0), m + sd));
+            }
+        }
+        let name = if k > 1 {
+            format!("{phase} (mean +- s.d. over {k} seeds)")
+        } else {
+            phase.to_string()
+        };
+        series.push(Series::line(name, ci, pts).with_band(if k > 1 { band } else { vec![] }));
+    }
+    if let Some((b, _)) = base {
+        series.push(
+            Series::line(
+                format!("before the rotation x {}", first.settings.recover_factor),
+                6,
+                vec![
+                    (1.0, b * first.settings.recover_factor),
+                    ((2 * n) as f64, b * first.settings.recover_factor),
+                ],
+            )
+            .styled(Style::Thin),
+        );
+    }
+    let mut panels = vec![Panel {
+        title: "median straightness per iteration".into(),
+        x_label: format!("iteration (1-{n}: rotated; {}-{}: removed)", n + 1, 2 * n),
+        y_label: "path length / straight distance".into(),
+        series,
+        markers: vec![((n as f64) + 0.5, "rotation removed".into())],
+        ..Panel::default()
+    }];
+    let pick = |phase: &str, it: usize| {
+        first
+            .iterations
+            .iter()
+            .find(|i| i.phase == phase && i.iteration == it)
+    };
+    let mut shown = vec![("before", 0)];
+    for it in [1, 2, 4, n] {
+        if !shown.contains(&("rotated", it)) {
+            shown.push(("rotated", it));
+        }
+    }
+    for (phase, it) in shown {
+        if let Some(i) = pick(phase, it) {
+            let st = i.straightness.map_or("-".into(), |s| format!("{s:.2}"));
+            let title = if phase == "before" {
+                format!("before the rotation: {st}")
+            } else {
+                format!("rotated, iteration {it}: {st}")
+            };
+            panels.push(movement_panel(title, &i.movements, 80.0));
+        }
+    }
+    let fig8 = Figure {
+        name: "fig8_rotation".into(),
+        panels,
+        cols: 3,
+        panel_size: (380, 340),
+    };
+    Ok(vec![Section {
+        title: format!(
+            "Fig. 8: closed loop after a {} deg CCW rotation of the visual space",
+            first.settings.angle_deg
+        ),
+        svg: fig8.write(figs)?,
+        text: format!(
+            "After {} training trials, the test movement is repeated with learning on, one reaching trial before each iteration; seed {} in the panels. Recovered: median straightness at most {} x the one before the rotation.",
+            first.settings.train_trials, first.seed, first.settings.recover_factor
+        ),
+        comparisons: vec![
+            Comparison {
+                what: "iterations to recover".into(),
+                paper: "about 8 (improving from the second)".into(),
+                ours: format!(
+                    "{}{}",
+                    fmt_ms(rec, "", k),
+                    if not_rec > 0 {
+                        format!(" ({not_rec} of {k} seeds not within {n} iterations)")
+                    } else {
+                        String::new()
+                    }
+                ),
+            },
+            Comparison {
+                what: "straightness before, and worst of iterations 1-2".into(),
+                paper: "straight, then \"curved and ungracious\"".into(),
+                ours: format!("{} -> {}", fmt_ms(base, "", k), fmt_ms(peak, "", k)),
+            },
+            Comparison {
+                what: "iterations to recover once the rotation is removed".into(),
+                paper: "\"a similar effect\" (not shown)".into(),
+                ours: fmt_ms(rec_removed, "", k),
+            },
+        ],
+    }])
+}
+
+/// Writes the `init-map` data and Fig. 3.
+pub(super) fn init_map_outputs(
+    recs: &[&InitMapRecords],
+    data: &Path,
+    figs: &Path,
+) -> Result<Vec<Section>, ExperimentError> {
+    for r in recs {
+        let s = r.seed;
+        write_csv(
+            &data.join(format!("init_map_seed{s}.csv")),
+            [("fixed", &r.fixed), ("online", &r.online)]
+                .into_iter()
+                .filter_map(|(phase, m)| Some((phase, m.as_ref()?)))
+                .map(|(phase, m)| MovementCsvRow {
+                    seed: s,
+                    phase,
+                    iteration: 0,
+                    movement: 0,
+                    goal_x1: m.goal[1],
+                    goal_x2: m.goal[2],
+                    straightness: m.straightness,
+                    reached: m.reached,
+                    path: path_text(m),
+                }),
+        )?;
+    }
+    let first = recs[0];
+    let panel = |title: &str, m: &Option<ProbeMovement>| {
+        let mut series = Vec::new();
+        if let Some(m) = m {
+            series.push(Series::line(
+                "hand",
+                0,
+                m.path.iter().map(|p| (p[0], p[1])).collect(),
+            ));
+            series.push(
+                Series::line("start", 4, vec![(m.start[1], m.start[2])]).styled(Style::Points),
+            );
+            series.push(Series::line("goal", 6, vec![(0.0, 0.0)]).styled(Style::Points));
+        }
+        let status = match m {
+            Some(m) if m.reached => format!("reached, straightness {:.2}", m.straightness),
+            Some(_) => "not reached".to_string(),
+            None => "hand not in view".to_string(),
+        };
+        Panel {
+            title: format!("{title}: {status}"),
+            x_label: "x1 (px)".into(),
+            y_label: "x2 (px)".into(),
+            series,
+            x_range: Some((-160.0, 160.0)),
+            y_range: Some((-120.0, 120.0)),
+            ..Panel::default()
+        }
+    };
+    let fig3 = Figure {
+        name: "fig3_init_map".into(),
+        panels: vec![
+            panel("all-ones matrix, no update", &first.fixed),
+            panel("initialization map updated online", &first.online),
+        ],
+        cols: 2,
+        panel_size: (480, 380),
+    };
+    let status = |m: &Option<ProbeMovement>| match m {
+        Some(m) if m.reached => format!("reached (straightness {:.2})", m.straightness),
+        Some(m) => format!(
+            "not reached ({} frames, {:.0} px from the goal at the end)",
+            m.path.len(),
+            m.path.last().map_or(f64::NAN, |p| p[0].hypot(p[1]))
+        ),
+        None => "hand not in view at the start".into(),
+    };
+    Ok(vec![Section {
+        title: "Fig. 3: the initialization map".into(),
+        svg: fig3.write(figs)?,
+        text: format!(
+            "A fresh agent (no maps) drives the hand to the fixation point by the closed loop: the all-ones fallback matrix without any update, and with the initialization map learning online; head at Table 1 configuration 3, seed {}.",
+            first.seed
+        ),
+        comparisons: vec![
+            Comparison {
+                what: "all-ones matrix, no update".into(),
+                paper: "the hand moves away from the target and out of view".into(),
+                ours: status(&first.fixed),
+            },
+            Comparison {
+                what: "online update".into(),
+                paper: "reaches the fixation point, straight".into(),
+                ours: format!(
+                    "{}; {} initialization-map samples during the movement{}",
+                    status(&first.online),
+                    first.online_init_samples,
+                    if first.fixed == first.online {
+                        " (the same path as without update: with all ones every joint gets the same speed, K (x0 + x1 + x2), which vanishes once the hand is on the plane x0 + x1 + x2 = 0; the arm stalls there after too few 2.5 deg training pairs for the initialization map to answer)"
+                    } else {
+                        ""
+                    }
+                ),
+            },
+        ],
+    }])
+}

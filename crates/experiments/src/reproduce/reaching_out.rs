@@ -1,0 +1,486 @@
+//! Outputs of `reaching`: its CSVs, Figs. 4-7, Table 1 and metrics.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use serde::Serialize;
+
+use super::{fmt_ms, put, write_csv, ExperimentError};
+use crate::figures::{mean_sd, Figure, Panel, Series, Style};
+use crate::probes::table1_points;
+use crate::reaching::{fresh, ReachingRecords};
+use crate::report::{Comparison, Section};
+#[derive(Serialize)]
+struct ProbeCsvRow {
+    seed: u64,
+    stage: u64,
+    after_perturbation: bool,
+    config: usize,
+    error_px: Option<f64>,
+    reachable: bool,
+}
+
+#[derive(Serialize)]
+struct ClosedLoopCsvRow {
+    seed: u64,
+    stage: u64,
+    inverse_samples: u64,
+    movement: usize,
+    goal_x1: f64,
+    goal_x2: f64,
+    straightness: f64,
+    reached: bool,
+    path: String,
+}
+
+#[derive(Serialize)]
+struct Table1CsvRow {
+    config: usize,
+    vergence_deg: f64,
+    yaw_deg: f64,
+    pitch_deg: f64,
+    x_m: Option<f64>,
+    y_m: Option<f64>,
+    z_m: Option<f64>,
+}
+
+/// Writes the `reaching` data, Figs. 4-7 and Table 1; fills its metrics.
+pub(super) fn reaching_outputs(
+    recs: &[&ReachingRecords],
+    data: &Path,
+    figs: &Path,
+    metrics: &mut BTreeMap<String, f64>,
+) -> Result<Vec<Section>, ExperimentError> {
+    let k = recs.len();
+    for r in recs {
+        let s = r.seed;
+        write_csv(
+            &data.join(format!("reaching_trials_seed{s}.csv")),
+            &r.trials,
+        )?;
+        write_csv(
+            &data.join(format!("ballistic_seed{s}.csv")),
+            r.ballistic.iter().flat_map(|p| {
+                p.errors_px
+                    .iter()
+                    .zip(&p.reachable)
+                    .enumerate()
+                    .map(move |(i, (e, &reachable))| ProbeCsvRow {
+                        seed: s,
+                        stage: p.stage,
+                        after_perturbation: p.after_perturbation,
+                        config: i + 1,
+                        error_px: *e,
+                        reachable,
+                    })
+            }),
+        )?;
+        write_csv(
+            &data.join(format!("closed_loop_seed{s}.csv")),
+            r.closed_loop.iter().flat_map(|c| {
+                c.movements
+                    .iter()
+                    .enumerate()
+                    .map(move |(i, m)| ClosedLoopCsvRow {
+                        seed: s,
+                        stage: c.stage,
+                        inverse_samples: c.inverse_samples,
+                        movement: i,
+                        goal_x1: m.goal[1],
+                        goal_x2: m.goal[2],
+                        straightness: m.straightness,
+                        reached: m.reached,
+                        path: m
+                            .path
+                            .iter()
+                            .map(|p| format!("{:.2}:{:.2}", p[0], p[1]))
+                            .collect::<Vec<_>>()
+                            .join(" "),
+                    })
+            }),
+        )?;
+        write_csv(
+            &data.join(format!("trajectories_seed{s}.csv")),
+            &r.trajectories,
+        )?;
+    }
+    let first = recs[0];
+    let set = &first.settings;
+
+    // metrics
+    let succ = put(
+        metrics,
+        "reaching.success_rate_after_25",
+        recs.iter().map(|r| r.success_rate_from(25)).collect(),
+    );
+    let at500 = put(
+        metrics,
+        "ballistic.rmse_px_at_500",
+        recs.iter().map(|r| r.rmse_at_shift()).collect(),
+    );
+    let after = put(
+        metrics,
+        "ballistic.rmse_px_after_shift",
+        recs.iter().map(|r| r.rmse_after_shift()).collect(),
+    );
+    let end = put(
+        metrics,
+        "ballistic.rmse_px_at_1200",
+        recs.iter().map(|r| r.rmse_at_end()).collect(),
+    );
+    let end_r = put(
+        metrics,
+        "ballistic.rmse_px_at_1200_reachable_only",
+        recs.iter()
+            .map(|r| r.probe(r.settings.trials, false)?.rmse_reachable())
+            .collect(),
+    );
+    let unreachable_end = put(
+        metrics,
+        "ballistic.unreachable_configs_at_1200",
+        recs.iter()
+            .map(|r| {
+                r.probe(r.settings.trials, false)
+                    .map(|p| p.reachable.iter().filter(|&&x| !x).count() as f64)
+            })
+            .collect(),
+    );
+    let recover = put(
+        metrics,
+        "ballistic.trials_to_1.2x_pre_shift",
+        recs.iter()
+            .map(|r| r.trials_to_recover_from_shift(1.2).map(|t| t as f64))
+            .collect(),
+    );
+    let straight = put(
+        metrics,
+        "closed_loop.straightness_at_1200",
+        recs.iter().map(|r| r.straightness_at_end()).collect(),
+    );
+    let early_fail: Vec<Option<f64>> = recs
+        .iter()
+        .map(|r| Some(r.trials.iter().take(25).filter(|t| !t.success).count() as f64))
+        .collect();
+    let early = put(metrics, "reaching.failures_in_first_25", early_fail);
+    let stage_note = |t: u64| {
+        if set.trials == 1200 {
+            String::new()
+        } else {
+            format!(" (quick: stage {t})")
+        }
+    };
+
+    let mut sections = Vec::new();
+
+    // Fig. 4
+    let tr: Vec<u64> = {
+        let mut v: Vec<u64> = first.trajectories.iter().map(|p| p.trial).collect();
+        v.dedup();
+        v
+    };
+    let half = fresh(first.seed)
+        .map(|(_, a)| a.config().closed_loop.central_half_width_px)
+        .unwrap_or(60.0);
+    let panels = tr
+        .iter()
+        .map(|&t| {
+            let pts = |closed: bool| {
+                let mut v = Vec::new();
+                let mut last: Option<bool> = None;
+                for p in first.trajectories.iter().filter(|p| p.trial == t) {
+                    if p.closed_loop == closed {
+                        v.push((p.x1, p.x2));
+                    } else if last == Some(closed) {
+                        v.push((f64::NAN, f64::NAN));
+                    }
+                    last = Some(p.closed_loop);
+                }
+                v
+            };
+            Panel {
+                title: format!("trial {}", t + 1),
+                x_label: "x1 (px)".into(),
+                y_label: "x2 (px)".into(),
+                series: vec![
+                    Series::line("open loop", 0, pts(false)),
+                    Series::line("closed loop", 1, pts(true)),
+                ],
+                rects: vec![((-half, -half), (half, half))],
+                x_range: Some((-160.0, 160.0)),
+                y_range: Some((-120.0, 120.0)),
+                ..Panel::default()
+            }
+        })
+        .collect();
+    let fig4 = Figure {
+        name: "fig4_trajectories".into(),
+        panels,
+        cols: 4,
+        panel_size: (330, 270),
+    };
+    sections.push(Section {
+        title: "Fig. 4: visual trajectories of early reaching trials".into(),
+        svg: fig4.write(figs)?,
+        text: format!(
+            "Hand (x1, x2) relative to the fixated target, ground truth, seed {}; the central square (half-width {half} px) where the closed loop starts is shaded.",
+            first.seed
+        ),
+        comparisons: vec![Comparison {
+            what: "failed reaches".into(),
+            paper: "only among the first 25 trials".into(),
+            ours: format!(
+                "{} in the first 25; success after trial 25: {}",
+                fmt_ms(early, "", k),
+                fmt_ms(succ, "", k)
+            ),
+        }],
+    });
+
+    // Fig. 5
+    let mut order: Vec<(u64, bool)> = first
+        .ballistic
+        .iter()
+        .map(|p| (p.stage, p.after_perturbation))
+        .collect();
+    order.sort_unstable();
+    let mut rmse_pts = Vec::new();
+    let mut band = Vec::new();
+    for &(stage, aft) in &order {
+        let x = stage as f64 + if aft { 0.5 } else { 0.0 };
+        if k == 1 {
+            if let Some(p) = first.probe(stage, aft) {
+                if let (Some(r), Some((m, sd))) = (p.rmse(), mean_sd(&p.seen())) {
+                    rmse_pts.push((x, r));
+                    band.push((x, (m - sd).max(0.0), m + sd));
+                }
+            }
+        } else {
+            let v: Vec<f64> = recs
+                .iter()
+                .filter_map(|r| r.probe(stage, aft)?.rmse())
+                .collect();
+            if let Some((m, sd)) = mean_sd(&v) {
+                rmse_pts.push((x, m));
+                band.push((x, (m - sd).max(0.0), m + sd));
+            }
+        }
+    }
+    let band_name = if k == 1 {
+        "RMSE over the 8 (band: mean +- s.d. of the 8)".to_string()
+    } else {
+        format!("RMSE, mean +- s.d. over {k} seeds")
+    };
+    let mut markers = vec![(set.shift_at as f64, "marker shift".to_string())];
+    markers.extend(
+        set.recalibrations
+            .iter()
+            .map(|&t| (t as f64, "recalibration".to_string())),
+    );
+    let fig5 = Figure::single(
+        "fig5_ballistic_rmse",
+        Panel {
+            title: "Fig. 5: ballistic reaching error, 8 Table 1 targets".into(),
+            x_label: "trials (forward-map samples)".into(),
+            y_label: "RMSE (px)".into(),
+            series: vec![Series::line(band_name, 0, rmse_pts).with_band(band)],
+            markers: markers.clone(),
+            ..Panel::default()
+        },
+    );
+    sections.push(Section {
+        title: "Fig. 5: ballistic reaching (open loop only, learning frozen)".into(),
+        svg: fig5.write(figs)?,
+        text: "The head is put at each Table 1 configuration, the eq. 3 posture planned on a clone of the agent, and |x| of the hand measured there (ground truth). At the shift stage the probe runs before and right after the shift.".into(),
+        comparisons: vec![
+            Comparison {
+                what: format!("RMSE after {} trials{}", set.shift_at, stage_note(set.shift_at)),
+                paper: "about 10 px (s.d. 5)".into(),
+                ours: fmt_ms(at500, "px", k),
+            },
+            Comparison {
+                what: "RMSE right after the 6 cm marker shift".into(),
+                paper: "62 px".into(),
+                ours: fmt_ms(after, "px", k),
+            },
+            Comparison {
+                what: "trials after the shift to <= 1.2x the pre-shift RMSE".into(),
+                paper: "\"decreases again\" (no number)".into(),
+                ours: fmt_ms(recover, "trials", k),
+            },
+            Comparison {
+                what: format!("RMSE after {} trials", set.trials),
+                paper: "not reported (decreasing)".into(),
+                ours: format!(
+                    "{} over all 8; {} over the reachable ones ({} of the 8 out of reach of the shifted marker)",
+                    fmt_ms(end, "px", k),
+                    fmt_ms(end_r, "px", k),
+                    fmt_ms(unreachable_end, "", k)
+                ),
+            },
+        ],
+    });
+
+    // Table 1
+    let (sim, _) = fresh(first.seed)?;
+    let t1 = table1_points(&sim);
+    write_csv(
+        &data.join("table1.csv"),
+        t1.iter().map(|(i, q, p)| Table1CsvRow {
+            config: *i,
+            vergence_deg: q[0],
+            yaw_deg: q[1],
+            pitch_deg: q[2],
+            x_m: p.map(|p| p[0]),
+            y_m: p.map(|p| p[1]),
+            z_m: p.map(|p| p[2]),
+        }),
+    )?;
+    let err_at = |stage: u64, i: usize| {
+        let v: Vec<f64> = recs
+            .iter()
+            .filter_map(|r| r.probe(stage, false)?.errors_px.get(i).copied().flatten())
+            .collect();
+        mean_sd(&v).map_or("-".to_string(), |(m, _)| format!("{m:.1}"))
+    };
+    let mut rows = String::new();
+    for (i, q, p) in &t1 {
+        let pt = p.map_or("-".to_string(), |p| {
+            format!("({:.3}, {:.3}, {:.3})", p[0], p[1], p[2])
+        });
+        rows.push_str(&format!(
+            "<tr><td>{i}</td><td>{:.1}</td><td>{:.1}</td><td>{:.1}</td><td>{pt}</td><td>{}</td><td>{}</td></tr>\n",
+            q[0],
+            q[1],
+            q[2],
+            err_at(set.shift_at, i - 1),
+            err_at(set.trials, i - 1)
+        ));
+    }
+    sections.push(Section {
+        title: "Table 1: the eight probe head configurations".into(),
+        svg: format!(
+            "<table><tr><th>#</th><th>vergence (deg)</th><th>yaw (deg)</th><th>pitch (deg)</th><th>fixated 3D point (m, body root frame)</th><th>error at {} (px)</th><th>error at {} (px)</th></tr>\n{rows}</table>",
+            set.shift_at, set.trials
+        ),
+        text: "James encoding (DESIGN.md section 3.2); configuration 1's pitch is unreadable in the source: 0 deg.".into(),
+        comparisons: vec![],
+    });
+
+    // Fig. 6
+    let n = set.trials as usize;
+    let smooth = |r: &ReachingRecords| -> Vec<Option<f64>> {
+        let w = 10usize;
+        (0..n)
+            .map(|i| {
+                let lo = i.saturating_sub(w - 1);
+                let v: Vec<f64> = r.trials[lo..=i.min(r.trials.len().saturating_sub(1))]
+                    .iter()
+                    .filter_map(|t| t.fwd_error_before_update_deg)
+                    .collect();
+                mean_sd(&v).map(|(m, _)| m)
+            })
+            .collect()
+    };
+    let sm: Vec<Vec<Option<f64>>> = recs.iter().map(|r| smooth(r)).collect();
+    let mut pts = Vec::new();
+    let mut band6 = Vec::new();
+    for i in 0..n {
+        let v: Vec<f64> = sm
+            .iter()
+            .filter_map(|s| s.get(i).copied().flatten())
+            .collect();
+        if let Some((m, sd)) = mean_sd(&v) {
+            pts.push(((i + 1) as f64, m));
+            band6.push(((i + 1) as f64, (m - sd).max(0.0), m + sd));
+        }
+    }
+    let raw: Vec<(f64, f64)> = first
+        .trials
+        .iter()
+        .filter_map(|t| Some(((t.index + 1) as f64, t.fwd_error_before_update_deg?)))
+        .collect();
+    let mut series = vec![];
+    if k == 1 {
+        series.push(Series::line("per trial", 5, raw).styled(Style::Points));
+        series.push(Series::line("running mean of 10", 0, pts));
+    } else {
+        series.push(
+            Series::line(
+                format!("running mean of 10, mean +- s.d. over {k} seeds"),
+                0,
+                pts,
+            )
+            .with_band(band6),
+        );
+    }
+    let fig6 = Figure::single(
+        "fig6_forward_error",
+        Panel {
+            title: "Fig. 6: forward-map error before each update".into(),
+            x_label: "trials (forward-map samples)".into(),
+            y_label: "error, mean of the 3 outputs (deg)".into(),
+            series,
+            markers,
+            ..Panel::default()
+        },
+    );
+    sections.push(Section {
+        title: "Fig. 6: arm-head forward map estimation error".into(),
+        svg: fig6.write(figs)?,
+        text: format!(
+            "Prequential error: each new sample is predicted, then learned. Recalibration: encoder offsets of s.d. {} deg on all 7 joints (the paper gives no value).",
+            set.recalibration_sigma_deg
+        ),
+        comparisons: vec![Comparison {
+            what: "shape".into(),
+            paper: "decreasing; a sudden rise at the shift (500), small rises at the recalibrations (800, 1000), then decreasing".into(),
+            ours: "see the figure".into(),
+        }],
+    });
+
+    // Fig. 7
+    let panels = first
+        .closed_loop
+        .iter()
+        .map(|c| Panel {
+            title: format!(
+                "{} trials ({} inverse samples): {}",
+                c.stage,
+                c.inverse_samples,
+                c.median_straightness()
+                    .map_or("-".into(), |s| format!("{s:.2}"))
+            ),
+            x_label: "x1 (px)".into(),
+            y_label: "x2 (px)".into(),
+            series: c
+                .movements
+                .iter()
+                .enumerate()
+                .map(|(i, m)| {
+                    Series::line("", i / 2, m.path.iter().map(|p| (p[0], p[1])).collect())
+                        .styled(Style::Thin)
+                })
+                .collect(),
+            x_range: Some((-80.0, 80.0)),
+            y_range: Some((-80.0, 80.0)),
+            ..Panel::default()
+        })
+        .collect();
+    let fig7 = Figure {
+        name: "fig7_closed_loop".into(),
+        panels,
+        cols: 4,
+        panel_size: (360, 340),
+    };
+    sections.push(Section {
+        title: "Fig. 7: closed-loop test movement at learning stages".into(),
+        svg: fig7.write(figs)?,
+        text: format!("Gaze still, the hand driven from the fixation point to (x1, x2) in {{-50, 0, 50}}^2 and back, learning frozen (a clone), seed {}. Straightness = path length / straight distance, median of the 16 movements.", first.seed),
+        comparisons: vec![Comparison {
+            what: format!("straightness after {} trials", set.trials),
+            paper: "\"almost straight\" after 1200 trials (about 15,000 samples)".into(),
+            ours: fmt_ms(straight, "", k),
+        }],
+    });
+    Ok(sections)
+}
