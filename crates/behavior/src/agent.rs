@@ -22,11 +22,12 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
+use crate::analytic::NominalModel;
 use crate::closed_loop::{ClosedLoopController, InitMap, InverseMap, Source};
 use crate::config::AgentConfig;
 use crate::error::{BehaviorError, Result};
 use crate::gaze::{GazeController, Sight};
-use crate::open_loop::{alpha, InversionStatus, Inverter, MinJerk, Synergies};
+use crate::open_loop::{alpha, ForwardModel, InversionStatus, Inverter, MinJerk, Synergies};
 use crate::reachable::ReachableMap;
 
 /// A joint this close to its limit (deg) counts as at the limit.
@@ -234,6 +235,8 @@ pub struct Agent {
     inverse: InverseMap,
     init: InitMap,
     reachable: ReachableMap,
+    /// The analytic baseline's model; when set, no map learns or is used.
+    nominal: Option<NominalModel>,
     rng: ChaCha8Rng,
     phase: Phase,
     trial: Trial,
@@ -315,6 +318,7 @@ impl Agent {
             inverse: InverseMap::new(&m.inverse)?,
             init: InitMap::new(&m.init, config.closed_loop.fallback_rad_per_px)?,
             reachable: ReachableMap::new(&m.reachable)?,
+            nominal: None,
             rng: ChaCha8Rng::seed_from_u64(seed),
             phase: Phase::Attend { after_seq: None },
             trial: Trial::new(0.0),
@@ -328,6 +332,28 @@ impl Agent {
             limits,
             config,
         })
+    }
+
+    /// The analytic baseline: the same behaviour (gaze, eqs. 4-5 open loop,
+    /// eq. 9 closed loop, exploration) with `model` in place of the learned
+    /// forward and inverse maps, and no learning at all: alpha(N) = 0 (no
+    /// synergies), nothing is trained. The comparison the paper's
+    /// introduction argues from: exact for the body as described, blind to
+    /// its changes.
+    pub fn analytic(
+        config: AgentConfig,
+        body: &BodyInfo,
+        model: NominalModel,
+        seed: u64,
+    ) -> Result<Self> {
+        let mut a = Self::new(config, body, seed)?;
+        a.nominal = Some(model);
+        Ok(a)
+    }
+
+    /// The nominal model when this is the analytic baseline.
+    pub fn nominal_model(&self) -> Option<&NominalModel> {
+        self.nominal.as_ref()
     }
 
     /// The configuration.
@@ -424,11 +450,19 @@ impl Agent {
     ) -> (Vector4<f64>, f64, Option<InversionStatus>) {
         let qs = self.synergies.sample(q_head, &mut self.rng);
         let (lo, hi) = (self.limits.arm_lo, self.limits.arm_hi);
-        let (q, a, status) = if self.forward.n_updates() == 0 {
+        let seed = self.synergies.nearest(q_head);
+        let (q, a, status) = if let Some(m) = &self.nominal {
+            match self
+                .inverter
+                .invert_seeded(m, q_head, q_c, &lo, &hi, &[seed])
+            {
+                Some(inv) => (inv.q, 0.0, Some(inv.status)),
+                None => (seed, 1.0, None),
+            }
+        } else if self.forward.n_updates() == 0 {
             (qs, 1.0, None)
         } else {
             // the synergy without noise is a second warm start
-            let seed = self.synergies.nearest(q_head);
             match self
                 .inverter
                 .invert_seeded(&self.forward, q_head, q_c, &lo, &hi, &[seed])
@@ -517,7 +551,7 @@ impl Agent {
             if let Some(f) = obs.vision {
                 self.hand = Sight::of(&f.hand);
                 self.target = Sight::of(&f.target);
-                if learn {
+                if learn && self.nominal.is_none() {
                     self.learn_from_frame(f.seq, obs, &f.hand, moving);
                 } else {
                     self.last_frame = None;
@@ -544,13 +578,7 @@ impl Agent {
         let Sight::Stereo(x) = self.hand else {
             return (Command::default(), None);
         };
-        let (v, _) = self.closed.command(
-            &self.inverse,
-            &self.init,
-            &obs.q_arm,
-            &obs.q_head,
-            &(x - x_goal),
-        );
+        let (v, _) = self.closed_loop_command(&obs.q_arm, &obs.q_head, &(x - x_goal));
         (
             self.clamp(Command {
                 qdot_arm: v,
@@ -558,6 +586,22 @@ impl Agent {
             }),
             Some(x),
         )
+    }
+
+    /// Eq. 9 (or 10) for visual error `x`, or the nominal law in the
+    /// analytic baseline.
+    fn closed_loop_command(
+        &self,
+        q_arm: &Vector4<f64>,
+        q_head: &Vector3<f64>,
+        x: &Vector3<f64>,
+    ) -> (Vector4<f64>, Source) {
+        match &self.nominal {
+            Some(m) => self.closed.nominal_command(m, q_arm, q_head, x),
+            None => self
+                .closed
+                .command(&self.inverse, &self.init, q_arm, q_head, x),
+        }
     }
 
     /// Redundancy at the joint limits: a closed-loop velocity that pushes a
@@ -576,7 +620,11 @@ impl Agent {
         let Some(i) = (0..4).find(|&i| blocked(i, &v)) else {
             return v;
         };
-        if let Ok(Some((_, j))) = self.forward.predict_with_jacobian(q.as_slice()) {
+        let fwd = match &self.nominal {
+            Some(m) => m.forward_with_jacobian(q.as_slice()),
+            None => self.forward.forward_with_jacobian(q.as_slice()),
+        };
+        if let Some((_, j)) = fwd {
             if j.nrows() == 3 && j.ncols() == 4 {
                 let a = nalgebra::Matrix3x4::from_fn(|r, c| j[(r, c)]);
                 let n = null_vector(&a);
@@ -699,12 +747,10 @@ impl Agent {
             self.fail(Ending::Timeout, t);
             return Command::default();
         }
-        let (v, source) =
-            self.closed
-                .command(&self.inverse, &self.init, &obs.q_arm, &obs.q_head, &x);
+        let (v, source) = self.closed_loop_command(&obs.q_arm, &obs.q_head, &x);
         let v = self.respect_limits(&obs.q_arm, v);
         let k = match source {
-            Source::Inverse => 0,
+            Source::Inverse | Source::Nominal => 0,
             Source::Init => 1,
             Source::Ones => 2,
         };
@@ -731,11 +777,15 @@ impl Agent {
     ) -> Command {
         let sight = self.hand;
         if new_frame && self.gaze.fixated(&sight) {
-            // Hand fixated: the forward map and the reachable map learn.
-            let err = match self
-                .forward
-                .update(obs.q_arm.as_slice(), obs.q_head.as_slice())
-            {
+            // Hand fixated: the forward map and the reachable map learn (the
+            // analytic baseline only measures its model's error).
+            let prior = match &self.nominal {
+                Some(m) => Ok(m.head_for_arm(&obs.q_arm).map(|h| h.as_slice().to_vec())),
+                None => self
+                    .forward
+                    .update(obs.q_arm.as_slice(), obs.q_head.as_slice()),
+            };
+            let err = match prior {
                 Ok(Some(p)) => Some(
                     p.iter()
                         .zip(obs.q_head.iter())
@@ -746,7 +796,9 @@ impl Agent {
                 ),
                 _ => None,
             };
-            let _ = self.reachable.train(&obs.q_head, true);
+            if self.nominal.is_none() {
+                let _ = self.reachable.train(&obs.q_head, true);
+            }
             let ending = self.trial.ending.unwrap_or(Ending::Timeout);
             self.finish(ending, t, Some(err));
             return Command::default();
@@ -767,7 +819,11 @@ impl Agent {
     /// forward map's prior error, if it had a prediction).
     fn finish(&mut self, ending: Ending, t: f64, fwd: Option<Option<f64>>) {
         let success = ending == Ending::Reached;
-        if !success && ending != Ending::Skipped && ending != Ending::TargetNotFound {
+        if !success
+            && ending != Ending::Skipped
+            && ending != Ending::TargetNotFound
+            && self.nominal.is_none()
+        {
             if let Some(q) = self.trial.target_q_head {
                 let _ = self.reachable.train(&q, false);
             }

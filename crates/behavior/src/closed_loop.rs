@@ -8,6 +8,7 @@ use autoreach_learn::{Learner, OnlineRegressor};
 use nalgebra::{Matrix4x3, Vector3, Vector4};
 use serde::{Deserialize, Serialize};
 
+use crate::analytic::NominalModel;
 use crate::config::{ClosedLoopConfig, MapConfig};
 use crate::error::{BehaviorError, Result};
 
@@ -20,6 +21,8 @@ pub enum Source {
     Init,
     /// The constant all-ones matrix (eq. 10 with the map null).
     Ones,
+    /// The nominal model's pseudo-inverse (the analytic baseline).
+    Nominal,
 }
 
 /// The visuo-arm inverse map `f(q, dx) -> dq_arm` (eq. 7): input
@@ -201,12 +204,32 @@ impl ClosedLoopController {
             Some(dq) => (dq, Source::Inverse),
             None => (j * (-x), init_source),
         };
-        let mut v = dq.0 * self.gain;
+        (self.scaled(&dq.0), dq.1)
+    }
+
+    /// `K dq`, scaled down as a whole to the joint speed cap.
+    pub fn scaled(&self, dq: &Vector4<f64>) -> Vector4<f64> {
+        let mut v = dq * self.gain;
         let m = v.amax();
         if m > self.max_speed {
             v *= self.max_speed / m;
         }
-        (v, dq.1)
+        v
+    }
+
+    /// The analytic baseline's law `K J^+(q) (-x)` with the nominal image
+    /// Jacobian; a zero command where the model has no answer.
+    pub fn nominal_command(
+        &self,
+        model: &NominalModel,
+        q_arm: &Vector4<f64>,
+        q_head: &Vector3<f64>,
+        x: &Vector3<f64>,
+    ) -> (Vector4<f64>, Source) {
+        let dq = model
+            .arm_displacement(q_arm, q_head, &(-x))
+            .unwrap_or_else(Vector4::zeros);
+        (self.scaled(&dq), Source::Nominal)
     }
 }
 

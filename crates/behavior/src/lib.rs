@@ -16,9 +16,12 @@
 //!   (eqs. 7-10) (5.3);
 //! - [`reachable`]: the reachable-space map (5.5);
 //! - [`agent`]: the goal-directed exploration state machine (5.4) that owns
-//!   all four maps: [`Agent::step`] turns an observation into a command.
+//!   all four maps: [`Agent::step`] turns an observation into a command;
+//! - [`analytic`]: the nominal kinematic model that replaces the learned
+//!   maps in the analytic baseline ([`Agent::analytic`]).
 
 pub mod agent;
+pub mod analytic;
 pub mod closed_loop;
 pub mod config;
 mod error;

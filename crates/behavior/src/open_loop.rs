@@ -132,13 +132,27 @@ const KKT_TOL: f64 = 1e-3;
 /// Null-space pull towards q_C per warm-start iteration.
 const NULL_PULL: f64 = 0.5;
 
-fn eval<M: OnlineRegressor + ?Sized>(map: &M, q: &[f64]) -> Option<(Vector3<f64>, DMatrix<f64>)> {
-    match map.predict_with_jacobian(q) {
-        Ok(Some((y, j))) if y.len() == 3 && y.iter().all(|v| v.is_finite()) => {
-            Some((Vector3::new(y[0], y[1], y[2]), j))
+/// What the inversion of eqs. 4-5 needs of a forward map `fwd(q_arm) ->
+/// q_head`: its value and Jacobian (3x4), `None` for a null output. Every
+/// learner has it; so does the nominal model of [`crate::analytic`].
+pub trait ForwardModel {
+    /// `fwd(q)` and `d fwd / d q` at `q` (4 arm joints), or `None`.
+    fn forward_with_jacobian(&self, q: &[f64]) -> Option<(Vector3<f64>, DMatrix<f64>)>;
+}
+
+impl<M: OnlineRegressor + ?Sized> ForwardModel for M {
+    fn forward_with_jacobian(&self, q: &[f64]) -> Option<(Vector3<f64>, DMatrix<f64>)> {
+        match self.predict_with_jacobian(q) {
+            Ok(Some((y, j))) if y.len() == 3 && y.iter().all(|v| v.is_finite()) => {
+                Some((Vector3::new(y[0], y[1], y[2]), j))
+            }
+            _ => None,
         }
-        _ => None,
     }
+}
+
+fn eval<M: ForwardModel + ?Sized>(map: &M, q: &[f64]) -> Option<(Vector3<f64>, DMatrix<f64>)> {
+    map.forward_with_jacobian(q)
 }
 
 /// The map evaluated through a one-entry cache: PANOC asks for F1(u) and
@@ -152,7 +166,7 @@ struct Memo<'a, M: ?Sized> {
 /// fwd(q) and its Jacobian.
 type Eval = (Vector3<f64>, Matrix3x4<f64>);
 
-impl<'a, M: OnlineRegressor + ?Sized> Memo<'a, M> {
+impl<'a, M: ForwardModel + ?Sized> Memo<'a, M> {
     fn new(map: &'a M) -> Self {
         Self {
             map,
@@ -196,7 +210,7 @@ impl Inverter {
     /// `q_arm^N` for head target `target`, current arm `q_c`, joint box
     /// [`lo`, `hi`]; `None` when the map answers null at `q_c` and along the
     /// solve (then the caller uses `q~S` alone).
-    pub fn invert<M: OnlineRegressor + ?Sized>(
+    pub fn invert<M: ForwardModel + ?Sized>(
         &self,
         map: &M,
         target: &Vector3<f64>,
@@ -210,7 +224,7 @@ impl Inverter {
     /// [`Inverter::invert`] with extra warm-start postures tried when the
     /// one from `q_c` misses eps (e.g. the nearest synergy: the damped
     /// least squares from q_C can stall against a joint limit).
-    pub fn invert_seeded<M: OnlineRegressor + ?Sized>(
+    pub fn invert_seeded<M: ForwardModel + ?Sized>(
         &self,
         map: &M,
         target: &Vector3<f64>,
@@ -375,7 +389,7 @@ impl Inverter {
     /// Damped least squares from `start` with a null-space pull towards
     /// q_C (`q0`), clamped to the box: (q, residual, iterations), `None` if
     /// the map is null at `start`.
-    fn warm_start<M: OnlineRegressor + ?Sized>(
+    fn warm_start<M: ForwardModel + ?Sized>(
         &self,
         map: &M,
         target: &Vector3<f64>,
@@ -441,7 +455,7 @@ impl Inverter {
     }
 
     /// `min |fwd(q) - target|^2` over the box by PANOC from `start`.
-    fn closest_point<M: OnlineRegressor + ?Sized>(
+    fn closest_point<M: ForwardModel + ?Sized>(
         &self,
         map: &M,
         target: &Vector3<f64>,

@@ -90,6 +90,53 @@ fn the_agent_fixates_reaches_and_learns_from_the_first_trials() {
 }
 
 #[test]
+fn the_analytic_agent_is_exact_on_the_nominal_body_and_blind_to_a_shift() {
+    use autoreach_behavior::analytic::NominalModel;
+    use autoreach_robot::Perturbation;
+    let mut sim = SimHumanoid::james(4);
+    let model = NominalModel::new(sim.nominal().clone());
+    let mut agent = Agent::analytic(AgentConfig::default(), &sim.info(), model, 4).expect("agent");
+    // the visual error of the planned posture, on a clone of the body
+    let planned_error = |sim: &SimHumanoid, o: &TrialOutcome| {
+        let mut c = sim.clone();
+        c.set_head(&o.target_q_head.expect("fixated"));
+        c.set_arm(&o.ballistic_target.expect("planned"));
+        c.hand_visual_state().expect("in front").norm()
+    };
+    let out = run_trials(&mut sim, &mut agent, 7);
+    // the nominal model is the body: from the very first trial the planned
+    // posture puts the hand on the target to within the gaze's fixation
+    // tolerance (2 px) plus detection noise (0.5 px): ask 3 px; and every
+    // reachable Table 1 target is reached (the 8th is 3.4 mm out of reach,
+    // so only the first 7 are tried)
+    for (k, o) in out.iter().enumerate() {
+        let e = planned_error(&sim, o);
+        assert!(e < 3.0 && o.success, "trial {k}: planned {e} px, {o:?}");
+        assert_eq!(o.alpha, 0.0, "no synergies");
+    }
+    // no learning at all
+    let s = agent.map_stats();
+    assert_eq!(
+        (
+            s.forward.samples,
+            s.inverse.samples,
+            s.init.samples,
+            s.reachable.samples
+        ),
+        (0, 0, 0, 0)
+    );
+    // a 6 cm marker shift: the model does not know, the ballistic error
+    // jumps (a 6 cm offset at about 0.3 m is tens of px) and stays
+    sim.apply(Perturbation::MarkerShift(Vector3::new(0.0, 0.0, 0.06)))
+        .expect("valid");
+    let after = run_trials(&mut sim, &mut agent, 7);
+    for (k, o) in after.iter().enumerate() {
+        let e = planned_error(&sim, o);
+        assert!(e > 15.0, "trial {k} after the shift: planned {e} px");
+    }
+}
+
+#[test]
 fn same_seed_same_outcomes_and_checkpoints_resume_exactly() {
     let mk = || {
         let sim = SimHumanoid::james(5);
