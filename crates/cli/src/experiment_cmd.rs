@@ -13,8 +13,9 @@ use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 /// Arguments of `autoreach experiment`.
 #[derive(Debug, Args)]
 pub struct ExperimentArgs {
-    /// The experiment: reaching (E1 with its ballistic and closed-loop
-    /// probes).
+    /// The experiment: init-map (Fig. 3), reaching (E1, Figs. 4-7, Table 1),
+    /// rotation (Fig. 8), reachable-space (Figs. 9-10), babbling,
+    /// reaching-lwpr (learner comparison) or analytic (nominal model).
     name: String,
     /// Output folder (created if missing).
     #[arg(long, default_value = "experiment-out")]

@@ -10,6 +10,7 @@
 //! trials) and an optional per-tick trajectory capture.
 
 use autoreach_behavior::agent::Phase;
+use autoreach_behavior::analytic::NominalModel;
 use autoreach_behavior::{Agent, AgentConfig, TrialOutcome};
 use autoreach_learn::LearnerKind;
 use autoreach_robot::{Body, Perturbation, SimHumanoid};
@@ -53,6 +54,10 @@ pub struct ReachingSettings {
     /// comparison).
     #[serde(default)]
     pub learner: LearnerKind,
+    /// The analytic baseline instead of learned maps: the agent uses the
+    /// body file's nominal model and learns nothing (experiment `analytic`).
+    #[serde(default)]
+    pub analytic: bool,
 }
 
 impl ReachingSettings {
@@ -75,6 +80,7 @@ impl ReachingSettings {
             capture_trials: vec![0, 2, 5, 10, 25, 50, 200, 499],
             max_trial_s: 60.0,
             learner: LearnerKind::Rfwr,
+            analytic: false,
         }
     }
 
@@ -160,9 +166,26 @@ pub fn fresh(seed: u64) -> Result<(SimHumanoid, Agent), RunError> {
 
 /// A fresh default body and an agent with `learner` for all maps.
 pub fn fresh_with(seed: u64, learner: LearnerKind) -> Result<(SimHumanoid, Agent), RunError> {
+    fresh_for(learner, false, seed)
+}
+
+/// A fresh default body and the agent of `settings`: learned maps with
+/// `learner`, or the analytic baseline built from the body's nominal
+/// description when `analytic`.
+pub fn fresh_for(
+    learner: LearnerKind,
+    analytic: bool,
+    seed: u64,
+) -> Result<(SimHumanoid, Agent), RunError> {
     let sim = SimHumanoid::james(seed);
     let config = AgentConfig::default().with_learner(learner);
-    let agent = Agent::new(config, &sim.info(), seed).map_err(|e| RunError::Io {
+    let agent = if analytic {
+        let model = NominalModel::new(sim.nominal().clone());
+        Agent::analytic(config, &sim.info(), model, seed)
+    } else {
+        Agent::new(config, &sim.info(), seed)
+    }
+    .map_err(|e| RunError::Io {
         path: "agent".into(),
         reason: e.to_string(),
     })?;
@@ -217,7 +240,7 @@ pub fn run_reaching(
     seed: u64,
     progress: &(dyn Fn(u64) + Sync),
 ) -> Result<ReachingRecords, RunError> {
-    let (mut sim, mut agent) = fresh_with(seed, settings.learner)?;
+    let (mut sim, mut agent) = fresh_for(settings.learner, settings.analytic, seed)?;
     let mut sampler = TargetSampler::new(Targets::Reaching, target_seed(seed));
     let mut rec = ReachingRecords {
         seed,
@@ -324,6 +347,19 @@ impl ReachingRecords {
             .filter(|p| p.stage > self.settings.shift_at)
             .find(|p| p.rmse().is_some_and(|r| r <= factor * pre))
             .map(|p| p.stage - self.settings.shift_at)
+    }
+
+    /// Mean forward-map error before update (deg, Fig. 6) over the last `n`
+    /// trials that fixated the hand with a prediction.
+    pub fn forward_error_last(&self, n: usize) -> Option<f64> {
+        let v: Vec<f64> = self
+            .trials
+            .iter()
+            .rev()
+            .filter_map(|t| t.fwd_error_before_update_deg)
+            .take(n)
+            .collect();
+        (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
     }
 
     /// Median closed-loop straightness at the last probe stage.

@@ -592,10 +592,24 @@ pub struct ProbeMovement {
     pub start: Vector3<f64>,
     /// The (x1, x2) path, one point per frame (px).
     pub path: Vec<[f64; 2]>,
-    /// Path length / straight distance in (x1, x2): 1 is straight.
+    /// [`straightness`] of the path: 1 is straight.
     pub straightness: f64,
     /// |x - goal| fell below the tolerance.
     pub reached: bool,
+}
+
+/// Straightness index of an (x1, x2) path: its length over the straight
+/// distance between its first and last points, so at least 1 (the
+/// movement stops within the tolerance of the goal, so measuring to the
+/// goal itself would let a straight path score below 1). 1 for a path that
+/// did not move.
+pub fn straightness(path: &[[f64; 2]]) -> f64 {
+    let d = |a: &[f64; 2], b: &[f64; 2]| ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt();
+    let len: f64 = path.windows(2).map(|w| d(&w[0], &w[1])).sum();
+    match (path.first(), path.last()) {
+        (Some(a), Some(b)) if d(a, b) > 0.0 => len / d(a, b),
+        _ => 1.0,
+    }
 }
 
 /// The paper's closed-loop probe goals: (x1, x2) in {-50, 0, 50}^2 without
@@ -645,16 +659,11 @@ pub fn servo_to(
         let _ = body.act(&cmd);
     }
     let start = start?;
-    let len: f64 = path
-        .windows(2)
-        .map(|w| ((w[1][0] - w[0][0]).powi(2) + (w[1][1] - w[0][1]).powi(2)).sqrt())
-        .sum();
-    let straight = ((goal[1] - start[1]).powi(2) + (goal[2] - start[2]).powi(2)).sqrt();
     Some(ProbeMovement {
         goal: *goal,
         start,
+        straightness: straightness(&path),
         path,
-        straightness: if straight > 0.0 { len / straight } else { 1.0 },
         reached,
     })
 }

@@ -62,6 +62,7 @@ fn quick_reproduce_is_complete_deterministic_and_learns() {
         "reachable_fig10",
         "babbling_curves",
         "learners_ballistic_rmse",
+        "analytic_ballistic_rmse",
     ] {
         for ext in ["png", "svg"] {
             let p = a.join("figures").join(format!("{f}.{ext}"));
@@ -90,10 +91,9 @@ fn quick_reproduce_is_complete_deterministic_and_learns() {
     assert!(oa.not_measured.is_empty(), "{:?}", oa.not_measured);
 
     // The paper's shape on the quick protocol (shift at trial 125), seed 1.
-    // Measured: success after trial 25 0.99 (seeds 2, 3: 0.96, 0.93; the
-    // recalibrations cost a few reaches); ballistic RMSE 17 px before the
-    // shift from 46 px at trial 0, and 77 px right after it (seeds 2, 3:
-    // 7 -> 74, 5 -> 79 px).
+    // Measured: success after trial 25 1.0 (seeds 2, 3: 0.99, 0.99);
+    // ballistic RMSE 17 px before the shift, and 46 px right after it
+    // (seeds 2, 3: 7 -> 45, 5 -> 64 px).
     let m = &oa.metrics;
     assert!(m["reaching.success_rate_after_25"] >= 0.9, "{m:?}");
     assert!(m["ballistic.rmse_px_at_500"] < 30.0, "{m:?}");
@@ -104,6 +104,16 @@ fn quick_reproduce_is_complete_deterministic_and_learns() {
     // Rotation (quick: 300 training trials, 8 iterations): recovered
     // within the iterations run; measured 1-2 iterations on seeds 1-4.
     assert!(m["rotation.iterations_to_recover"] <= 8.0, "{m:?}");
+    // The analytic baseline: exact on the nominal body (0.93 px on seeds
+    // 1-3: the gaze's 2 px fixation tolerance and pixel noise), blind to the
+    // shift (72 px) and still off at the end (78 px; 65, 75 on seeds 2, 3)
+    // where the learned maps have come back (4, 18, 7 px).
+    assert!(m["analytic.ballistic.rmse_px_at_500"] < 3.0, "{m:?}");
+    assert!(m["analytic.ballistic.rmse_px_after_shift"] > 30.0, "{m:?}");
+    assert!(
+        m["analytic.ballistic.rmse_px_at_1200"] > 2.0 * m["ballistic.rmse_px_at_1200"],
+        "{m:?}"
+    );
     let _ = std::fs::remove_dir_all(&a);
     let _ = std::fs::remove_dir_all(&b);
 }

@@ -128,3 +128,22 @@ fn rotation_case(seed: u64) {
         "seed {seed}: not straightened: before {s0}, first {peak}, late {late}"
     );
 }
+
+#[test]
+fn straightness_is_one_for_a_straight_path_and_above_for_a_detour() {
+    use autoreach_experiments::run::straightness;
+    // collinear points, unevenly spaced: exactly 1
+    let line = [[0.0, 0.0], [3.0, 4.0], [4.5, 6.0], [6.0, 8.0]];
+    assert!((straightness(&line) - 1.0).abs() < 1e-12);
+    // an L of legs 30 and 40: length 70 over a chord of 50
+    let l = [[0.0, 0.0], [30.0, 0.0], [30.0, 40.0]];
+    assert!((straightness(&l) - 1.4).abs() < 1e-12);
+    // triangle inequality: never below 1, whatever the path
+    let zigzag: Vec<[f64; 2]> = (0..20)
+        .map(|i| [f64::from(i) * 2.5, if i % 2 == 0 { 0.0 } else { 1.5 }])
+        .collect();
+    assert!(straightness(&zigzag) > 1.0);
+    // no motion: 1, not NaN
+    assert_eq!(straightness(&[[1.0, 2.0]]), 1.0);
+    assert_eq!(straightness(&[]), 1.0);
+}

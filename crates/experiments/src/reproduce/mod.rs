@@ -31,7 +31,10 @@ mod other_out;
 mod probes_out;
 mod reaching_out;
 
-use other_out::{babbling_outputs, learner_outputs, reachable_outputs};
+use other_out::{
+    babbling_outputs, comparison_outputs, reachable_outputs, ANALYTIC_COMPARISON,
+    LEARNER_COMPARISON,
+};
 use probes_out::{init_map_outputs, rotation_outputs};
 use reaching_out::reaching_outputs;
 
@@ -63,9 +66,11 @@ pub enum ExperimentError {
     Unknown(String),
 }
 
-/// The experiments of the registry (the analytic-model comparison is not
-/// in it yet; the LWPR run compares learners on the reaching metrics). A metric key of issue 5 whose experiment did not run is
-/// listed in the report as not yet measured, never given a value.
+/// The experiments of the registry; `reaching-lwpr` and `analytic` rerun
+/// the reaching protocol with another learner or no learning, for the
+/// comparisons the paper lacked. A metric key of issue 5 whose experiment
+/// did not run is listed in the report as not yet measured, never given a
+/// value.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 pub enum ExperimentName {
     /// E1 with its ballistic (Fig. 5) and closed-loop (Fig. 7) probes.
@@ -81,17 +86,21 @@ pub enum ExperimentName {
     /// `reaching` with LWPR for every map instead of RFWR (the learner
     /// comparison the paper lacked).
     ReachingLwpr,
+    /// `reaching` with the nominal kinematic model and no learning (the
+    /// analytic baseline the paper lacked).
+    Analytic,
 }
 
 impl ExperimentName {
     /// Every registered experiment, in report order.
-    pub const ALL: [ExperimentName; 6] = [
+    pub const ALL: [ExperimentName; 7] = [
         ExperimentName::InitMap,
         ExperimentName::Reaching,
         ExperimentName::Rotation,
         ExperimentName::ReachableSpace,
         ExperimentName::Babbling,
         ExperimentName::ReachingLwpr,
+        ExperimentName::Analytic,
     ];
 
     /// The command-line name.
@@ -103,6 +112,7 @@ impl ExperimentName {
             ExperimentName::ReachableSpace => "reachable-space",
             ExperimentName::Babbling => "babbling",
             ExperimentName::ReachingLwpr => "reaching-lwpr",
+            ExperimentName::Analytic => "analytic",
         }
     }
 
@@ -130,6 +140,8 @@ pub enum Records {
     Babbling(Box<BabblingRecords>),
     /// `reaching-lwpr`.
     ReachingLwpr(ReachingRecords),
+    /// `analytic`.
+    Analytic(ReachingRecords),
 }
 
 /// A progress report: `done` of `total` units of `experiment` for `seed`.
@@ -161,7 +173,9 @@ pub struct Options {
 /// The total work units of `e` (for progress bars).
 pub fn total_units(e: ExperimentName, quick: bool) -> u64 {
     match e {
-        ExperimentName::Reaching | ExperimentName::ReachingLwpr => reaching_settings(quick).trials,
+        ExperimentName::Reaching | ExperimentName::ReachingLwpr | ExperimentName::Analytic => {
+            reaching_settings(quick).trials
+        }
         ExperimentName::Rotation => rotation_units(&rotation_settings(quick)),
         ExperimentName::InitMap | ExperimentName::Babbling => 1,
         ExperimentName::ReachableSpace => reachable_settings(quick).trials,
@@ -200,11 +214,13 @@ pub fn run_experiment(
     progress: &(dyn Fn(Progress) + Sync),
 ) -> Result<Records, ExperimentError> {
     match e {
-        ExperimentName::Reaching | ExperimentName::ReachingLwpr => {
+        ExperimentName::Reaching | ExperimentName::ReachingLwpr | ExperimentName::Analytic => {
             let mut s = reaching_settings(quick);
-            if e == ExperimentName::ReachingLwpr {
-                s.learner = LearnerKind::Lwpr;
-            }
+            s.learner = match e {
+                ExperimentName::ReachingLwpr => LearnerKind::Lwpr,
+                _ => LearnerKind::Rfwr,
+            };
+            s.analytic = e == ExperimentName::Analytic;
             let total = s.trials;
             let r = run_reaching(&s, seed, &|done| {
                 progress(Progress {
@@ -214,10 +230,10 @@ pub fn run_experiment(
                     total,
                 })
             })?;
-            Ok(if e == ExperimentName::ReachingLwpr {
-                Records::ReachingLwpr(r)
-            } else {
-                Records::Reaching(r)
+            Ok(match e {
+                ExperimentName::ReachingLwpr => Records::ReachingLwpr(r),
+                ExperimentName::Analytic => Records::Analytic(r),
+                _ => Records::Reaching(r),
             })
         }
         ExperimentName::Rotation => {
@@ -398,9 +414,27 @@ pub fn reproduce(
         })
         .collect();
     if !lwpr.is_empty() {
-        sections.extend(learner_outputs(
+        sections.extend(comparison_outputs(
             &reaching,
             &lwpr,
+            &LEARNER_COMPARISON,
+            &data,
+            &figs,
+            &mut metrics,
+        )?);
+    }
+    let analytic: Vec<&ReachingRecords> = results
+        .iter()
+        .filter_map(|r| match r {
+            Records::Analytic(r) => Some(r),
+            _ => None,
+        })
+        .collect();
+    if !analytic.is_empty() {
+        sections.extend(comparison_outputs(
+            &reaching,
+            &analytic,
+            &ANALYTIC_COMPARISON,
             &data,
             &figs,
             &mut metrics,

@@ -171,22 +171,61 @@ pub(super) fn babbling_outputs(
 /// A reaching metric of one seed's records.
 type ReachingMetric = fn(&ReachingRecords) -> Option<f64>;
 
-/// The learner comparison: `reaching` with LWPR beside RFWR (when run).
-pub(super) fn learner_outputs(
-    rfwr: &[&ReachingRecords],
-    lwpr: &[&ReachingRecords],
+/// One comparison of the reaching protocol against a variant of it.
+pub(super) struct ComparisonSpec {
+    /// Metric prefix and CSV name stem of the variant (`lwpr`, `analytic`).
+    pub key: &'static str,
+    /// The baseline's name in the legend.
+    pub baseline: &'static str,
+    /// The variant's name in the legend.
+    pub variant: &'static str,
+    /// Section title.
+    pub title: &'static str,
+    /// Section text.
+    pub text: &'static str,
+    /// Figure file stem.
+    pub figure: &'static str,
+}
+
+/// RFWR (the paper's learner) against LWPR for every map.
+pub(super) const LEARNER_COMPARISON: ComparisonSpec = ComparisonSpec {
+    key: "lwpr",
+    baseline: "RFWR",
+    variant: "LWPR",
+    title: "Comparison the paper lacked: RFWR vs LWPR",
+    text: "The reaching experiment (same protocol, seeds and perturbations) with LWPR for all four maps. In the table the \"paper\" column holds RFWR, the paper's learner, run here.",
+    figure: "learners_ballistic_rmse",
+};
+
+/// Learned maps against the nominal kinematic model.
+pub(super) const ANALYTIC_COMPARISON: ComparisonSpec = ComparisonSpec {
+    key: "analytic",
+    baseline: "learned (RFWR)",
+    variant: "nominal model",
+    title: "Comparison the paper lacked: learned maps vs the analytic model",
+    text: "The reaching experiment (same protocol, seeds and perturbations) driven by the body file's nominal kinematic and camera model instead of learned maps, learning nothing: it is exact until the marker shift and the recalibrations, and blind to them. In the table the \"paper\" column holds the learned maps, run here.",
+    figure: "analytic_ballistic_rmse",
+};
+
+/// The reaching protocol's metrics for a variant (`spec`) beside the
+/// baseline (when run): `spec.key.*` metrics, its trial CSVs, a figure of
+/// both ballistic RMSE curves.
+pub(super) fn comparison_outputs(
+    baseline: &[&ReachingRecords],
+    variant: &[&ReachingRecords],
+    spec: &ComparisonSpec,
     data: &Path,
     figs: &Path,
     metrics: &mut BTreeMap<String, f64>,
 ) -> Result<Vec<Section>, ExperimentError> {
-    let k = lwpr.len();
-    for r in lwpr {
+    let k = variant.len();
+    for r in variant {
         write_csv(
-            &data.join(format!("reaching_lwpr_trials_seed{}.csv", r.seed)),
+            &data.join(format!("reaching_{}_trials_seed{}.csv", spec.key, r.seed)),
             &r.trials,
         )?;
     }
-    let rows: [(&str, &str, ReachingMetric); 5] = [
+    let rows: [(&str, &str, ReachingMetric); 6] = [
         ("reaching.success_rate_after_25", "", |r| {
             r.success_rate_from(25)
         }),
@@ -198,18 +237,21 @@ pub(super) fn learner_outputs(
         ("closed_loop.straightness_at_1200", "", |r| {
             r.straightness_at_end()
         }),
+        ("forward.error_deg_last_100", "deg", |r| {
+            r.forward_error_last(100)
+        }),
     ];
     let mut comparisons = Vec::new();
     for (key, unit, f) in rows {
         let l = put(
             metrics,
-            &format!("lwpr.{key}"),
-            lwpr.iter().map(|r| f(r)).collect(),
+            &format!("{}.{key}", spec.key),
+            variant.iter().map(|r| f(r)).collect(),
         );
-        let v: Vec<f64> = rfwr.iter().filter_map(|r| f(r)).collect();
+        let v: Vec<f64> = baseline.iter().filter_map(|r| f(r)).collect();
         comparisons.push(Comparison {
-            what: format!("{key}: RFWR (the paper's) vs LWPR"),
-            paper: fmt_ms(mean_sd(&v), unit, rfwr.len()),
+            what: format!("{key}: {} vs {}", spec.baseline, spec.variant),
+            paper: fmt_ms(mean_sd(&v), unit, baseline.len()),
             ours: fmt_ms(l, unit, k),
         });
     }
@@ -231,24 +273,24 @@ pub(super) fn learner_outputs(
             })
             .collect()
     };
-    let mut series = vec![Series::line("LWPR", 1, curve(lwpr))];
-    if !rfwr.is_empty() {
-        series.insert(0, Series::line("RFWR", 0, curve(rfwr)));
+    let mut series = vec![Series::line(spec.variant, 1, curve(variant))];
+    if !baseline.is_empty() {
+        series.insert(0, Series::line(spec.baseline, 0, curve(baseline)));
     }
     let fig = Figure::single(
-        "learners_ballistic_rmse",
+        spec.figure,
         Panel {
-            title: "ballistic RMSE: RFWR vs LWPR for every map".into(),
-            x_label: "trials (forward-map samples)".into(),
+            title: format!("ballistic RMSE: {} vs {}", spec.baseline, spec.variant),
+            x_label: "trials".into(),
             y_label: "RMSE over the 8 Table 1 targets (px)".into(),
             series,
             ..Panel::default()
         },
     );
     Ok(vec![Section {
-        title: "Comparison the paper lacked: RFWR vs LWPR".into(),
+        title: spec.title.into(),
         svg: fig.write(figs)?,
-        text: "The reaching experiment (same protocol, seeds and perturbations) with LWPR for all four maps. In the table the \"paper\" column holds RFWR, the paper's learner, run here.".into(),
+        text: spec.text.into(),
         comparisons,
     }])
 }
