@@ -36,8 +36,19 @@ enum Command {
     },
 }
 
-fn main() -> Result<()> {
-    let cli = Cli::parse();
+/// Errors are printed as their chain of causes (`error: a: b`), never with
+/// a backtrace: they are the user's input, not the program's bug.
+fn main() -> std::process::ExitCode {
+    match dispatch(Cli::parse()) {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+fn dispatch(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Robot(args) => robot_cmd::run(args),
         Command::Run(args) => run_cmd::run(args),

@@ -151,6 +151,21 @@ fn bench_learners_custom_csv() {
         "stderr: {stderr}"
     );
     assert!(!stderr.contains("panicked"), "stderr: {stderr}");
+    // a user error reads as one line of causes, never as a backtrace, even
+    // with backtraces switched on
+    let out = Command::new(env!("CARGO_BIN_EXE_autoreach"))
+        .args(["experiment", "no-such-experiment"])
+        .env("RUST_BACKTRACE", "1")
+        .output()
+        .expect("run");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(
+        stderr.starts_with("error: unknown experiment \"no-such-experiment\"")
+            && stderr.contains("analytic")
+            && !stderr.to_lowercase().contains("backtrace"),
+        "stderr: {stderr}"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 
