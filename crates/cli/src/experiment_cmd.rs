@@ -16,7 +16,8 @@ pub struct ExperimentArgs {
     /// The experiment: init-map (Fig. 3), reaching (E1, Figs. 4-7, Table 1),
     /// rotation (Fig. 8), reachable-space (Figs. 9-10), babbling,
     /// reaching-lwpr (learner comparison) or analytic (nominal model).
-    name: String,
+    #[arg(required_unless_present = "resume")]
+    name: Option<String>,
     /// Output folder (created if missing).
     #[arg(long, default_value = "experiment-out")]
     out: PathBuf,
@@ -29,6 +30,23 @@ pub struct ExperimentArgs {
     /// No progress bars.
     #[arg(long)]
     quiet: bool,
+    #[command(flatten)]
+    ckpt: CheckpointArgs,
+}
+
+/// Checkpoint options shared by `experiment` and `reproduce`.
+#[derive(Debug, Args)]
+pub struct CheckpointArgs {
+    /// Checkpoint every experiment after every N units (trials, test
+    /// iterations) into OUT/checkpoints/ (0: never); removed once the
+    /// outputs are written.
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    checkpoint_every: u64,
+    /// Continue the checkpointed run in DIR (its options are taken from the
+    /// checkpoint; outputs go to DIR): the outputs are the same as an
+    /// uninterrupted run's.
+    #[arg(long, value_name = "DIR", conflicts_with = "checkpoint_every")]
+    resume: Option<PathBuf>,
 }
 
 /// Arguments of `autoreach reproduce`.
@@ -47,36 +65,70 @@ pub struct ReproduceArgs {
     /// No progress bars.
     #[arg(long)]
     quiet: bool,
+    #[command(flatten)]
+    ckpt: CheckpointArgs,
 }
 
 /// Runs `autoreach experiment`.
 pub fn experiment(args: ExperimentArgs) -> Result<()> {
-    let name = ExperimentName::parse(&args.name)?;
+    let name = args
+        .name
+        .as_deref()
+        .map(ExperimentName::parse)
+        .transpose()?;
+    if let Some(dir) = &args.ckpt.resume {
+        let opts = reproduce::checkpointed_options(dir)?;
+        if let Some(n) = name {
+            if opts.experiments != [n] {
+                anyhow::bail!(
+                    "{} holds a checkpoint of {}, not of experiment {}",
+                    dir.display(),
+                    opts.experiments
+                        .iter()
+                        .map(|e| e.name())
+                        .collect::<Vec<_>>()
+                        .join(", "),
+                    n.name()
+                );
+            }
+        }
+        return go(opts, args.quiet, true);
+    }
+    let Some(name) = name else {
+        anyhow::bail!("an experiment name or --resume DIR is needed");
+    };
     go(
         Options {
             out: args.out,
             experiments: vec![name],
             seeds: vec![args.seed],
             quick: args.quick,
+            checkpoint_every: args.ckpt.checkpoint_every,
         },
         args.quiet,
+        false,
     )
 }
 
 /// Runs `autoreach reproduce`.
 pub fn reproduce(args: ReproduceArgs) -> Result<()> {
+    if let Some(dir) = &args.ckpt.resume {
+        return go(reproduce::checkpointed_options(dir)?, args.quiet, true);
+    }
     go(
         Options {
             out: args.out,
             experiments: ExperimentName::ALL.to_vec(),
             seeds: (1..=args.seeds).collect(),
             quick: args.quick,
+            checkpoint_every: args.ckpt.checkpoint_every,
         },
         args.quiet,
+        false,
     )
 }
 
-fn go(opts: Options, quiet: bool) -> Result<()> {
+fn go(opts: Options, quiet: bool, resume: bool) -> Result<()> {
     let multi = MultiProgress::new();
     if quiet {
         multi.set_draw_target(indicatif::ProgressDrawTarget::hidden());
@@ -95,7 +147,7 @@ fn go(opts: Options, quiet: bool) -> Result<()> {
         }
     }
     let bars = Mutex::new(bars);
-    let outcome = reproduce::reproduce(&opts, &|p: Progress| {
+    let on_progress = |p: Progress| {
         if let Ok(b) = bars.lock() {
             if let Some(bar) = b.get(&(p.experiment.name(), p.seed)) {
                 bar.set_position(p.done);
@@ -104,7 +156,12 @@ fn go(opts: Options, quiet: bool) -> Result<()> {
                 }
             }
         }
-    })
+    };
+    let outcome = if resume {
+        reproduce::resume(&opts.out, &on_progress)
+    } else {
+        reproduce::reproduce(&opts, &on_progress)
+    }
     .with_context(|| format!("writing {}", opts.out.display()))?;
     for (k, v) in &outcome.metrics {
         println!("{k} = {v:.4}");

@@ -325,3 +325,92 @@ fn resuming_from_a_damaged_checkpoint_is_an_error_naming_the_file() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Every data file of a reproduce output folder, and its metrics without
+/// the wall time.
+fn reproduce_outputs(dir: &std::path::Path) -> (Vec<(String, Vec<u8>)>, serde_json::Value) {
+    let mut files: Vec<(String, Vec<u8>)> = std::fs::read_dir(dir.join("data"))
+        .expect("data folder")
+        .map(|e| {
+            let p = e.expect("entry").path();
+            let name = p.file_name().expect("name").to_string_lossy().into_owned();
+            (name, std::fs::read(&p).expect("read data"))
+        })
+        .collect();
+    files.sort();
+    let text = std::fs::read_to_string(dir.join("metrics.json")).expect("metrics.json");
+    let mut m: serde_json::Value = serde_json::from_str(&text).expect("metrics JSON");
+    assert!(m
+        .as_object_mut()
+        .expect("object")
+        .remove("wall_s")
+        .is_some());
+    (files, m)
+}
+
+#[test]
+fn reproduce_killed_twice_and_resumed_matches_an_uninterrupted_run() {
+    let dir = temp_dir("reproduce-resume");
+    let (a, b) = (dir.join("a"), dir.join("b"));
+    let (a_s, b_s) = (
+        a.to_string_lossy().into_owned(),
+        b.to_string_lossy().into_owned(),
+    );
+    let out = autoreach(&["reproduce", "--quick", "--quiet", "--out", &a_s]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // --quick takes about 5 s in release; the reachable-space job (400
+    // trials) checkpoints every 10 trials, so both kills land mid-run
+    // (asserted: no report yet)
+    let ckpt = b.join("checkpoints").join("reachable-space-seed1.bin");
+    let args = [
+        "reproduce",
+        "--quick",
+        "--quiet",
+        "--out",
+        &b_s,
+        "--checkpoint-every",
+        "10",
+    ];
+    let first = kill_after_checkpoint(&args, &ckpt, &[]);
+    assert!(
+        !b.join("report.html").exists(),
+        "the first kill came too late"
+    );
+    let resume = ["reproduce", "--resume", &b_s, "--quiet"];
+    kill_after_checkpoint(&resume, &ckpt, &first);
+    assert!(
+        !b.join("report.html").exists(),
+        "the second kill came too late"
+    );
+    let out = autoreach(&resume);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let (files_a, metrics_a) = reproduce_outputs(&a);
+    let (files_b, metrics_b) = reproduce_outputs(&b);
+    assert!(files_a.len() >= 10, "{} data files", files_a.len());
+    assert_eq!(
+        files_a.iter().map(|f| &f.0).collect::<Vec<_>>(),
+        files_b.iter().map(|f| &f.0).collect::<Vec<_>>()
+    );
+    for ((name, x), (_, y)) in files_a.iter().zip(&files_b) {
+        assert!(x == y, "{name} differs after kill and resume");
+    }
+    assert_eq!(metrics_a, metrics_b);
+    // the checkpoints are gone once the outputs are written
+    assert!(!b.join("checkpoints").exists());
+    // a folder without a checkpoint is an error naming the file
+    let out = autoreach(&resume);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && stderr.contains("no checkpoint") && stderr.contains("options.bin"),
+        "{stderr}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

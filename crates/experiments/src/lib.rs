@@ -12,12 +12,14 @@
 //! - [`report`]: the self-contained `report.html`.
 //! - [`figures`]: plotters figures with an embedded font (PNG + SVG).
 //! - [`checkpoint`]: atomic, versioned, self-checking checkpoints.
+//! - [`job`]: experiments as resumable state machines, checkpointed.
 //! - [`reachable_space`]: the reachable-space map experiment (Figs. 9-10).
 //! - [`babbling`]: motor babbling against goal-directed learning.
 
 pub mod babbling;
 pub mod checkpoint;
 pub mod figures;
+pub mod job;
 pub mod probes;
 pub mod probes_init_map;
 pub mod probes_rotation;

@@ -9,12 +9,16 @@
 //! still in place: it brings the hand back to the fixation point if the
 //! previous iteration lost it, and learns as usual.
 
-use autoreach_robot::Perturbation;
+use autoreach_behavior::Agent;
+use autoreach_robot::{Perturbation, SimHumanoid};
 use serde::{Deserialize, Serialize};
 
+use crate::job::{self, Job};
 use crate::probes::median;
 use crate::reaching::{fresh, target_seed};
-use crate::run::{self, closed_loop_probe, ProbeMovement, RunError, RunSettings, Targets};
+use crate::run::{
+    self, closed_loop_probe, ProbeMovement, RunError, RunProgress, RunSettings, Targets,
+};
 
 /// Settings of the `rotation` experiment.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -116,44 +120,108 @@ pub fn run_rotation(
     seed: u64,
     progress: &(dyn Fn(u64) + Sync),
 ) -> Result<RotationRecords, RunError> {
-    let (mut sim, mut agent) = fresh(seed)?;
-    let train = RunSettings {
-        trials: settings.train_trials,
-        seed: target_seed(seed),
-        targets: Targets::Reaching,
-        ..RunSettings::default()
-    };
-    run::run(&mut sim, &mut agent, &train, |r, _| progress(r.index + 1))?;
-    let mut done = settings.train_trials;
-    let mut iterations = Vec::new();
-    let probe = |sim: &mut _, agent: &mut _, phase: &str, iteration| {
-        let movements = closed_loop_probe(sim, agent, true).unwrap_or_default();
-        RotationIteration {
+    let job = RotationJob::new(settings, seed)?;
+    Ok(job::drive(job, None, &|done, _| progress(done))?.records())
+}
+
+/// The `rotation` experiment as a resumable [`Job`]: one unit per training
+/// trial, then one per test-movement iteration.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct RotationJob {
+    sim: SimHumanoid,
+    agent: Agent,
+    train: RunProgress,
+    rec: RotationRecords,
+    done: u64,
+}
+
+impl RotationJob {
+    /// A fresh body and agent for `seed`.
+    pub fn new(settings: &RotationSettings, seed: u64) -> Result<Self, RunError> {
+        let (sim, agent) = fresh(seed)?;
+        let train = RunSettings {
+            trials: settings.train_trials,
+            seed: target_seed(seed),
+            targets: Targets::Reaching,
+            ..RunSettings::default()
+        };
+        Ok(Self {
+            train: RunProgress::new(train, &sim),
+            sim,
+            agent,
+            rec: RotationRecords {
+                seed,
+                settings: settings.clone(),
+                iterations: Vec::new(),
+            },
+            done: 0,
+        })
+    }
+
+    /// The records so far (all of them once the job is done).
+    pub fn records(self) -> RotationRecords {
+        self.rec
+    }
+
+    /// One iteration of the test movement, learning on.
+    fn probe(&mut self, phase: &str, iteration: usize) {
+        let movements = closed_loop_probe(&mut self.sim, &mut self.agent, true).unwrap_or_default();
+        self.rec.iterations.push(RotationIteration {
             phase: phase.to_string(),
             iteration,
             straightness: median(movements.iter().map(|m| m.straightness).collect()),
             movements,
-        }
-    };
-    iterations.push(probe(&mut sim, &mut agent, "before", 0));
-    for (phase, angle) in [("rotated", settings.angle_deg), ("removed", 0.0)] {
-        sim.apply(Perturbation::VisualRotation(angle.to_radians()))
-            .map_err(|e| RunError::Io {
-                path: "perturbation".into(),
-                reason: e.to_string(),
-            })?;
-        for it in 1..=settings.iterations {
-            run::run_trial(&mut sim, &mut agent, 60.0, &mut Vec::new())?;
-            iterations.push(probe(&mut sim, &mut agent, phase, it));
-            done += 1;
-            progress(done);
-        }
+        });
     }
-    Ok(RotationRecords {
-        seed,
-        settings: settings.clone(),
-        iterations,
-    })
+}
+
+impl Job for RotationJob {
+    type Error = RunError;
+    const KIND: &'static str = "rotation";
+
+    fn done(&self) -> u64 {
+        self.done
+    }
+
+    fn total(&self) -> u64 {
+        rotation_units(&self.rec.settings)
+    }
+
+    fn step(&mut self) -> Result<(), RunError> {
+        if !self.train.finished() {
+            run::next_trial(
+                &mut self.sim,
+                &mut self.agent,
+                &mut self.train,
+                &mut Vec::new(),
+            )?;
+            self.done += 1;
+            return Ok(());
+        }
+        if self.rec.iterations.is_empty() {
+            self.probe("before", 0);
+        }
+        let s = &self.rec.settings;
+        let k = (self.done - s.train_trials) as usize;
+        let (phase, angle) = if k < s.iterations {
+            ("rotated", s.angle_deg)
+        } else {
+            ("removed", 0.0)
+        };
+        let iteration = k % s.iterations + 1;
+        if iteration == 1 {
+            self.sim
+                .apply(Perturbation::VisualRotation(angle.to_radians()))
+                .map_err(|e| RunError::Io {
+                    path: "perturbation".into(),
+                    reason: e.to_string(),
+                })?;
+        }
+        run::run_trial(&mut self.sim, &mut self.agent, 60.0, &mut Vec::new())?;
+        self.probe(phase, iteration);
+        self.done += 1;
+        Ok(())
+    }
 }
 
 /// Units of progress of `settings` (training trials + iterations).

@@ -32,10 +32,9 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::checkpoint::Checkpointer;
-use crate::run::{
-    self, RunCheckpoint, RunError, RunProgress, RunSettings, Targets, TrialRow, REACH_TOLERANCE_M,
-};
+use crate::checkpoint::{CheckpointError, Checkpointer};
+use crate::job::{self, Job};
+use crate::run::{self, RunError, RunProgress, RunSettings, Targets, TrialRow, REACH_TOLERANCE_M};
 
 /// Settings of the experiment.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -101,6 +100,9 @@ pub enum ReachableSpaceError {
     /// The agent could not be built.
     #[error("building the agent: {0}")]
     Agent(String),
+    /// Writing or reading the checkpoint failed.
+    #[error(transparent)]
+    Checkpoint(#[from] CheckpointError),
     /// Invalid settings.
     #[error("reachable-space setting {field}: {reason}")]
     Settings {
@@ -306,41 +308,93 @@ pub fn reachable_space(
     settings: &ReachableSpaceSettings,
     seed: u64,
 ) -> Result<ReachableSpaceRecords, ReachableSpaceError> {
-    reachable_space_with(settings, seed, None, false, |_, _| {})
+    reachable_space_with(settings, seed, None, false, &|_, _| {})
 }
 
 /// Runs the experiment; the learning run checkpoints with `ckpt` (a
-/// [`RunCheckpoint`]) and, when `resume`, continues from its checkpoint
-/// (which must exist). `on_trial` sees each learning trial.
+/// [`ReachableSpaceJob`]) and, when `resume`, continues from its
+/// checkpoint (which must exist). `progress(trials done, trials)`.
 pub fn reachable_space_with(
     settings: &ReachableSpaceSettings,
     seed: u64,
     ckpt: Option<&Checkpointer>,
     resume: bool,
-    on_trial: impl FnMut(&TrialRow, &[TrialRow]),
+    progress: &dyn Fn(u64, u64),
 ) -> Result<ReachableSpaceRecords, ReachableSpaceError> {
-    validate(settings)?;
-    let (mut sim, mut agent, mut progress) = match (ckpt, resume) {
-        (Some(c), true) => {
-            let c = RunCheckpoint::load(c).map_err(RunError::from)?;
-            (c.sim, c.agent, c.progress)
-        }
-        _ => {
-            let sim = SimHumanoid::james(seed);
-            let agent = Agent::new(settings.agent.clone(), &sim.info(), seed)
-                .map_err(|e| ReachableSpaceError::Agent(e.to_string()))?;
-            let rs = RunSettings {
-                trials: settings.trials,
-                seed: target_seed(seed),
-                targets: Targets::ReachableSpace,
-                ..RunSettings::default()
-            };
-            let progress = RunProgress::new(rs, &sim);
-            (sim, agent, progress)
-        }
+    let job = match (ckpt, resume) {
+        (Some(c), true) => job::load(c).map_err(RunError::from)?,
+        _ => ReachableSpaceJob::new(settings, seed)?,
     };
-    run::run_resumable(&mut sim, &mut agent, &mut progress, ckpt, on_trial)?;
-    Ok(evaluate(settings, seed, &sim, &agent, progress.rows))
+    job::drive(job, ckpt, progress)?.evaluate()
+}
+
+/// The learning run of the experiment as a resumable [`Job`], one unit per
+/// trial; [`ReachableSpaceJob::evaluate`] reads the map out at the end.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct ReachableSpaceJob {
+    settings: ReachableSpaceSettings,
+    seed: u64,
+    sim: SimHumanoid,
+    agent: Agent,
+    progress: RunProgress,
+}
+
+impl ReachableSpaceJob {
+    /// A newborn agent on a fresh body for `seed`.
+    pub fn new(settings: &ReachableSpaceSettings, seed: u64) -> Result<Self, ReachableSpaceError> {
+        validate(settings)?;
+        let sim = SimHumanoid::james(seed);
+        let agent = Agent::new(settings.agent.clone(), &sim.info(), seed)
+            .map_err(|e| ReachableSpaceError::Agent(e.to_string()))?;
+        let rs = RunSettings {
+            trials: settings.trials,
+            seed: target_seed(seed),
+            targets: Targets::ReachableSpace,
+            ..RunSettings::default()
+        };
+        Ok(Self {
+            progress: RunProgress::new(rs, &sim),
+            settings: settings.clone(),
+            seed,
+            sim,
+            agent,
+        })
+    }
+
+    /// The map against ground truth, from the trials done so far.
+    pub fn evaluate(self) -> Result<ReachableSpaceRecords, ReachableSpaceError> {
+        validate(&self.settings)?;
+        Ok(evaluate(
+            &self.settings,
+            self.seed,
+            &self.sim,
+            &self.agent,
+            self.progress.rows,
+        ))
+    }
+}
+
+impl Job for ReachableSpaceJob {
+    type Error = ReachableSpaceError;
+    const KIND: &'static str = "reachable-space";
+
+    fn done(&self) -> u64 {
+        self.progress.trials_done()
+    }
+
+    fn total(&self) -> u64 {
+        self.progress.settings.trials
+    }
+
+    fn step(&mut self) -> Result<(), ReachableSpaceError> {
+        run::next_trial(
+            &mut self.sim,
+            &mut self.agent,
+            &mut self.progress,
+            &mut Vec::new(),
+        )?;
+        Ok(())
+    }
 }
 
 fn validate(s: &ReachableSpaceSettings) -> Result<(), ReachableSpaceError> {

@@ -17,6 +17,7 @@ use autoreach_robot::{Body, Perturbation, SimHumanoid};
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
+use crate::job::{self, Job};
 use crate::probes::{ballistic_probe, closed_loop_stage, BallisticProbe, ClosedLoopStage};
 use crate::run::{self, place_target, RunError, TargetSampler, Targets, TrialRow};
 
@@ -240,32 +241,84 @@ pub fn run_reaching(
     seed: u64,
     progress: &(dyn Fn(u64) + Sync),
 ) -> Result<ReachingRecords, RunError> {
-    let (mut sim, mut agent) = fresh_for(settings.learner, settings.analytic, seed)?;
-    let mut sampler = TargetSampler::new(Targets::Reaching, target_seed(seed));
-    let mut rec = ReachingRecords {
-        seed,
-        settings: settings.clone(),
-        trials: Vec::with_capacity(settings.trials as usize),
-        events: Vec::new(),
-        ballistic: Vec::new(),
-        closed_loop: Vec::new(),
-        trajectories: Vec::new(),
-    };
-    for t in 0..=settings.trials {
-        if settings.ballistic_stages.contains(&t) {
-            rec.ballistic.push(ballistic_probe(&sim, &agent, t, false));
+    let job = ReachingJob::new(settings, seed)?;
+    Ok(job::drive(job, None, &|done, _| progress(done))?.records())
+}
+
+/// The `reaching` experiment as a resumable [`Job`]: one unit per trial,
+/// with the perturbations due before it and the probes due after it.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct ReachingJob {
+    sim: SimHumanoid,
+    agent: Agent,
+    sampler: TargetSampler,
+    rec: ReachingRecords,
+}
+
+impl ReachingJob {
+    /// A fresh body and agent for `seed`, probed at stage 0.
+    pub fn new(settings: &ReachingSettings, seed: u64) -> Result<Self, RunError> {
+        let (sim, agent) = fresh_for(settings.learner, settings.analytic, seed)?;
+        let mut job = Self {
+            sim,
+            agent,
+            sampler: TargetSampler::new(Targets::Reaching, target_seed(seed)),
+            rec: ReachingRecords {
+                seed,
+                settings: settings.clone(),
+                trials: Vec::with_capacity(settings.trials as usize),
+                events: Vec::new(),
+                ballistic: Vec::new(),
+                closed_loop: Vec::new(),
+                trajectories: Vec::new(),
+            },
+        };
+        job.probe(0);
+        Ok(job)
+    }
+
+    /// The records so far (all of them once the job is done).
+    pub fn records(self) -> ReachingRecords {
+        self.rec
+    }
+
+    /// The probes due at stage `t` (trials done), on clones.
+    fn probe(&mut self, t: u64) {
+        let s = &self.rec.settings;
+        if s.ballistic_stages.contains(&t) {
+            let p = ballistic_probe(&self.sim, &self.agent, t, false);
+            self.rec.ballistic.push(p);
         }
-        if settings.closed_loop_stages.contains(&t) {
-            rec.closed_loop.push(closed_loop_stage(&sim, &agent, t));
+        if s.closed_loop_stages.contains(&t) {
+            let p = closed_loop_stage(&self.sim, &self.agent, t);
+            self.rec.closed_loop.push(p);
         }
-        if t == settings.trials {
-            break;
-        }
+    }
+}
+
+impl Job for ReachingJob {
+    type Error = RunError;
+    const KIND: &'static str = "reaching";
+
+    fn done(&self) -> u64 {
+        self.rec.trials.len() as u64
+    }
+
+    fn total(&self) -> u64 {
+        self.rec.settings.trials
+    }
+
+    fn step(&mut self) -> Result<(), RunError> {
+        let t = self.done();
+        let settings = self.rec.settings.clone();
         let mut perturbed = false;
         if t == settings.shift_at {
             let [a, b, c] = settings.shift_m;
-            apply(&mut sim, Perturbation::MarkerShift(Vector3::new(a, b, c)))?;
-            rec.events.push(PerturbationEvent {
+            apply(
+                &mut self.sim,
+                Perturbation::MarkerShift(Vector3::new(a, b, c)),
+            )?;
+            self.rec.events.push(PerturbationEvent {
                 trial: t,
                 kind: "marker_shift".into(),
             });
@@ -273,33 +326,36 @@ pub fn run_reaching(
         }
         if settings.recalibrations.contains(&t) {
             let p = Perturbation::Recalibration {
-                seed: seed.wrapping_mul(1_000_003).wrapping_add(t),
+                seed: self.rec.seed.wrapping_mul(1_000_003).wrapping_add(t),
                 sigma: settings.recalibration_sigma_deg.to_radians(),
             };
-            apply(&mut sim, p)?;
-            rec.events.push(PerturbationEvent {
+            apply(&mut self.sim, p)?;
+            self.rec.events.push(PerturbationEvent {
                 trial: t,
                 kind: "recalibration".into(),
             });
             perturbed = true;
         }
         if perturbed && settings.ballistic_stages.contains(&t) {
-            rec.ballistic.push(ballistic_probe(&sim, &agent, t, true));
+            let p = ballistic_probe(&self.sim, &self.agent, t, true);
+            self.rec.ballistic.push(p);
         }
-        let (target, reachable) = sampler.draw(&sim)?;
-        place_target(&mut sim, &target);
+        let (target, reachable) = self.sampler.draw(&self.sim)?;
+        place_target(&mut self.sim, &target);
         let capture = settings.capture_trials.contains(&t);
         let o = trial_capturing(
-            &mut sim,
-            &mut agent,
+            &mut self.sim,
+            &mut self.agent,
             settings.max_trial_s,
             capture,
-            &mut rec.trajectories,
+            &mut self.rec.trajectories,
         )?;
-        rec.trials.push(run::row(&sim, &o, &target, reachable));
-        progress(t + 1);
+        self.rec
+            .trials
+            .push(run::row(&self.sim, &o, &target, reachable));
+        self.probe(t + 1);
+        Ok(())
     }
-    Ok(rec)
 }
 
 fn apply(sim: &mut SimHumanoid, p: Perturbation) -> Result<(), RunError> {

@@ -487,25 +487,7 @@ pub fn run_resumable(
     let mut ticks_ns = Vec::new();
     let wall = Instant::now();
     while !progress.finished() {
-        let index = progress.trials_done();
-        for p in progress
-            .settings
-            .perturbations
-            .iter()
-            .filter(|p| p.before_trial == index)
-        {
-            body.apply(p.perturbation)
-                .map_err(|e| RunError::Perturbation {
-                    trial: index,
-                    reason: e.to_string(),
-                })?;
-        }
-        let (target, reachable) = progress.sampler.draw(body)?;
-        place_target(body, &target);
-        let before = ticks_ns.len();
-        let o = run_trial(body, agent, progress.settings.max_trial_s, &mut ticks_ns)?;
-        progress.control_ticks += (ticks_ns.len() - before) as u64;
-        progress.rows.push(row(body, &o, &target, reachable));
+        next_trial(body, agent, progress, &mut ticks_ns)?;
         if let Some(r) = progress.rows.last() {
             on_trial(r, &progress.rows);
         }
@@ -527,6 +509,37 @@ pub fn run_resumable(
     );
     summary.control_ticks = progress.control_ticks;
     Ok(summary)
+}
+
+/// One trial of the run loop: the perturbations scheduled before it, a
+/// target from the sampler, the trial, its row appended to
+/// `progress.rows`; each control tick's wall time (ns) goes to `ticks_ns`.
+pub fn next_trial(
+    body: &mut SimHumanoid,
+    agent: &mut Agent,
+    progress: &mut RunProgress,
+    ticks_ns: &mut Vec<u32>,
+) -> Result<(), RunError> {
+    let index = progress.trials_done();
+    for p in progress
+        .settings
+        .perturbations
+        .iter()
+        .filter(|p| p.before_trial == index)
+    {
+        body.apply(p.perturbation)
+            .map_err(|e| RunError::Perturbation {
+                trial: index,
+                reason: e.to_string(),
+            })?;
+    }
+    let (target, reachable) = progress.sampler.draw(body)?;
+    place_target(body, &target);
+    let before = ticks_ns.len();
+    let o = run_trial(body, agent, progress.settings.max_trial_s, ticks_ns)?;
+    progress.control_ticks += (ticks_ns.len() - before) as u64;
+    progress.rows.push(row(body, &o, &target, reachable));
+    Ok(())
 }
 
 /// The summary of a run's rows and tick times.

@@ -181,3 +181,70 @@ fn damaged_checkpoints_are_typed_errors_naming_the_file() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Drives `fresh` to the end checkpointing every `every` units, copies the
+/// latest checkpoint when unit `at` is done (progress is reported before
+/// that unit's own checkpoint, so the copy is of an earlier one), resumes
+/// from the copy, and returns (uninterrupted, resumed, copy path).
+fn resumed_job<J: autoreach_experiments::job::Job + Clone>(
+    name: &str,
+    fresh: J,
+    every: u64,
+    at: u64,
+) -> (J, J, PathBuf)
+where
+    J::Error: std::fmt::Debug,
+{
+    use autoreach_experiments::job;
+    let dir = temp_dir(name);
+    let ckpt = Checkpointer::new(dir.join("job.bin"), every);
+    let copy = dir.join("copy.bin");
+    let full = job::drive(fresh, Some(&ckpt), &|done, _| {
+        if done == at {
+            std::fs::copy(ckpt.path(), &copy).expect("copy the checkpoint");
+        }
+    })
+    .expect("uninterrupted");
+    let loaded: J = job::load(&Checkpointer::new(&copy, 0)).expect("load the copy");
+    let resumed = job::drive(loaded, None, &|_, _| {}).expect("resumed");
+    (full, resumed, copy)
+}
+
+#[test]
+fn experiment_jobs_resumed_mid_way_equal_the_uninterrupted_ones() {
+    use autoreach_experiments::job;
+    use autoreach_experiments::probes_rotation::{RotationJob, RotationSettings};
+    use autoreach_experiments::reaching::{ReachingJob, ReachingSettings};
+    // reaching (quick: 300 trials, shift at 125, recalibrations at 200 and
+    // 250): the copy at 140 is past the shift and before both
+    // recalibrations, with probes on either side (the copy is of trial 140)
+    let s = ReachingSettings::quick();
+    let (full, resumed, copy) =
+        resumed_job("reaching", ReachingJob::new(&s, 2).expect("job"), 20, 141);
+    assert_eq!(resumed.records(), full.records());
+    // a reaching checkpoint is not a rotation job: a typed error
+    match job::load::<RotationJob>(&Checkpointer::new(&copy, 0)) {
+        Err(CheckpointError::Kind {
+            found, expected, ..
+        }) => {
+            assert_eq!(
+                (found.as_str(), expected.as_str()),
+                ("reaching", "rotation")
+            );
+        }
+        Err(other) => panic!("expected a kind error, got {other}"),
+        Ok(_) => panic!("a reaching checkpoint loaded as a rotation job"),
+    }
+    // rotation: resumed inside the training run (copy of unit 20) and,
+    // separately, after the first rotated test iteration (unit 41)
+    let r = RotationSettings {
+        train_trials: 40,
+        iterations: 3,
+        ..RotationSettings::quick()
+    };
+    for (every, at) in [(20, 21), (1, 42)] {
+        let job = RotationJob::new(&r, 3).expect("job");
+        let (full, resumed, _) = resumed_job("rotation", job, every, at);
+        assert_eq!(resumed.records(), full.records(), "resumed at unit {at}");
+    }
+}

@@ -131,8 +131,8 @@ fn a_resumed_reachable_space_run_gives_the_same_records() {
     let ckpt = Checkpointer::in_dir(&dir, 50);
     let copy = dir.join("at50.bin");
     let full =
-        reachable_space::reachable_space_with(&settings, 4, Some(&ckpt), false, |_, rows| {
-            if rows.len() == 60 {
+        reachable_space::reachable_space_with(&settings, 4, Some(&ckpt), false, &|done, _| {
+            if done == 60 {
                 std::fs::copy(ckpt.path(), &copy).expect("copy checkpoint");
             }
         })
@@ -142,7 +142,7 @@ fn a_resumed_reachable_space_run_gives_the_same_records() {
         4,
         Some(&Checkpointer::new(&copy, 50)),
         true,
-        |_, _| {},
+        &|_, _| {},
     )
     .expect("resumed run");
     assert_eq!(resumed, full);

@@ -19,6 +19,7 @@ fn run(dir: &Path) -> autoreach_experiments::reproduce::Outcome {
             experiments: ExperimentName::ALL.to_vec(),
             seeds: vec![1],
             quick: true,
+            checkpoint_every: 0,
         },
         &|_| {},
     )

@@ -12,18 +12,20 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use rayon::prelude::*;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use autoreach_learn::LearnerKind;
 
 use crate::babbling::{babbling, BabblingError, BabblingRecords, BabblingSettings};
+use crate::checkpoint::{self, CheckpointError, Checkpointer};
 use crate::figures::{mean_sd, FigureError};
+use crate::job::{self, Job};
 use crate::probes_init_map::{run_init_map, InitMapRecords, InitMapSettings};
-use crate::probes_rotation::{rotation_units, run_rotation, RotationRecords, RotationSettings};
+use crate::probes_rotation::{rotation_units, RotationJob, RotationRecords, RotationSettings};
 use crate::reachable_space::{
-    reachable_space_with, ReachableSpaceError, ReachableSpaceRecords, ReachableSpaceSettings,
+    ReachableSpaceError, ReachableSpaceJob, ReachableSpaceRecords, ReachableSpaceSettings,
 };
-use crate::reaching::{run_reaching, ReachingRecords, ReachingSettings};
+use crate::reaching::{ReachingJob, ReachingRecords, ReachingSettings};
 use crate::report;
 use crate::run::RunError;
 
@@ -61,6 +63,9 @@ pub enum ExperimentError {
     /// The babbling comparison failed.
     #[error(transparent)]
     Babbling(#[from] BabblingError),
+    /// A checkpoint could not be written or read.
+    #[error(transparent)]
+    Checkpoint(#[from] CheckpointError),
     /// No experiment of that name.
     #[error("unknown experiment {0:?}; known: {known}", known = ExperimentName::ALL.map(|e| e.name()).join(", "))]
     Unknown(String),
@@ -71,7 +76,7 @@ pub enum ExperimentError {
 /// comparisons the paper lacked. A metric key of issue 5 whose experiment
 /// did not run is listed in the report as not yet measured, never given a
 /// value.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum ExperimentName {
     /// E1 with its ballistic (Fig. 5) and closed-loop (Fig. 7) probes.
     Reaching,
@@ -126,7 +131,7 @@ impl ExperimentName {
 }
 
 /// The records of one experiment for one seed.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum Records {
     /// `reaching`.
     Reaching(ReachingRecords),
@@ -158,7 +163,7 @@ pub struct Progress {
 }
 
 /// Options of a reproduce or experiment run.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Options {
     /// Output folder.
     pub out: PathBuf,
@@ -168,6 +173,12 @@ pub struct Options {
     pub seeds: Vec<u64>,
     /// The shrunken protocols (CI).
     pub quick: bool,
+    /// Checkpoint every job after this many units (trials, iterations)
+    /// into `out/checkpoints/` (0: never). A finished job's records are
+    /// kept there too, so [`resume`] reruns nothing that was done; the
+    /// folder is removed once every output is written.
+    #[serde(default)]
+    pub checkpoint_every: u64,
 }
 
 /// The total work units of `e` (for progress bars).
@@ -206,14 +217,97 @@ fn reaching_settings(quick: bool) -> ReachingSettings {
     }
 }
 
-/// Runs experiment `e` for `seed`.
+/// Runs experiment `e` for `seed` from scratch, without checkpoints.
 pub fn run_experiment(
     e: ExperimentName,
     quick: bool,
     seed: u64,
     progress: &(dyn Fn(Progress) + Sync),
 ) -> Result<Records, ExperimentError> {
-    match e {
+    run_job(e, quick, seed, None, progress)
+}
+
+/// Where the checkpoints of one (experiment, seed) job live and how often
+/// they are written; `resume`: continue from what is there.
+#[derive(Debug, Clone)]
+struct JobCheckpoints {
+    dir: PathBuf,
+    every: u64,
+    resume: bool,
+}
+
+impl JobCheckpoints {
+    fn state(&self, e: ExperimentName, seed: u64) -> Checkpointer {
+        Checkpointer::new(
+            self.dir.join(format!("{}-seed{seed}.bin", e.name())),
+            self.every,
+        )
+    }
+
+    fn done(&self, e: ExperimentName, seed: u64) -> PathBuf {
+        self.dir.join(format!("{}-seed{seed}.done.bin", e.name()))
+    }
+}
+
+/// Kind tag of a finished job's records.
+const RECORDS_KIND: &str = "records";
+/// Kind tag of the options of a checkpointed reproduce run.
+const OPTIONS_KIND: &str = "reproduce-options";
+/// Folder of the checkpoints under the output folder.
+pub const CHECKPOINT_DIR: &str = "checkpoints";
+
+/// Steps `job` (loaded from its checkpoint when resuming and one exists)
+/// to the end.
+fn drive_job<J: Job>(
+    fresh: impl FnOnce() -> Result<J, J::Error>,
+    ckpt: Option<(&JobCheckpoints, Checkpointer)>,
+    progress: &dyn Fn(u64, u64),
+) -> Result<J, J::Error> {
+    match ckpt {
+        Some((c, state)) => {
+            let job = if c.resume && state.path().exists() {
+                job::load(&state)?
+            } else {
+                fresh()?
+            };
+            job::drive(job, Some(&state), progress)
+        }
+        None => job::drive(fresh()?, None, progress),
+    }
+}
+
+/// Runs (or, resuming, continues or reloads) experiment `e` for `seed`.
+fn run_job(
+    e: ExperimentName,
+    quick: bool,
+    seed: u64,
+    ckpt: Option<&JobCheckpoints>,
+    progress: &(dyn Fn(Progress) + Sync),
+) -> Result<Records, ExperimentError> {
+    if let Some(c) = ckpt {
+        let done = c.done(e, seed);
+        if c.resume && done.exists() {
+            let r: Records = checkpoint::load(&done, RECORDS_KIND)?;
+            let total = total_units(e, quick);
+            progress(Progress {
+                experiment: e,
+                seed,
+                done: total,
+                total,
+            });
+            return Ok(r);
+        }
+    }
+    let report = |done, total| {
+        progress(Progress {
+            experiment: e,
+            seed,
+            done,
+            total,
+        })
+    };
+    let state = ckpt.map(|c| (c, c.state(e, seed)));
+    let records = match e {
         ExperimentName::Reaching | ExperimentName::ReachingLwpr | ExperimentName::Analytic => {
             let mut s = reaching_settings(quick);
             s.learner = match e {
@@ -221,56 +315,28 @@ pub fn run_experiment(
                 _ => LearnerKind::Rfwr,
             };
             s.analytic = e == ExperimentName::Analytic;
-            let total = s.trials;
-            let r = run_reaching(&s, seed, &|done| {
-                progress(Progress {
-                    experiment: e,
-                    seed,
-                    done,
-                    total,
-                })
-            })?;
-            Ok(match e {
+            let r = drive_job(|| ReachingJob::new(&s, seed), state, &report)?.records();
+            match e {
                 ExperimentName::ReachingLwpr => Records::ReachingLwpr(r),
                 ExperimentName::Analytic => Records::Analytic(r),
                 _ => Records::Reaching(r),
-            })
+            }
         }
         ExperimentName::Rotation => {
             let s = rotation_settings(quick);
-            let total = rotation_units(&s);
-            let r = run_rotation(&s, seed, &|done| {
-                progress(Progress {
-                    experiment: e,
-                    seed,
-                    done,
-                    total,
-                })
-            })?;
-            Ok(Records::Rotation(r))
-        }
-        ExperimentName::InitMap => {
-            let r = run_init_map(&InitMapSettings::default(), seed)?;
-            progress(Progress {
-                experiment: e,
-                seed,
-                done: 1,
-                total: 1,
-            });
-            Ok(Records::InitMap(r))
+            let r = drive_job(|| RotationJob::new(&s, seed), state, &report)?.records();
+            Records::Rotation(r)
         }
         ExperimentName::ReachableSpace => {
             let s = reachable_settings(quick);
-            let total = s.trials;
-            let r = reachable_space_with(&s, seed, None, false, |row, _| {
-                progress(Progress {
-                    experiment: e,
-                    seed,
-                    done: row.index + 1,
-                    total,
-                })
-            })?;
-            Ok(Records::ReachableSpace(Box::new(r)))
+            let job = drive_job(|| ReachableSpaceJob::new(&s, seed), state, &report)?;
+            Records::ReachableSpace(Box::new(job.evaluate()?))
+        }
+        // single units of a few seconds: checkpointed only once done
+        ExperimentName::InitMap => {
+            let r = run_init_map(&InitMapSettings::default(), seed)?;
+            report(1, 1);
+            Records::InitMap(r)
         }
         ExperimentName::Babbling => {
             let s = if quick {
@@ -279,15 +345,18 @@ pub fn run_experiment(
                 BabblingSettings::default()
             };
             let r = babbling(&s, seed)?;
-            progress(Progress {
-                experiment: e,
-                seed,
-                done: 1,
-                total: 1,
-            });
-            Ok(Records::Babbling(Box::new(r)))
+            report(1, 1);
+            Records::Babbling(Box::new(r))
+        }
+    };
+    if let Some(c) = ckpt {
+        checkpoint::save(&c.done(e, seed), RECORDS_KIND, &records)?;
+        let state = c.state(e, seed);
+        if state.path().exists() {
+            std::fs::remove_file(state.path()).map_err(|err| io(state.path(), err))?;
         }
     }
+    Ok(records)
 }
 
 /// What a run produced.
@@ -339,6 +408,33 @@ pub fn reproduce(
     opts: &Options,
     progress: &(dyn Fn(Progress) + Sync),
 ) -> Result<Outcome, ExperimentError> {
+    run_all(opts, false, progress)
+}
+
+/// The options of the checkpointed run in `dir` (written by [`reproduce`]
+/// with `checkpoint_every > 0`), its output folder set to `dir`.
+pub fn checkpointed_options(dir: &Path) -> Result<Options, ExperimentError> {
+    let path = dir.join(CHECKPOINT_DIR).join("options.bin");
+    let mut o: Options = checkpoint::load(&path, OPTIONS_KIND)?;
+    o.out = dir.to_path_buf();
+    Ok(o)
+}
+
+/// Continues the checkpointed run in `dir` to the same outputs as an
+/// uninterrupted run (wall time aside): finished jobs are reloaded, the
+/// others continue from their last checkpoint or start again.
+pub fn resume(
+    dir: &Path,
+    progress: &(dyn Fn(Progress) + Sync),
+) -> Result<Outcome, ExperimentError> {
+    run_all(&checkpointed_options(dir)?, true, progress)
+}
+
+fn run_all(
+    opts: &Options,
+    resuming: bool,
+    progress: &(dyn Fn(Progress) + Sync),
+) -> Result<Outcome, ExperimentError> {
     let wall = Instant::now();
     let data = opts.out.join("data");
     let figs = opts.out.join("figures");
@@ -350,9 +446,20 @@ pub fn reproduce(
         .iter()
         .flat_map(|&e| opts.seeds.iter().map(move |&s| (e, s)))
         .collect();
+    let ckpt = (opts.checkpoint_every > 0 || resuming).then(|| JobCheckpoints {
+        dir: opts.out.join(CHECKPOINT_DIR),
+        every: opts.checkpoint_every,
+        resume: resuming,
+    });
+    if let Some(c) = &ckpt {
+        std::fs::create_dir_all(&c.dir).map_err(|e| io(&c.dir, e))?;
+        if !resuming {
+            checkpoint::save(&c.dir.join("options.bin"), OPTIONS_KIND, opts)?;
+        }
+    }
     let results: Vec<Records> = jobs
         .par_iter()
-        .map(|&(e, s)| run_experiment(e, opts.quick, s, progress))
+        .map(|&(e, s)| run_job(e, opts.quick, s, ckpt.as_ref(), progress))
         .collect::<Result<_, _>>()?;
     let mut metrics = BTreeMap::new();
     let mut sections = Vec::new();
@@ -472,6 +579,9 @@ pub fn reproduce(
     });
     let rpath = opts.out.join("report.html");
     std::fs::write(&rpath, html).map_err(|e| io(&rpath, e))?;
+    if let Some(c) = &ckpt {
+        std::fs::remove_dir_all(&c.dir).map_err(|e| io(&c.dir, e))?;
+    }
     Ok(outcome)
 }
 
