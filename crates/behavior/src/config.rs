@@ -245,6 +245,10 @@ pub struct MapConfig {
     /// Cap on receptive fields (none = unbounded).
     #[serde(default)]
     pub max_rfs: Option<usize>,
+    /// Forgetting factor (init, final, annealing rate tau); none = the
+    /// method's reference schedule. Each value in (0, 1], final >= init.
+    #[serde(default)]
+    pub forgetting: Option<[f64; 3]>,
 }
 
 fn yes() -> bool {
@@ -256,7 +260,7 @@ impl MapConfig {
     pub fn params(&self) -> Params {
         let n_in = self.norm_in.len();
         let n_out = self.norm_out.len();
-        Params {
+        let mut p = Params {
             norm_in: self.norm_in.clone(),
             norm_out: self.norm_out.clone(),
             init_d: self.init_d.clone(),
@@ -264,7 +268,13 @@ impl MapConfig {
             update_d: self.update_d,
             max_rfs: self.max_rfs,
             ..self.learner.default_params(n_in, n_out)
+        };
+        if let Some([init, fin, tau]) = self.forgetting {
+            p.init_lambda = init;
+            p.final_lambda = fin;
+            p.tau_lambda = tau;
         }
+        p
     }
 }
 
@@ -276,6 +286,13 @@ pub struct MapsConfig {
     /// normalised by 1 rad, outputs by 0.1 rad (the head range of the
     /// reaching box); init_d 10: fields about 0.7 rad wide, so a few dozen
     /// trials cover the reaching postures (eq. 6 trusts it from ~64).
+    /// RFWR's reference forgetting schedule (0.999 -> 0.9999). The map
+    /// gets about one sample per trial, so that schedule remembers about
+    /// 1000 trials and a changed body is unlearned slowly; `forgetting =
+    /// [0.995, 0.995, 0.99999]` tracks faster (seeds 1-10 of `reaching`:
+    /// RMSE 300 trials after the marker shift 8.8 px instead of 11.4, at
+    /// trial 500 unchanged at 3.6) but changes the postures the closed loop
+    /// is trained at, and is not the default until that is understood.
     pub forward: MapConfig,
     /// Visuo-arm inverse map [q_arm, q_head (rad), dx (px)] (10) -> dq_arm
     /// (4, rad). Joints by 1 rad, dx by 50 px so both are of order one;
@@ -301,6 +318,7 @@ impl Default for MapsConfig {
             w_gen,
             update_d: true,
             max_rfs: None,
+            forgetting: None,
         };
         let mut inv_norm = vec![1.0; 7];
         inv_norm.extend([50.0; 3]);
@@ -590,6 +608,15 @@ mod tests {
         assert_eq!(
             e.to_string(),
             "maps.forward.norm_in must have 4 elements, got 1"
+        );
+        let e = AgentConfig::from_toml(
+            "[maps.forward]\nnorm_in = [1.0, 1.0, 1.0, 1.0]\nnorm_out = [0.1, 0.1, 0.1]\ninit_d = [10.0, 10.0, 10.0, 10.0]\nw_gen = 0.1\nforgetting = [1.5, 1.5, 0.99]\n",
+        )
+        .expect_err("forgetting factor above 1");
+        let msg = e.to_string();
+        assert!(
+            msg.contains("maps.forward") && msg.contains("init_lambda") && msg.contains("1.5"),
+            "{msg}"
         );
     }
 }

@@ -59,6 +59,9 @@ pub struct ReachingSettings {
     /// body file's nominal model and learns nothing (experiment `analytic`).
     #[serde(default)]
     pub analytic: bool,
+    /// The agent (its maps' learner is replaced by `learner`).
+    #[serde(default)]
+    pub agent: AgentConfig,
 }
 
 impl ReachingSettings {
@@ -82,6 +85,7 @@ impl ReachingSettings {
             max_trial_s: 60.0,
             learner: LearnerKind::Rfwr,
             analytic: false,
+            agent: AgentConfig::default(),
         }
     }
 
@@ -167,19 +171,20 @@ pub fn fresh(seed: u64) -> Result<(SimHumanoid, Agent), RunError> {
 
 /// A fresh default body and an agent with `learner` for all maps.
 pub fn fresh_with(seed: u64, learner: LearnerKind) -> Result<(SimHumanoid, Agent), RunError> {
-    fresh_for(learner, false, seed)
+    fresh_for(AgentConfig::default(), learner, false, seed)
 }
 
-/// A fresh default body and the agent of `settings`: learned maps with
+/// A fresh default body and an agent of `config` with learned maps of
 /// `learner`, or the analytic baseline built from the body's nominal
 /// description when `analytic`.
 pub fn fresh_for(
+    config: AgentConfig,
     learner: LearnerKind,
     analytic: bool,
     seed: u64,
 ) -> Result<(SimHumanoid, Agent), RunError> {
     let sim = SimHumanoid::james(seed);
-    let config = AgentConfig::default().with_learner(learner);
+    let config = config.with_learner(learner);
     let agent = if analytic {
         let model = NominalModel::new(sim.nominal().clone());
         Agent::analytic(config, &sim.info(), model, seed)
@@ -258,7 +263,12 @@ pub struct ReachingJob {
 impl ReachingJob {
     /// A fresh body and agent for `seed`, probed at stage 0.
     pub fn new(settings: &ReachingSettings, seed: u64) -> Result<Self, RunError> {
-        let (sim, agent) = fresh_for(settings.learner, settings.analytic, seed)?;
+        let (sim, agent) = fresh_for(
+            settings.agent.clone(),
+            settings.learner,
+            settings.analytic,
+            seed,
+        )?;
         let mut job = Self {
             sim,
             agent,
