@@ -12,7 +12,7 @@
 //!   still, to the 8 goals at +-50 px and back) with learning frozen.
 
 use autoreach_behavior::Agent;
-use autoreach_robot::ground_truth::{table1, ReachOptions, Reacher};
+use autoreach_robot::ground_truth::{reaching_box, table1, ReachOptions, Reacher};
 use autoreach_robot::{Body, SimHumanoid};
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
@@ -150,10 +150,22 @@ pub fn median(mut v: Vec<f64>) -> Option<f64> {
     Some(0.5 * (v[(v.len() - 1) / 2] + v[v.len() / 2]))
 }
 
-/// The Fig. 7 probe at `stage` on clones, learning frozen: the hand starts
-/// at the fixation point where the last trial left it.
+/// The Fig. 7 probe at `stage` on clones, learning frozen. Every stage
+/// starts from the same place, so that stages differ only by what was
+/// learned: the head fixates the centre of the reaching box and the arm is
+/// put (ground-truth IK, simulator only) where the hand is at that fixation
+/// point. (Starting wherever the last trial left the arm made a stage's
+/// straightness depend on that trial's posture: near a joint limit no
+/// goal was reachable at all.)
 pub fn closed_loop_stage(body: &SimHumanoid, agent: &Agent, stage: u64) -> ClosedLoopStage {
     let (mut b, mut a) = (body.clone(), agent.clone());
+    let (lo, hi) = reaching_box();
+    let q_head = (lo + hi) / 2.0;
+    let ik = Reacher::new(b.description(), ReachOptions::default()).reach_head(&q_head);
+    b.set_head(&q_head);
+    if ik.reachable {
+        b.set_arm(&ik.q_arm);
+    }
     let inverse_samples = a.map_stats().inverse.samples;
     ClosedLoopStage {
         stage,
