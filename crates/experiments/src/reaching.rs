@@ -51,15 +51,16 @@ pub struct ReachingSettings {
     pub capture_trials: Vec<u64>,
     /// A trial longer than this (body s) aborts the run.
     pub max_trial_s: f64,
-    /// The learner of all four maps (the paper: RFWR; LWPR for the learner
-    /// comparison).
+    /// The learner of all four maps, replacing the agent config's choices
+    /// (LWPR for the learner comparison); none: as `agent` says per map
+    /// (by default RFWR, the paper's).
     #[serde(default)]
-    pub learner: LearnerKind,
+    pub learner: Option<LearnerKind>,
     /// The analytic baseline instead of learned maps: the agent uses the
     /// body file's nominal model and learns nothing (experiment `analytic`).
     #[serde(default)]
     pub analytic: bool,
-    /// The agent (its maps' learner is replaced by `learner`).
+    /// The agent.
     #[serde(default)]
     pub agent: AgentConfig,
 }
@@ -83,7 +84,7 @@ impl ReachingSettings {
             closed_loop_stages: vec![25, 100, 500, 1200],
             capture_trials: vec![0, 2, 5, 10, 25, 50, 200, 499],
             max_trial_s: 60.0,
-            learner: LearnerKind::Rfwr,
+            learner: None,
             analytic: false,
             agent: AgentConfig::default(),
         }
@@ -171,20 +172,23 @@ pub fn fresh(seed: u64) -> Result<(SimHumanoid, Agent), RunError> {
 
 /// A fresh default body and an agent with `learner` for all maps.
 pub fn fresh_with(seed: u64, learner: LearnerKind) -> Result<(SimHumanoid, Agent), RunError> {
-    fresh_for(AgentConfig::default(), learner, false, seed)
+    fresh_for(AgentConfig::default(), Some(learner), false, seed)
 }
 
-/// A fresh default body and an agent of `config` with learned maps of
-/// `learner`, or the analytic baseline built from the body's nominal
-/// description when `analytic`.
+/// A fresh default body and an agent of `config` with learned maps (all of
+/// `learner` if given), or the analytic baseline built from the body's
+/// nominal description when `analytic`.
 pub fn fresh_for(
     config: AgentConfig,
-    learner: LearnerKind,
+    learner: Option<LearnerKind>,
     analytic: bool,
     seed: u64,
 ) -> Result<(SimHumanoid, Agent), RunError> {
     let sim = SimHumanoid::james(seed);
-    let config = config.with_learner(learner);
+    let config = match learner {
+        Some(l) => config.with_learner(l),
+        None => config,
+    };
     let agent = if analytic {
         let model = NominalModel::new(sim.nominal().clone());
         Agent::analytic(config, &sim.info(), model, seed)

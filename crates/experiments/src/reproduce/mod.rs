@@ -310,10 +310,9 @@ fn run_job(
     let records = match e {
         ExperimentName::Reaching | ExperimentName::ReachingLwpr | ExperimentName::Analytic => {
             let mut s = reaching_settings(quick);
-            s.learner = match e {
-                ExperimentName::ReachingLwpr => LearnerKind::Lwpr,
-                _ => LearnerKind::Rfwr,
-            };
+            if e == ExperimentName::ReachingLwpr {
+                s.learner = Some(LearnerKind::Lwpr);
+            }
             s.analytic = e == ExperimentName::Analytic;
             let r = drive_job(|| ReachingJob::new(&s, seed), state, &report)?.records();
             match e {
