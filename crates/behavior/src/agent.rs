@@ -13,7 +13,8 @@
 //! maps on every pair of consecutive frames with the hand visible during
 //! the open and closed loops; whenever the hand is fixated the forward map
 //! `fwd(q_arm) -> q_head` and the reachable map `(q_head, 1)`; after a
-//! failed reach also `(target q_head, 0)`.
+//! failed reach also `(target q_head, 0)` (optionally only when the reach
+//! showed the target out of reach: [`crate::reachable::shows_unreachable`]).
 
 use autoreach_learn::{Learner, OnlineRegressor};
 use autoreach_robot::{BodyInfo, Command, Observation, StereoPoint};
@@ -28,7 +29,7 @@ use crate::config::AgentConfig;
 use crate::error::{BehaviorError, Result};
 use crate::gaze::{GazeController, Sight};
 use crate::open_loop::{alpha, ForwardModel, InversionStatus, Inverter, MinJerk, Synergies};
-use crate::reachable::ReachableMap;
+use crate::reachable::{shows_unreachable, ReachableMap};
 
 /// A joint this close to its limit (deg) counts as at the limit.
 const LIMIT_MARGIN_DEG: f64 = 0.5;
@@ -202,6 +203,8 @@ struct Trial {
     inversion: Option<InversionStatus>,
     ending: Option<Ending>,
     closed_loop_ticks: [u64; 3],
+    /// An arm joint was at its range limit when the arm stopped.
+    arm_at_limit: bool,
 }
 
 impl Trial {
@@ -215,6 +218,7 @@ impl Trial {
             inversion: None,
             ending: None,
             closed_loop_ticks: [0; 3],
+            arm_at_limit: false,
         }
     }
 }
@@ -310,7 +314,10 @@ impl Agent {
             }
         })?;
         Ok(Self {
-            gaze: GazeController::new(&config.gaze),
+            gaze: GazeController::with_ranges(
+                &config.gaze,
+                std::array::from_fn(|i| (body.head_ranges[i].min(), body.head_ranges[i].max())),
+            ),
             synergies: Synergies::new(&config.open_loop),
             inverter: Inverter::new(&config.open_loop),
             closed: ClosedLoopController::new(&config.closed_loop),
@@ -662,8 +669,11 @@ impl Agent {
             .is_some_and(|f| inside(&f.hand.left) && inside(&f.hand.right))
     }
 
-    fn gaze_at(&mut self, sight: Sight, q_head: &Vector3<f64>) -> Vector3<f64> {
-        match self.gaze.velocity_for(&sight) {
+    fn gaze_at(&mut self, sight: Sight, q_head: &Vector3<f64>, new_frame: bool) -> Vector3<f64> {
+        if new_frame {
+            self.gaze.observe(&sight, q_head);
+        }
+        match self.gaze.command(&sight, q_head) {
             Some(v) => v,
             None => self.gaze.search_velocity(q_head),
         }
@@ -709,7 +719,7 @@ impl Agent {
             self.finish(Ending::TargetNotFound, t, None);
             return Command::default();
         }
-        let v = self.gaze_at(sight, &obs.q_head);
+        let v = self.gaze_at(sight, &obs.q_head, new_frame);
         self.clamp(Command {
             qdot_arm: Vector4::zeros(),
             qdot_head: v,
@@ -776,6 +786,11 @@ impl Agent {
         new_frame: bool,
     ) -> Command {
         let sight = self.hand;
+        // the arm holds still while the hand is fixated: where it stopped
+        let margin = LIMIT_MARGIN_DEG.to_radians();
+        let (lo, hi) = (self.limits.arm_lo, self.limits.arm_hi);
+        self.trial.arm_at_limit =
+            (0..4).any(|i| obs.q_arm[i] <= lo[i] + margin || obs.q_arm[i] >= hi[i] - margin);
         if new_frame && self.gaze.fixated(&sight) {
             // Hand fixated: the forward map and the reachable map learn (the
             // analytic baseline only measures its model's error).
@@ -808,7 +823,7 @@ impl Agent {
             self.finish(ending, t, None);
             return Command::default();
         }
-        let v = self.gaze_at(sight, &obs.q_head);
+        let v = self.gaze_at(sight, &obs.q_head, new_frame);
         self.clamp(Command {
             qdot_arm: Vector4::zeros(),
             qdot_head: v,
@@ -819,11 +834,13 @@ impl Agent {
     /// forward map's prior error, if it had a prediction).
     fn finish(&mut self, ending: Ending, t: f64, fwd: Option<Option<f64>>) {
         let success = ending == Ending::Reached;
-        if !success
-            && ending != Ending::Skipped
-            && ending != Ending::TargetNotFound
-            && self.nominal.is_none()
-        {
+        let zero_label = shows_unreachable(
+            self.config.reachable.zero_labels,
+            ending,
+            self.trial.inversion,
+            self.trial.arm_at_limit,
+        );
+        if zero_label && self.nominal.is_none() {
             if let Some(q) = self.trial.target_q_head {
                 let _ = self.reachable.train(&q, false);
             }

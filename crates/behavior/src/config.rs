@@ -10,6 +10,27 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{BehaviorError, Result};
 
+/// How the gaze turns the visual state into head velocities.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum GazeLaw {
+    /// Eq. 1 as printed: `qdot_head = -G x` with the constant diagonal G
+    /// (the default).
+    #[default]
+    Diagonal,
+    /// Eq. 1's G as the initial estimate of the image Jacobian, refined
+    /// during each fixation by Broyden updates; damped least squares over
+    /// the head joints not held at a range limit (crate::gaze). A deviation
+    /// from the paper: the diagonal law cannot fixate near yaw 90 deg, where
+    /// the neck pitch rolls the image instead of tilting it. Option, off by
+    /// default: on seeds 1-3 of `reachable-space` it cuts the in-band
+    /// `target_not_found` rate from 0.51 / 0.41 / 0.46 to 0.18 / 0.16 / 0.19,
+    /// but the targets it adds are mostly failed reaches of reachable
+    /// targets (false 0-labels), and accuracy moves by -0.012 / -0.006 /
+    /// -0.002.
+    Broyden,
+}
+
 /// Gaze controller (section 5.1, eq. 1): `qdot_head = -G x`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -40,6 +61,18 @@ pub struct GazeConfig {
     pub search_speed_deg_s: f64,
     /// Vergence the search returns to (encoder deg). Default 0.
     pub search_vergence_deg: f64,
+    /// The law: `diagonal` (default: eq. 1 as printed, the paper's) or
+    /// `broyden` (see [`GazeLaw::Broyden`]).
+    pub law: GazeLaw,
+    /// Broyden law: head motion (deg, norm over the three joints) between
+    /// the two frames of one update. Default 1: about 4.5 px of image
+    /// motion, well above the ~1 px noise of a difference of two frames.
+    pub broyden_min_dq_deg: f64,
+    /// Broyden law: damping of the pseudo-inverse (px/rad). Default 25, a
+    /// tenth of the focal length: the law is eq. 1 where the head is well
+    /// conditioned and slows a joint down where it hardly moves the image
+    /// (near the singular yaw 90 deg), instead of driving it to its limit.
+    pub broyden_damping_px: f64,
 }
 
 impl Default for GazeConfig {
@@ -66,6 +99,9 @@ impl Default for GazeConfig {
             ],
             search_speed_deg_s: 80.0,
             search_vergence_deg: 0.0,
+            law: GazeLaw::Diagonal,
+            broyden_min_dq_deg: 1.0,
+            broyden_damping_px: 25.0,
         }
     }
 }
@@ -200,6 +236,30 @@ impl Default for ClosedLoopConfig {
     }
 }
 
+/// Which failed reaches teach the reachable-space map `(target, S = 0)`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum ZeroLabels {
+    /// Every failed reach of a fixated target (section 5.5 as printed; the
+    /// default).
+    #[default]
+    EveryFailure,
+    /// Only a failed reach that shows the target is out of the arm's reach
+    /// (crate::reachable::shows_unreachable): the open loop's inversion
+    /// had to fall back to the closest point of the forward map, and the
+    /// closed loop ran out of time with an arm joint held at its range
+    /// limit. Reaches that fail for control reasons (the hand left the
+    /// images, the error grew, the loop timed out with the arm free) teach
+    /// nothing. A deviation from the paper: about a fifth of its 0-labels
+    /// fall on reachable targets, throughout learning rather than only at
+    /// its start, so forgetting does not wash them out (section 5.5).
+    /// Option, off by default: on seeds 1-3 of `reachable-space` the false
+    /// 0-label rate falls from 0.214 / 0.190 / 0.199 to 0.166 / 0.150 /
+    /// 0.138, but dropping a quarter of the true 0-labels with them leaves
+    /// accuracy where it was (+0.014 / -0.010 / +0.002).
+    Evidence,
+}
+
 /// Reachable-space map use (section 5.5).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -211,6 +271,9 @@ pub struct ReachableConfig {
     pub threshold: f64,
     /// Samples before the map is trusted. Default 200.
     pub min_samples: u64,
+    /// Which failed reaches give `(target, 0)`: `every_failure` (default,
+    /// the paper's rule) or `evidence` (see [`ZeroLabels::Evidence`]).
+    pub zero_labels: ZeroLabels,
 }
 
 impl Default for ReachableConfig {
@@ -219,6 +282,7 @@ impl Default for ReachableConfig {
             skip_unreachable: false,
             threshold: 0.5,
             min_samples: 200,
+            zero_labels: ZeroLabels::EveryFailure,
         }
     }
 }
@@ -429,6 +493,20 @@ impl AgentConfig {
             -90.0,
             90.0,
             "in [-90, 90] deg",
+        )?;
+        within(
+            "gaze.broyden_min_dq_deg",
+            g.broyden_min_dq_deg,
+            0.01,
+            30.0,
+            "in [0.01, 30] deg",
+        )?;
+        within(
+            "gaze.broyden_damping_px",
+            g.broyden_damping_px,
+            0.0,
+            1e4,
+            "in [0, 10000] px/rad",
         )?;
 
         let o = &self.open_loop;

@@ -1,12 +1,34 @@
 //! Gaze controller (paper section 5.1): the proportional law of eq. 1 on the
 //! stereo visual state x of eq. 2, the fixation test, and the search pattern
 //! of neck movements used while the object is not seen.
+//!
+//! Eq. 1's constant diagonal G assumes that each head joint moves one
+//! component of x. That holds with the head facing forward but not at the
+//! edge of the neck's range: the neck pitches about the root's lateral axis
+//! and yaws inside it, so at yaw 90 deg (encoder; the end of the yaw range)
+//! the pitch axis is parallel to the optical axis. There pitch rolls the
+//! image about its centre and, through the eyes' offset from the pitch axis,
+//! shifts a near object sideways, instead of moving it vertically. With the
+//! diagonal law the pitch then chases the vertical error in whichever
+//! direction the roll makes it grow, into its range limit, while the yaw
+//! sits saturated at its own: half the targets at yaw >= 80 deg were never
+//! fixated. [`GazeLaw::Broyden`] (an option; eq. 1 stays the default) keeps eq. 1's gain as the
+//! initial estimate of the image Jacobian `J = dx/dq_head`, updates it from
+//! the motion the object makes in the image as the head moves (Broyden's
+//! rank-one update, the uncalibrated visual servoing of Hosoda & Asada 1994
+//! and Jagersand 1997; the scheme the paper's initialization map uses for the
+//! arm), and commands `qdot_head = J^+ (-B x)` (damped least squares, B the
+//! per-axis bandwidths), leaving out a joint held at its range limit so that
+//! the others finish the fixation. With `J = J0` this is eq. 1 exactly.
 
 use autoreach_robot::StereoPoint;
-use nalgebra::{Vector2, Vector3};
+use nalgebra::{Matrix3, Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 
-use crate::config::GazeConfig;
+use crate::config::{GazeConfig, GazeLaw};
+
+/// A head joint this close to its range limit (rad, 0.5 deg) counts as at it.
+const LIMIT_MARGIN: f64 = 0.5 * std::f64::consts::PI / 180.0;
 
 /// What the eyes report about the object being gazed at.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -48,12 +70,42 @@ pub struct GazeController {
     next_point: usize,
     /// Consecutive frames under the tolerance.
     under_tol: u32,
+    /// The law.
+    law: GazeLaw,
+    /// `J0 = dx/dq_head` implied by eq. 1's gain (px/rad, diagonal).
+    j0: Matrix3<f64>,
+    /// The current estimate of `dx/dq_head` (Broyden law), reset to `J0`
+    /// for every new object.
+    jacobian: Matrix3<f64>,
+    /// Head motion (rad) a Broyden step needs (well above the pixel noise).
+    min_dq: f64,
+    /// Damping of the pseudo-inverse (px).
+    damping_px: f64,
+    /// Head joint ranges [vergence, yaw, pitch] (encoder rad, lo, hi).
+    ranges: [(f64, f64); 3],
+    /// The frame the next Broyden step starts from: head encoders and x.
+    anchor: Option<(Vector3<f64>, Vector3<f64>)>,
 }
 
 impl GazeController {
-    /// From the configuration (degrees converted to radians).
+    /// From the configuration (degrees converted to radians), for a head
+    /// with unbounded joints.
     pub fn new(c: &GazeConfig) -> Self {
+        Self::with_ranges(c, [(f64::NEG_INFINITY, f64::INFINITY); 3])
+    }
+
+    /// From the configuration, for a head with joint `ranges` [vergence, yaw,
+    /// pitch] (encoder rad, (min, max)).
+    pub fn with_ranges(c: &GazeConfig, ranges: [(f64, f64); 3]) -> Self {
+        let j0 = Matrix3::from_diagonal(&Vector3::from_fn(|i, _| -c.sign[i] * c.focal_px));
         Self {
+            law: c.law,
+            j0,
+            jacobian: j0,
+            min_dq: c.broyden_min_dq_deg.to_radians(),
+            damping_px: c.broyden_damping_px,
+            ranges,
+            anchor: None,
             gain: Vector3::from_fn(|i, _| c.sign[i] * c.bandwidth[i] / c.focal_px),
             tol: c.fixation_tol_px,
             frames: c.fixation_frames,
@@ -84,6 +136,98 @@ impl GazeController {
         }
     }
 
+    /// The current estimate of the image Jacobian `dx/dq_head` (px/rad).
+    pub fn jacobian(&self) -> &Matrix3<f64> {
+        &self.jacobian
+    }
+
+    /// Feeds the Broyden estimate one new frame of the (still) object seen
+    /// with the head at `q_head`: `J <- J + (dx - J dq) dq^T / |dq|^2` over
+    /// the head motion since the anchor frame, once it exceeds
+    /// `broyden_min_dq_deg`. No-op under the diagonal law.
+    pub fn observe(&mut self, sight: &Sight, q_head: &Vector3<f64>) {
+        if self.law != GazeLaw::Broyden {
+            return;
+        }
+        let Sight::Stereo(x) = sight else {
+            self.anchor = None;
+            return;
+        };
+        let Some((qa, xa)) = self.anchor else {
+            self.anchor = Some((*q_head, *x));
+            return;
+        };
+        let dq = q_head - qa;
+        let n2 = dq.norm_squared();
+        if n2.sqrt() < self.min_dq {
+            return;
+        }
+        let dx = x - xa;
+        let step = (dx - self.jacobian * dq) * dq.transpose() / n2;
+        if step.iter().all(|v| v.is_finite()) {
+            self.jacobian += step;
+        }
+        self.anchor = Some((*q_head, *x));
+    }
+
+    /// Head velocity for a sight at head encoders `q_head` under the
+    /// configured law; `None` when lost. Diagonal: [`Self::velocity_for`].
+    /// Broyden: `J^+ (-B x)` by damped least squares over the joints not
+    /// held at a range limit (with one image: yaw and pitch on (u, v)).
+    pub fn command(&self, sight: &Sight, q_head: &Vector3<f64>) -> Option<Vector3<f64>> {
+        if self.law == GazeLaw::Diagonal {
+            return self.velocity_for(sight);
+        }
+        let (x, rows, mut free) = match sight {
+            Sight::Stereo(x) => (*x, [true; 3], [true; 3]),
+            Sight::Mono(uv) => (
+                Vector3::new(0.0, uv.x, uv.y),
+                [false, true, true],
+                [false, true, true],
+            ),
+            Sight::Lost => return None,
+        };
+        // desired image velocity: eq. 1's per-axis bandwidth, -B x
+        let b = Vector3::from_fn(|i, _| (self.gain[i] * self.j0[(i, i)]).abs());
+        let xdot = -b.component_mul(&x);
+        let mut v = Vector3::zeros();
+        for _ in 0..3 {
+            v = self.dls(&xdot, rows, free);
+            let blocked: Vec<usize> = (0..3)
+                .filter(|&k| {
+                    free[k]
+                        && ((q_head[k] <= self.ranges[k].0 + LIMIT_MARGIN && v[k] < 0.0)
+                            || (q_head[k] >= self.ranges[k].1 - LIMIT_MARGIN && v[k] > 0.0))
+                })
+                .collect();
+            if blocked.is_empty() {
+                break;
+            }
+            for k in blocked {
+                free[k] = false;
+            }
+        }
+        Some(v)
+    }
+
+    /// `J^T (J J^T + lambda^2 I)^-1 xdot` on the selected rows (image
+    /// components) and free columns (joints); zero for the others.
+    fn dls(&self, xdot: &Vector3<f64>, rows: [bool; 3], free: [bool; 3]) -> Vector3<f64> {
+        let j = Matrix3::from_fn(|r, c| {
+            if rows[r] && free[c] {
+                self.jacobian[(r, c)]
+            } else {
+                0.0
+            }
+        });
+        let e = Vector3::from_fn(|r, _| if rows[r] { xdot[r] } else { 0.0 });
+        let a = j * j.transpose() + Matrix3::identity() * self.damping_px.powi(2);
+        match a.try_inverse() {
+            Some(inv) => j.transpose() * (inv * e),
+            None => Vector3::zeros(),
+        }
+    }
+
     /// Feeds the fixation test one new frame; true once |x| has been under
     /// the tolerance on the configured number of consecutive frames.
     pub fn fixated(&mut self, sight: &Sight) -> bool {
@@ -98,6 +242,8 @@ impl GazeController {
     /// left off (a new object to look for).
     pub fn reset(&mut self) {
         self.under_tol = 0;
+        self.jacobian = self.j0;
+        self.anchor = None;
     }
 
     /// Search pattern (section 5.1): head velocity that moves the neck
@@ -128,6 +274,7 @@ impl GazeController {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use nalgebra::Matrix3;
 
     #[test]
     fn gain_signs_follow_the_james_encoding() {
@@ -138,6 +285,77 @@ mod tests {
         assert!(g.velocity(&Vector3::new(0.0, 10.0, 0.0))[1] > 0.0);
         // target below (v > 0) -> pitch down
         assert!(g.velocity(&Vector3::new(0.0, 0.0, 10.0))[2] < 0.0);
+    }
+
+    fn broyden() -> GazeController {
+        let c = GazeConfig {
+            law: GazeLaw::Broyden,
+            ..GazeConfig::default()
+        };
+        let r = 90f64.to_radians();
+        GazeController::with_ranges(&c, [(-r, r), (-r, r), (-r, r)])
+    }
+
+    #[test]
+    fn broyden_law_is_eq1_until_it_sees_otherwise() {
+        let g = broyden();
+        let x = Vector3::new(6.0, -20.0, 12.0);
+        let d = GazeController::new(&GazeConfig::default()).velocity(&x);
+        let b = g
+            .command(&Sight::Stereo(x), &Vector3::zeros())
+            .expect("seen");
+        // with J = J0 only the damping separates the two laws (<1%)
+        assert!((b - d).norm() < 0.01 * d.norm(), "{b} vs {d}");
+    }
+
+    #[test]
+    fn broyden_law_learns_a_rolled_pitch_and_drives_it_the_right_way() {
+        // Near yaw 90 deg the pitch rolls the image: it moves an object
+        // sideways (x1) more than vertically (x2), and vertically the wrong
+        // way for eq. 1 when the roll dominates. The true Jacobian:
+        let f = 257.34;
+        let truth = Matrix3::new(f, 0.0, 0.0, 0.0, -f, -0.9 * f, 0.0, 0.0, -0.1 * f);
+        let mut g = broyden();
+        let q_star = Vector3::new(0.0, 0.3, 0.2);
+        let mut q = Vector3::zeros();
+        let x_of = |q: &Vector3<f64>| truth * (q - q_star);
+        let diagonal = GazeController::new(&GazeConfig::default());
+        // eq. 1's diagonal law drives the pitch away from the target here
+        let mut qd = q;
+        for _ in 0..150 {
+            qd += diagonal.velocity(&x_of(&qd)) / 15.0;
+        }
+        assert!((qd - q_star).norm() > 1.0, "diagonal: q = {qd}");
+        // the Broyden law, fed frames at 15 Hz, fixates
+        for _ in 0..150 {
+            let s = Sight::Stereo(x_of(&q));
+            g.observe(&s, &q);
+            q += g.command(&s, &q).expect("seen") / 15.0;
+        }
+        assert!(x_of(&q).norm() < 1.0, "x = {}", x_of(&q));
+        assert!((q - q_star).norm() < 0.01, "q = {q}");
+        // a new object: back to eq. 1's estimate
+        g.reset();
+        assert_eq!(*g.jacobian(), g.j0);
+    }
+
+    #[test]
+    fn a_joint_at_its_limit_leaves_the_fixation_to_the_others() {
+        // yaw at its upper limit and x1 asking for more yaw: the yaw stays,
+        // the pitch (which the estimate says also moves x1) takes over
+        let mut g = broyden();
+        let f = 257.34;
+        g.jacobian = Matrix3::new(f, 0.0, 0.0, 0.0, -f, -0.5 * f, 0.0, 0.0, 0.1 * f);
+        let at_limit = Vector3::new(0.0, 90f64.to_radians(), 0.0);
+        let x = Vector3::new(0.0, 30.0, 0.0);
+        let free = g
+            .command(&Sight::Stereo(x), &Vector3::zeros())
+            .expect("seen");
+        assert!(free[1] > 0.0);
+        let v = g.command(&Sight::Stereo(x), &at_limit).expect("seen");
+        assert_eq!(v[1], 0.0);
+        // pitch up reduces x1 (J[1][2] < 0)
+        assert!(v[2] > 0.0 && (g.jacobian * v)[1] < 0.0, "{v}");
     }
 
     #[test]

@@ -8,8 +8,42 @@ use autoreach_learn::{Learner, OnlineRegressor};
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
-use crate::config::MapConfig;
+use crate::agent::Ending;
+use crate::config::{MapConfig, ZeroLabels};
 use crate::error::{BehaviorError, Result};
+use crate::open_loop::InversionStatus;
+
+/// Whether a failed reach of a fixated target teaches `(target, S = 0)`
+/// under `rule`: the trial's `ending`, how the open loop's inversion ended
+/// (`None`: no forward map yet or a null answer) and whether an arm joint
+/// was held at its range limit when the arm stopped.
+///
+/// [`ZeroLabels::Evidence`] asks for two signs of the arm's own limits: the
+/// forward map put the target beyond every posture it knows (the inversion
+/// fell back to the closest point, eqs. 4-5 relaxed), and the closed loop
+/// pushed a joint into its limit without zeroing the error. Without the
+/// first the robot's model thinks the target reachable, so the failure is
+/// one of control (or of the model); without the second the arm stopped
+/// while free to move on, which says nothing about the workspace.
+pub fn shows_unreachable(
+    rule: ZeroLabels,
+    ending: Ending,
+    inversion: Option<InversionStatus>,
+    arm_at_limit: bool,
+) -> bool {
+    let failed = !matches!(
+        ending,
+        Ending::Reached | Ending::Skipped | Ending::TargetNotFound
+    );
+    match rule {
+        ZeroLabels::EveryFailure => failed,
+        ZeroLabels::Evidence => {
+            ending == Ending::Timeout
+                && matches!(inversion, Some(InversionStatus::Relaxed(_)))
+                && arm_at_limit
+        }
+    }
+}
 
 /// The reachable-space map.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -56,6 +90,35 @@ impl ReachableMap {
 mod tests {
     use super::*;
     use crate::config::MapsConfig;
+
+    #[test]
+    fn zero_labels_need_evidence_of_unreachability() {
+        let relaxed = Some(InversionStatus::Relaxed(0.05));
+        let exact = Some(InversionStatus::Exact);
+        let ev = |e, inv, lim| shows_unreachable(ZeroLabels::Evidence, e, inv, lim);
+        let paper = |e, inv, lim| shows_unreachable(ZeroLabels::EveryFailure, e, inv, lim);
+        // the closed loop stalled at a joint limit, the model put the target
+        // out of reach: a 0-label under both rules
+        assert!(ev(Ending::Timeout, relaxed, true));
+        assert!(paper(Ending::Timeout, relaxed, true));
+        // a timeout with the arm free, the model thinking it reachable, or
+        // no model at all: the paper's rule labels 0, the evidence rule not
+        assert!(!ev(Ending::Timeout, relaxed, false));
+        assert!(!ev(Ending::Timeout, exact, true));
+        assert!(!ev(Ending::Timeout, None, true));
+        assert!(paper(Ending::Timeout, exact, false));
+        // the hand lost or the error growing: control failures
+        for e in [Ending::ErrorGrew, Ending::HandNotVisible] {
+            assert!(!ev(e, relaxed, true));
+            assert!(paper(e, relaxed, true));
+        }
+        // never a 0-label without a reach
+        for e in [Ending::Reached, Ending::Skipped, Ending::TargetNotFound] {
+            for rule in [ZeroLabels::Evidence, ZeroLabels::EveryFailure] {
+                assert!(!shows_unreachable(rule, e, relaxed, true));
+            }
+        }
+    }
 
     #[test]
     fn learns_a_half_space_and_clips() {

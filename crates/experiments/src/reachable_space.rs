@@ -217,8 +217,9 @@ pub struct ReachableMetrics {
     /// Success rate among ground-truth reachable targets.
     pub success_rate_reachable: f64,
     /// Label noise: fraction of the map's S = 0 samples (failed reaches,
-    /// target fixated) whose target was reachable (ground truth). The
-    /// S = 1 samples are hand fixations, reachable by construction.
+    /// target fixated, labelled by the agent's `reachable.zero_labels`
+    /// rule) whose target was reachable (ground truth). The S = 1 samples
+    /// are hand fixations, reachable by construction.
     pub false_unreachable_label_rate: f64,
     /// Diagnostic: the same learner trained on the same fixated targets in
     /// the same order but with ground-truth labels (one sample per target),
@@ -524,10 +525,7 @@ pub fn evaluate(
     let rows_below: Vec<&TrialRow> = trials.iter().filter(|r| r.target_yaw_deg < band).collect();
     let rows_in: Vec<&TrialRow> = trials.iter().filter(|r| r.target_yaw_deg >= band).collect();
     let reachable_rows: Vec<&TrialRow> = trials.iter().filter(|r| r.target_reachable).collect();
-    let zero_labels: Vec<&TrialRow> = trials
-        .iter()
-        .filter(|r| !r.success && r.outcome != "target_not_found" && r.outcome != "skipped")
-        .collect();
+    let zero_labels: Vec<&TrialRow> = zero_labelled(&trials);
     let stats = agent.map_stats().reachable;
     let clean_labels = clean_label_scores(settings, &trials, &holdout);
     let total: usize = calibration.iter().map(|b| b.count).sum();
@@ -562,6 +560,22 @@ pub fn evaluate(
         calibration,
         metrics,
     }
+}
+
+/// The trials that taught the map `(target, S = 0)`: the reachable map
+/// learned one sample more than the forward map in them (every hand
+/// fixation trains both once; the agent's labelling rule,
+/// `reachable.zero_labels`, decides the rest).
+fn zero_labelled(trials: &[TrialRow]) -> Vec<&TrialRow> {
+    let mut prev = (0u64, 0u64);
+    trials
+        .iter()
+        .filter(|r| {
+            let d = (r.reach_samples - prev.0).saturating_sub(r.fwd_samples - prev.1);
+            prev = (r.reach_samples, r.fwd_samples);
+            d == 1
+        })
+        .collect()
 }
 
 /// The clean-label diagnostic of [`ReachableMetrics::clean_labels`].
