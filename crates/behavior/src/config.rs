@@ -367,8 +367,14 @@ pub struct MapsConfig {
     /// rad/px), outputs scaled by the fallback's 1/257; wide fields (init_d
     /// 4): fast and coarse by design (section 5.3).
     pub init: MapConfig,
-    /// Reachable-space map q_head (3, rad) -> S (1), fields about 0.3 rad
-    /// wide (init_d 25 in 1-rad units).
+    /// Reachable-space map q_head (3, rad) -> S (1), init_d 25 in
+    /// normalised units: fields about 0.3 units wide. Vergence is
+    /// normalised by 0.2 rad, yaw and pitch by 1 rad, in proportion to the
+    /// head's ranges (the reachable-space box spans 10 deg of vergence but
+    /// 80 and 60 deg of yaw and pitch): with 1 rad for all three a field
+    /// was wider than the whole vergence range and the map could not
+    /// resolve the reach boundary in depth (seeds 1-3: accuracy 0.87-0.89
+    /// -> 0.90-0.91, ROC AUC 0.94-0.95 -> 0.967).
     pub reachable: MapConfig,
 }
 
@@ -392,7 +398,7 @@ impl Default for MapsConfig {
             forward: m(vec![1.0; 4], vec![0.1; 3], vec![10.0; 4], 0.1),
             inverse: m(inv_norm, vec![0.05; 4], inv_d, 0.1),
             init: m(vec![1.0; 4], vec![1.0 / 257.34; 12], vec![4.0; 4], 0.1),
-            reachable: m(vec![1.0; 3], vec![1.0], vec![25.0; 3], 0.1),
+            reachable: m(vec![0.2, 1.0, 1.0], vec![1.0], vec![25.0; 3], 0.1),
         }
     }
 }
