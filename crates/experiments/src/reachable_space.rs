@@ -17,9 +17,15 @@
 //! reachability"); the null fraction is reported.
 //!
 //! Known weakness, measured rather than tuned away: near neck yaw 90 deg the
-//! gaze fails to fixate some targets; such trials end `target_not_found`
-//! and teach the map nothing. [`ReachableMetrics`] splits the failure rate,
-//! the null fraction, accuracy and AUC at `fixation_band_yaw_deg`.
+//! paper's diagonal gaze law (eq. 1) fails to fixate about half the
+//! targets; such trials end `target_not_found` and teach the map nothing.
+//! There the pitch axis is nearly parallel to the line of sight, so pitch
+//! rotates the image instead of tilting it, and eq. 1 drives pitch into its
+//! limit while yaw sits at its own. The opt-in `gaze.law = "broyden"`
+//! fixates most of them (in-band failures 0.51 -> 0.18 on seed 1), but the
+//! newly fixated targets mostly become failed reaches, so the map's scores
+//! do not improve. [`ReachableMetrics`] splits the failure rate, the null
+//! fraction, accuracy and AUC at `fixation_band_yaw_deg`.
 
 use std::path::{Path, PathBuf};
 
