@@ -416,18 +416,37 @@ struct Scratch {
     /// q of each field of the current output, and the fields that can be active.
     q: Vec<f64>,
     active: Vec<usize>,
-    dx: Vec<f64>,
+    /// Residual input for `Field::predict`.
     z: Vec<f64>,
-    /// Residual inputs z_r before each projection, n_in x n_in.
-    xres: Vec<f64>,
-    /// Projections with the old U, P and old mean, and re-computed with the
-    /// new U, P.
-    s: Vec<f64>,
-    s_new: Vec<f64>,
-    /// Leave-one-out errors e_cv,r.
-    e_cv: Vec<f64>,
-    /// 1 / SSs2_r after the update.
-    inv_s2: Vec<f64>,
+    /// The temporaries of one field update (see `split_temps`) for n_in > 4;
+    /// smaller inputs keep them on the stack.
+    temps: Vec<f64>,
+}
+
+/// Number of n_in-long temporaries of one field update.
+const TEMPS: usize = 5;
+
+/// The temporaries of one field update in `buf` (TEMPS n_in values):
+/// - z: the residual input z_r of the projection at hand (old U, P, mean),
+///   then the re-projection's residual;
+/// - z1: z_1 with the updated mean, kappa (x - x_0);
+/// - dx: x - c for the metric gradient;
+/// - s_new: s_r re-computed with the new U, P (0 for projections not used);
+/// - inv_s2: 1 / SSs2_r after the update.
+///
+/// With n a constant, the pieces have constant offsets and lengths, so the
+/// loops over them need no bounds checks.
+#[inline(always)]
+#[allow(clippy::type_complexity)]
+fn split_temps(
+    buf: &mut [f64],
+    n: usize,
+) -> (&mut [f64], &mut [f64], &mut [f64], &mut [f64], &mut [f64]) {
+    let (z, rest) = buf[..TEMPS * n].split_at_mut(n);
+    let (z1, rest) = rest.split_at_mut(n);
+    let (dx, rest) = rest.split_at_mut(n);
+    let (s_new, inv_s2) = rest.split_at_mut(n);
+    (z, z1, dx, s_new, inv_s2)
 }
 
 /// Buffers of the `&self` queries.
@@ -648,86 +667,86 @@ impl Lwpr {
     /// The PLS update of one field (Vijayakumar et al. 2005, Table 3, in the
     /// library's order), then its metric, the add-projection check, and the
     /// data counts and forgetting factors. Returns the field's prediction
-    /// before the update (normalised units).
+    /// before the update (normalised units). `temps` holds the update's
+    /// temporaries (`split_temps`).
+    ///
+    /// Speed: one pass over the projections does the prediction before the
+    /// update and the PLS update, as projection r needs only the residual
+    /// z_r of the old U, P, which the pass carries along. The loops run over
+    /// slices of length n and over r < n_reg <= n, so with n a constant
+    /// (N > 0) they unroll and need (almost) no bounds checks.
+    #[inline(always)]
     fn update_field<const N: usize>(
         params: &Params,
         f: &mut Field,
-        s: &mut Scratch,
+        xn: &[f64],
+        temps: &mut [f64],
         y: f64,
         w: f64,
         q: f64,
     ) -> f64 {
         let n = dim::<N>(params.n_in);
         let st = stride(n);
-        let r_n = f.n_reg;
-        // 0. The field's prediction before the update, as Field::predict:
-        // z_1 = x - x_0, s_r = u_r . z_r, z_{r+1} = z_r - s_r p_r. With the
-        // updated mean the residuals are these times kappa = lw / (lw + w),
-        // as x - x_0' = kappa (x - x_0), so the PLS update reuses them.
-        for i in 0..n {
-            s.xres[i] = s.xn[i] - f.x[n + i];
-        }
-        let used_before = f.n_used(n);
-        let mut y_before = f.beta0;
-        for r in 0..r_n {
-            let (head, tail) = s.xres.split_at_mut((r + 1) * n);
-            let xr = &head[r * n..];
-            let rec = &f.proj[r * st..(r + 1) * st];
-            let (u, p) = (
-                &rec[SCALARS..SCALARS + n],
-                &rec[SCALARS + n..SCALARS + 2 * n],
-            );
-            let sr: f64 = u.iter().zip(xr).map(|(a, b)| a * b).sum();
-            s.s[r] = sr;
-            if r < used_before {
-                y_before += rec[BETA] * sr;
-            }
-            if r + 1 < r_n {
-                for ((o, x), p) in tail[..n].iter_mut().zip(xr).zip(p) {
-                    *o = x - sr * p;
-                }
-            }
-        }
-        // 1. Weighted means with lambda_0 and sum_w_0.
-        let lw = f.proj[LAMBDA] * f.proj[SUM_W];
+        // n_reg <= n always; the min tells the compiler so.
+        let r_n = f.n_reg.min(n);
+        let xn = &xn[..n];
+        let (z, z1, _, s_new, inv_s2) = split_temps(temps, n);
+        let proj = &mut f.proj[..r_n * st];
+        // Projections used for prediction (as Field::n_used); n_data changes
+        // only at the end, so the re-projection uses as many.
+        let used = r_n - usize::from(proj[(r_n - 1) * st + N_DATA] <= 2.0 * n as f64);
+        // 1. Weighted means with lambda_0 and sum_w_0. With the updated mean
+        // the residuals are the old ones times kappa = lw / (lw + w), as
+        // x - x_0' = kappa (x - x_0), so the PLS update reuses them.
+        let lw = proj[LAMBDA] * proj[SUM_W];
         let inv = 1.0 / (lw + w);
         let kappa = lw * inv;
-        for v in &mut s.xres[..r_n * n] {
-            *v *= kappa;
-        }
         {
-            let (mean, var) = f.x[n..].split_at_mut(n);
+            let (mean, var) = f.x[n..3 * n].split_at_mut(n);
             for i in 0..n {
-                let xi = s.xn[i];
+                let xi = xn[i];
+                z[i] = xi - mean[i];
+                z1[i] = kappa * z[i];
                 mean[i] = (lw * mean[i] + w * xi) * inv;
                 let d = xi - mean[i];
                 var[i] = (lw * var[i] + w * d * d) * inv;
             }
         }
+        // The field's prediction before the update, as Field::predict, from
+        // the old beta_0 and beta_r.
+        let mut y_before = f.beta0;
         f.beta0 = (lw * f.beta0 + w * y) * inv;
         let y0 = y - f.beta0;
-        // 2. Per projection, s_r and the residual input from the old u_r, p_r
-        // (above); the target res_{r-1} and e_cv,r with the old beta_r; then
-        // the PLS statistics, and u_r, beta_r, p_r from them.
+        // The sums of w e_cv,r^2 and of w e^2 are updated once the field has
+        // enough data (the LWPR library's test on projection 1).
+        let ready = proj[N_DATA] * (1.0 - proj[LAMBDA]) > 0.1;
+        // 2. Per projection: s_r = u_r . z_r and z_{r+1} = z_r - s_r p_r
+        // with the old u_r, p_r (before the update: z_1 = x - x_0); the
+        // target res_{r-1} and e_cv,r with the old beta_r; then the PLS
+        // statistics, and u_r, beta_r, p_r from them.
         let mut res = y0;
         let mut lev = 0.0;
+        let mut e_cv = 0.0;
         for r in 0..r_n {
-            let xr = &s.xres[r * n..(r + 1) * n];
-            let rec = &mut f.proj[r * st..(r + 1) * st];
+            let rec = &mut proj[r * st..(r + 1) * st];
             let (sc, mats) = rec.split_at_mut(SCALARS);
             let (u, mats) = mats.split_at_mut(n);
             let (p, mats) = mats.split_at_mut(n);
             let (sxy, ssx) = mats.split_at_mut(n);
-            let sr = kappa * s.s[r];
+            let s_old: f64 = u.iter().zip(z.iter()).map(|(a, b)| a * b).sum();
+            if r < used {
+                y_before += sc[BETA] * s_old;
+            }
+            let sr = kappa * s_old;
             let yt = res;
             res -= sc[BETA] * sr;
-            s.e_cv[r] = res;
+            e_cv = res;
             let lam = sc[LAMBDA];
             let slow = 0.9 + 0.1 * lam;
             sc[SUM_W] = lam * sc[SUM_W] + w;
             let mut norm2 = 0.0;
-            for (a, x) in sxy.iter_mut().zip(xr) {
-                *a = slow * *a + w * yt * x;
+            for (a, z) in sxy.iter_mut().zip(z.iter()) {
+                *a = slow * *a + w * yt * (kappa * z);
                 norm2 += *a * *a;
             }
             if norm2 > MIN_U_NORM2 {
@@ -739,55 +758,54 @@ impl Lwpr {
             sc[SS_S2] = lam * sc[SS_S2] + w * sr * sr;
             sc[SS_YRES] = lam * sc[SS_YRES] + w * yt * sr;
             let k = 1.0 / sc[SS_S2];
-            s.inv_s2[r] = k;
+            inv_s2[r] = k;
             sc[BETA] = sc[SS_YRES] * k;
-            for ((a, p), x) in ssx.iter_mut().zip(p.iter_mut()).zip(xr) {
-                *a = lam * *a + w * sr * x;
+            let next = r + 1 < r_n;
+            for ((a, p), z) in ssx.iter_mut().zip(p.iter_mut()).zip(z.iter_mut()) {
+                *a = lam * *a + w * sr * (kappa * *z);
+                if next {
+                    // z_{r+1} from the old p_r, before it is replaced.
+                    *z -= s_old * *p;
+                }
                 *p = *a * k;
             }
             lev += sr * sr * k;
+            if ready {
+                sc[SUM_E_CV2] = lam * sc[SUM_E_CV2] + w * e_cv * e_cv;
+            }
         }
-        let lam_last = f.get(r_n - 1, n, LAMBDA);
+        let lam_last = proj[(r_n - 1) * st + LAMBDA];
         f.ssp = lam_last * f.ssp + w * w * lev;
-        // Re-projection with the new U, P: the fitted error e.
-        let used = f.n_used(n);
-        for (z, x) in s.z[..n].iter_mut().zip(&s.xres[..n]) {
-            *z = *x;
-        }
+        // Re-projection with the new U, P: the fitted error e. Projections
+        // left out have s_new = 0.
+        z.copy_from_slice(z1);
+        s_new.fill(0.0);
         let mut yp = 0.0;
         for r in 0..used {
-            let rec = &f.proj[r * st..(r + 1) * st];
+            let rec = &proj[r * st..(r + 1) * st];
             let (u, p) = (
                 &rec[SCALARS..SCALARS + n],
                 &rec[SCALARS + n..SCALARS + 2 * n],
             );
-            let sr: f64 = u.iter().zip(&s.z[..n]).map(|(a, b)| a * b).sum();
+            let sr: f64 = u.iter().zip(z.iter()).map(|(a, b)| a * b).sum();
             if r + 1 < used {
-                for (z, p) in s.z[..n].iter_mut().zip(p) {
+                for (z, p) in z.iter_mut().zip(p) {
                     *z -= sr * p;
                 }
             }
-            s.s_new[r] = sr;
+            s_new[r] = sr;
             yp += rec[BETA] * sr;
         }
-        for v in &mut s.s_new[used..r_n] {
-            *v = 0.0;
-        }
         let e = y0 - yp;
-        let ready = f.proj[N_DATA] * (1.0 - f.proj[LAMBDA]) > 0.1;
         if ready {
-            for r in 0..r_n {
-                let sc = &mut f.proj[r * st..r * st + SCALARS];
-                sc[SUM_E_CV2] = sc[LAMBDA] * sc[SUM_E_CV2] + w * s.e_cv[r] * s.e_cv[r];
-            }
             f.sum_e2 = lam_last * f.sum_e2 + w * e * e;
         }
-        if f.proj[N_DATA] > 2.0 * n as f64 {
+        if proj[N_DATA] > 2.0 * n as f64 {
             f.trustworthy = true;
         }
         // 4. Distance metric, once the field has enough data for a gradient.
         if params.update_d && ready {
-            Self::update_metric::<N>(params, f, s, w, q, e);
+            Self::update_metric::<N>(params, f, xn, temps, w, q, (e, e_cv));
         }
         // 5. Add a projection?
         if r_n < n && r_n >= 2 {
@@ -805,7 +823,8 @@ impl Lwpr {
         // 6. Data counts and annealed forgetting factors.
         let tau = params.tau_lambda;
         let lf = params.final_lambda * (1.0 - tau);
-        for sc in f.proj.chunks_exact_mut(st) {
+        for r in 0..f.n_reg.min(n) {
+            let sc = &mut f.proj[r * st..r * st + SCALARS];
             sc[N_DATA] = sc[LAMBDA] * sc[N_DATA] + 1.0;
             sc[LAMBDA] = tau * sc[LAMBDA] + lf;
         }
@@ -817,30 +836,34 @@ impl Lwpr {
     /// library): dJ1/dw = (-E/W + e_cv^2 - sum_r (2 Pse_r H_r + 2 Ps_r^2 r_r))
     /// / W with Ps_r = s_r / SSs2_r, Pse_r = Ps_r e, and the transient
     /// multiplier (sum_e2 / E)^4 clipped to 1. Projections with too little
-    /// data (n_data_r (1 - lambda_r) <= 0.1) are left out.
+    /// data (n_data_r (1 - lambda_r) <= 0.1) are left out. `(e, e_cv)` are
+    /// the fitted and the leave-one-out error of the last projection.
+    #[inline(always)]
     fn update_metric<const N: usize>(
         params: &Params,
         f: &mut Field,
-        s: &mut Scratch,
+        xn: &[f64],
+        temps: &mut [f64],
         w: f64,
         q: f64,
-        e: f64,
+        (e, e_cv): (f64, f64),
     ) {
         let n = dim::<N>(params.n_in);
         let st = stride(n);
-        let r_n = f.n_reg;
-        let e_cv = s.e_cv[r_n - 1];
+        let r_n = f.n_reg.min(n);
+        let (_, _, dx, s_new, inv_s2) = split_temps(temps, n);
+        let proj = &mut f.proj[..r_n * st];
         let e_cv2 = e_cv * e_cv;
-        let sum_w = f.proj[SUM_W];
-        let big_e = f.get(r_n - 1, n, SUM_E_CV2);
+        let sum_w = proj[SUM_W];
+        let big_e = proj[(r_n - 1) * st + SUM_E_CV2];
         let transient = ((f.sum_e2 / (big_e + 1e-10)).powi(4)).min(1.0);
         let mut lev = 0.0;
         let mut trace_terms = 0.0;
         for r in 0..r_n {
-            let sc = &f.proj[r * st..r * st + SCALARS];
+            let sc = &proj[r * st..r * st + SCALARS];
             if sc[N_DATA] * (1.0 - sc[LAMBDA]) > 0.1 {
-                let ps = s.s_new[r] * s.inv_s2[r];
-                lev += s.s_new[r] * ps;
+                let ps = s_new[r] * inv_s2[r];
+                lev += s_new[r] * ps;
                 trace_terms += 2.0 * ps * (e * sc[H_TR] + ps * sc[R_TR]);
             }
         }
@@ -848,8 +871,9 @@ impl Lwpr {
         let inv_w = 1.0 / sum_w;
         let dj1dw = (-big_e * inv_w + e_cv2 - trace_terms) * inv_w;
         let (dwdq, d2wdq2) = derivatives(params.kernel, w, q);
-        for ((d, x), c) in s.dx.iter_mut().zip(&s.xn).zip(&f.x[..n]) {
-            *d = x - c;
+        let c = &f.x[..n];
+        for i in 0..n {
+            dx[i] = xn[i] - c[i];
         }
         let step = MetricStep {
             dwdq,
@@ -861,17 +885,17 @@ impl Lwpr {
             meta: params.meta.then_some(params.meta_rate),
             safety: SafetyStyle::HalveAndSkip,
         };
-        f.metric.step(&s.dx, &step);
+        f.metric.step(dx, &step);
         // Leave-one-out traces after the step, which used the old ones.
         let inv_1mh = transient / (1.0 - h);
         let hk = w * e_cv * inv_1mh;
         let rk = w * w * e_cv2 * inv_1mh;
         for r in 0..r_n {
-            let sc = &mut f.proj[r * st..r * st + SCALARS];
+            let sc = &mut proj[r * st..r * st + SCALARS];
             if sc[N_DATA] * (1.0 - sc[LAMBDA]) > 0.1 {
-                let sr = s.s_new[r];
-                sc[H_TR] = sc[LAMBDA] * sc[H_TR] + hk * sr;
-                sc[R_TR] = sc[LAMBDA] * sc[R_TR] + rk * sr * sr;
+                let s = s_new[r];
+                sc[H_TR] = sc[LAMBDA] * sc[H_TR] + hk * s;
+                sc[R_TR] = sc[LAMBDA] * sc[R_TR] + rk * s * s;
             }
         }
     }
@@ -914,7 +938,18 @@ impl Lwpr {
             }
             let counts = w > params.cutoff && sub.fields[k].trustworthy;
             let yk = if w > UPDATE_THRESHOLD {
-                let yk = Self::update_field::<N>(params, &mut sub.fields[k], s, y, w, q);
+                // For n_in <= 4 the temporaries are a local array, which the
+                // compiler keeps in registers: no stores and reloads (a store
+                // of two halves then a load of the whole cannot be forwarded
+                // and stalls).
+                let mut stack = [[0.0; N]; TEMPS];
+                let temps = if N > 0 {
+                    stack.as_flattened_mut()
+                } else {
+                    &mut s.temps[..]
+                };
+                let f = &mut sub.fields[k];
+                let yk = Self::update_field::<N>(params, f, &s.xn, temps, y, w, q);
                 if params.update_d {
                     sub.sync_metric::<N>(k, n);
                 }
@@ -1012,17 +1047,8 @@ impl OnlineRegressor for Lwpr {
         s.xn.extend(x.iter().zip(&params.norm_in).map(|(x, s)| x / s));
         s.yn.clear();
         s.yn.extend(y.iter().zip(&params.norm_out).map(|(y, s)| y / s));
-        for v in [
-            &mut s.dx,
-            &mut s.z,
-            &mut s.s,
-            &mut s.s_new,
-            &mut s.e_cv,
-            &mut s.inv_s2,
-        ] {
-            v.resize(n, 0.0);
-        }
-        s.xres.resize(n * n, 0.0);
+        s.z.resize(n, 0.0);
+        s.temps.resize(TEMPS * n, 0.0);
         let q_skip = q_skip.0;
         let mut before = Some(Vec::with_capacity(params.n_out));
         for (o, sub) in subs.iter_mut().enumerate() {

@@ -135,7 +135,46 @@ impl Metric {
     }
 
     /// One gradient step on M, then D = M^T M. `dx` = x - c (normalised).
+    #[inline]
     pub fn step(&mut self, dx: &[f64], s: &MetricStep) {
+        if !self.full && s.meta.is_none() {
+            self.step_diagonal(dx, s);
+        } else {
+            self.step_general(dx, s);
+        }
+    }
+
+    /// The common case (diagonal, no meta) without the second derivatives
+    /// that only IDBD needs: the hot path of every update. Inlined, so that
+    /// for a constant n (the learners' small-input paths) the loops unroll
+    /// and dx stays in registers.
+    #[inline(always)]
+    fn step_diagonal(&mut self, dx: &[f64], s: &MetricStep) {
+        let n = dx.len();
+        debug_assert_eq!(self.m.len(), n);
+        let (m, d, alpha) = (&mut self.m[..n], &mut self.d[..n], &mut self.alpha[..n]);
+        let limit = 0.1 * m.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
+        let tm = s.transient;
+        let k_w = s.dwdq * s.dj1dw * 2.0;
+        let k_pen = s.w_over_sum_w * 4.0 * s.penalty;
+        for i in 0..n {
+            let (mk, x) = (m[i], dx[i]);
+            let djdm = k_w * mk * x * x + k_pen * mk * d[i];
+            let mut delta = alpha[i] * tm * djdm;
+            if delta.abs() > limit {
+                alpha[i] *= 0.5;
+                delta = match s.safety {
+                    SafetyStyle::HalveAndStep => alpha[i] * tm * djdm,
+                    SafetyStyle::HalveAndSkip => 0.0,
+                };
+            }
+            m[i] = mk - delta;
+            d[i] = m[i] * m[i];
+        }
+    }
+
+    /// Full metrics, and diagonal ones with meta learning.
+    fn step_general(&mut self, dx: &[f64], s: &MetricStep) {
         let n = self.n;
         let limit = 0.1 * self.m.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
         if self.full {
@@ -166,32 +205,6 @@ impl Metric {
                     self.apply(r * n + l, row_grads[l], limit, s);
                 }
             }
-        } else if s.meta.is_none() {
-            // The common case (diagonal, no meta) without the second
-            // derivatives that only IDBD needs: the hot path of every update.
-            let tm = s.transient;
-            let k_w = s.dwdq * s.dj1dw * 2.0;
-            let k_pen = s.w_over_sum_w * 4.0 * s.penalty;
-            for ((m, d), (a, x)) in self
-                .m
-                .iter_mut()
-                .zip(self.d.iter_mut())
-                .zip(self.alpha.iter_mut().zip(dx))
-            {
-                let mk = *m;
-                let djdm = k_w * mk * x * x + k_pen * mk * *d;
-                let mut delta = *a * tm * djdm;
-                if delta.abs() > limit {
-                    *a *= 0.5;
-                    delta = match s.safety {
-                        SafetyStyle::HalveAndStep => *a * tm * djdm,
-                        SafetyStyle::HalveAndSkip => 0.0,
-                    };
-                }
-                *m = mk - delta;
-                *d = *m * *m;
-            }
-            return;
         } else {
             for k in 0..n {
                 let mk = self.m[k];
