@@ -314,11 +314,15 @@ impl SubModel {
     #[inline]
     fn sync_metric<const N: usize>(&mut self, k: usize, n: usize) {
         let n = dim::<N>(n);
-        let f = &self.fields[k];
-        let st = Self::scan_stride(n, f.metric.full);
-        let src = Self::scan_metric(&f.metric);
-        for (o, v) in self.scan[k * st + n..(k + 1) * st].iter_mut().zip(src) {
-            *o = *v;
+        let m = &self.fields[k].metric;
+        // One branch per shape, so that for a constant n each copy has a
+        // constant length (no call to memcpy).
+        if m.full {
+            let st = n + n * n;
+            self.scan[k * st + n..(k + 1) * st].copy_from_slice(&m.m[..n * n]);
+        } else {
+            let st = 2 * n;
+            self.scan[k * st + n..(k + 1) * st].copy_from_slice(&m.d[..n]);
         }
     }
 
@@ -334,9 +338,11 @@ impl SubModel {
         self.fields.remove(k);
     }
 
-    /// Fills `q` with every field's q and `active` with the indices of those
-    /// below `q_lim`, in order. Branch-free over all fields, so that only
-    /// the few active ones take the unpredictable branches and the `exp`.
+    /// Fills `q` with every field's q and the front of `active` with the
+    /// indices of those below `q_lim`, in order; returns their number.
+    /// Branch-free over all fields, so that only the few active ones take
+    /// the unpredictable branches and the `exp`. (`active` keeps the length
+    /// of `q`, so that it need not be refilled each time.)
     #[inline(always)]
     fn scan<const N: usize>(
         &self,
@@ -345,19 +351,23 @@ impl SubModel {
         q_lim: f64,
         q: &mut Vec<f64>,
         active: &mut Vec<usize>,
-    ) {
+    ) -> usize {
         let n = dim::<N>(xn.len());
         let st = Self::scan_stride(n, full);
         let len = self.fields.len();
         q.resize(len, 0.0);
         active.resize(len, 0);
+        // Plain slices: the stores to q cannot then make the compiler reload
+        // the `active` vector's pointer and length.
+        let (qs, act) = (&mut q[..], &mut active[..]);
         let mut count = 0;
-        for (k, (qk, e)) in q.iter_mut().zip(self.scan.chunks_exact(st)).enumerate() {
-            *qk = Self::q::<N>(e, xn, full);
-            active[count] = k;
-            count += usize::from(*qk < q_lim);
+        for (k, (qk, e)) in qs.iter_mut().zip(self.scan.chunks_exact(st)).enumerate() {
+            let v = Self::q::<N>(e, xn, full);
+            *qk = v;
+            act[count] = k;
+            count += usize::from(v < q_lim);
         }
-        active.truncate(count);
+        count
     }
 
     /// q_k = (x - c_k)^T D_k (x - c_k) of field k from the packed scan entry.
@@ -376,12 +386,16 @@ impl SubModel {
             }
             q
         } else {
-            let mut q = 0.0;
-            for ((x, c), d) in xn.iter().zip(&c[..n]).zip(&m[..n]) {
-                let v = x - c;
-                q += d * v * v;
-            }
-            q
+            // Every term is >= +0, so the sum from -0.0 (one addition fewer
+            // than from 0.0) is the same.
+            xn.iter()
+                .zip(&c[..n])
+                .zip(&m[..n])
+                .map(|((x, c), d)| {
+                    let v = x - c;
+                    d * v * v
+                })
+                .sum()
         }
     }
 }
@@ -416,6 +430,8 @@ struct Scratch {
     /// q of each field of the current output, and the fields that can be active.
     q: Vec<f64>,
     active: Vec<usize>,
+    /// The activations of the fields in `active`.
+    w: Vec<f64>,
     /// Residual input for `Field::predict`.
     z: Vec<f64>,
     /// The temporaries of one field update (see `split_temps`) for n_in > 4;
@@ -611,9 +627,9 @@ impl Lwpr {
         let p = &self.params;
         let (n, full) = (dim::<N>(p.n_in), self.full());
         let q_skip = self.q_skip.1;
-        sub.scan::<N>(xn, full, q_limit(p.kernel, q_skip), q, active);
+        let count = sub.scan::<N>(xn, full, q_limit(p.kernel, q_skip), q, active);
         let (mut sw, mut swy, mut swyy, mut swsig) = (0.0, 0.0, 0.0, 0.0);
-        for &k in active.iter() {
+        for &k in &active[..count] {
             let f = &sub.fields[k];
             let w = weight(p.kernel, q[k], BISQUARE_SUPPORT, q_skip);
             if w > p.cutoff && f.trustworthy {
@@ -676,7 +692,7 @@ impl Lwpr {
     /// slices of length n and over r < n_reg <= n, so with n a constant
     /// (N > 0) they unroll and need (almost) no bounds checks.
     #[inline(always)]
-    fn update_field<const N: usize>(
+    fn update_field<const N: usize, const R: usize>(
         params: &Params,
         f: &mut Field,
         xn: &[f64],
@@ -687,8 +703,10 @@ impl Lwpr {
     ) -> f64 {
         let n = dim::<N>(params.n_in);
         let st = stride(n);
-        // n_reg <= n always; the min tells the compiler so.
-        let r_n = f.n_reg.min(n);
+        // n_reg <= n always; the min tells the compiler so. R > 0: the
+        // caller has checked that n_reg = R.
+        debug_assert!(R == 0 || f.n_reg == R);
+        let r_n = dim::<R>(f.n_reg.min(n));
         let xn = &xn[..n];
         let (z, z1, _, s_new, inv_s2) = split_temps(temps, n);
         let proj = &mut f.proj[..r_n * st];
@@ -805,7 +823,7 @@ impl Lwpr {
         }
         // 4. Distance metric, once the field has enough data for a gradient.
         if params.update_d && ready {
-            Self::update_metric::<N>(params, f, xn, temps, w, q, (e, e_cv));
+            Self::update_metric::<N, R>(params, f, xn, temps, w, q, (e, e_cv));
         }
         // 5. Add a projection?
         if r_n < n && r_n >= 2 {
@@ -839,7 +857,7 @@ impl Lwpr {
     /// data (n_data_r (1 - lambda_r) <= 0.1) are left out. `(e, e_cv)` are
     /// the fitted and the leave-one-out error of the last projection.
     #[inline(always)]
-    fn update_metric<const N: usize>(
+    fn update_metric<const N: usize, const R: usize>(
         params: &Params,
         f: &mut Field,
         xn: &[f64],
@@ -850,8 +868,13 @@ impl Lwpr {
     ) {
         let n = dim::<N>(params.n_in);
         let st = stride(n);
-        let r_n = f.n_reg.min(n);
-        let (_, _, dx, s_new, inv_s2) = split_temps(temps, n);
+        let r_n = dim::<R>(f.n_reg.min(n));
+        let (_, _, dx_temp, s_new, inv_s2) = split_temps(temps, n);
+        // dx in an array of its own for N > 0: the general metric step is
+        // not inlined, so what it is given lives in memory, and the other
+        // temporaries stay in registers only if they do not share that.
+        let mut dx_own = [0.0; N];
+        let dx = if N > 0 { &mut dx_own[..] } else { dx_temp };
         let proj = &mut f.proj[..r_n * st];
         let e_cv2 = e_cv * e_cv;
         let sum_w = proj[SUM_W];
@@ -912,22 +935,30 @@ impl Lwpr {
         let full = params.metric == MetricKind::Full;
         let n = dim::<N>(params.n_in);
         let y = s.yn[o];
-        sub.scan::<N>(
+        let count = sub.scan::<N>(
             &s.xn,
             full,
             q_limit(params.kernel, q_skip),
             &mut s.q,
             &mut s.active,
         );
+        // Activations from the scan before any update, all first: their exp
+        // calls are independent, so they overlap instead of each one
+        // delaying the start of its field's update.
+        if s.w.len() < count {
+            s.w.resize(count, 0.0);
+        }
+        for (w, &k) in s.w.iter_mut().zip(&s.active[..count]) {
+            *w = weight(params.kernel, s.q[k], BISQUARE_SUPPORT, q_skip);
+        }
         let mut best = (0.0_f64, usize::MAX);
         let mut second = (0.0_f64, usize::MAX);
-        // Activations from the scan before any update; the prediction before
-        // the update; the update of every field active above the threshold.
+        // The prediction before the update; the update of every field active
+        // above the threshold.
         let (mut sw, mut swy) = (0.0, 0.0);
-        for i in 0..s.active.len() {
-            let k = s.active[i];
+        for i in 0..count {
+            let (k, w) = (s.active[i], s.w[i]);
             let q = s.q[k];
-            let w = weight(params.kernel, q, BISQUARE_SUPPORT, q_skip);
             if w > second.0 {
                 if w > best.0 {
                     second = best;
@@ -949,7 +980,13 @@ impl Lwpr {
                     &mut s.temps[..]
                 };
                 let f = &mut sub.fields[k];
-                let yk = Self::update_field::<N>(params, f, &s.xn, temps, y, w, q);
+                // Fields with all n projections (for n_in = 2, every field)
+                // take a path where their number is a constant too.
+                let yk = if N > 0 && f.n_reg == N {
+                    Self::update_field::<N, N>(params, f, &s.xn, temps, y, w, q)
+                } else {
+                    Self::update_field::<N, 0>(params, f, &s.xn, temps, y, w, q)
+                };
                 if params.update_d {
                     sub.sync_metric::<N>(k, n);
                 }
