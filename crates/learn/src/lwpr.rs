@@ -257,14 +257,19 @@ impl Field {
 /// The receptive fields of one output dimension (the library's
 /// `LWPR_SubModel`): each output is learned independently.
 ///
-/// `scan` packs each field's centre and metric (D's diagonal, or the full M)
-/// for the activation scan; it is derived state, rebuilt when a file is read.
+/// `scan` holds each field's centre and metric (D's diagonal, or the full M)
+/// for the activation scan, by component: component j of field k is at
+/// j cap + k, so that the scan computes the q of several fields at once
+/// (SIMD). It is derived state, rebuilt when a file is read.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(from = "SubModelFile")]
 struct SubModel {
     fields: Vec<Field>,
     #[serde(skip)]
     scan: Vec<f64>,
+    /// Number of fields `scan` has room for.
+    #[serde(skip)]
+    cap: usize,
 }
 
 /// What a sub-model file holds.
@@ -275,22 +280,34 @@ struct SubModelFile {
 
 impl From<SubModelFile> for SubModel {
     fn from(file: SubModelFile) -> Self {
-        // Lengths are checked afterwards (Persist::check); a malformed field
-        // only gives a malformed scan here, never a panic.
-        let mut scan = Vec::new();
-        for f in &file.fields {
-            scan.extend_from_slice(f.x.get(..f.metric.n).unwrap_or(&[]));
-            scan.extend_from_slice(Self::scan_metric(&f.metric));
+        let mut sub = Self {
+            fields: Vec::new(),
+            scan: Vec::new(),
+            cap: 0,
+        };
+        // Lengths are checked afterwards (Persist::check); fields of mixed or
+        // malformed shapes leave the scan empty here, never a panic.
+        let shape = file.fields.first().map(|f| (f.metric.n, f.metric.full));
+        let fits = |f: &Field, (n, full): (usize, bool)| {
+            f.x.len() >= n
+                && f.metric.n == n
+                && f.metric.full == full
+                && Self::scan_metric(&f.metric).len() == Self::scan_stride(n, full) - n
+        };
+        match shape {
+            Some(shape) if file.fields.iter().all(|f| fits(f, shape)) => {
+                for f in file.fields {
+                    sub.push(f, shape.0);
+                }
+            }
+            _ => sub.fields = file.fields,
         }
-        Self {
-            fields: file.fields,
-            scan,
-        }
+        sub
     }
 }
 
 impl SubModel {
-    /// Entries per field in `scan`.
+    /// Components per field in `scan`.
     #[inline]
     fn scan_stride(n: usize, full: bool) -> usize {
         if full {
@@ -310,31 +327,48 @@ impl SubModel {
         }
     }
 
+    /// Component j of every field (a slice of the field count).
+    #[inline(always)]
+    fn component(&self, j: usize) -> &[f64] {
+        &self.scan[j * self.cap..j * self.cap + self.fields.len()]
+    }
+
     /// Refreshes field k's metric in `scan` after its metric changed.
     #[inline]
     fn sync_metric<const N: usize>(&mut self, k: usize, n: usize) {
         let n = dim::<N>(n);
         let m = &self.fields[k].metric;
-        // One branch per shape, so that for a constant n each copy has a
-        // constant length (no call to memcpy).
-        if m.full {
-            let st = n + n * n;
-            self.scan[k * st + n..(k + 1) * st].copy_from_slice(&m.m[..n * n]);
-        } else {
-            let st = 2 * n;
-            self.scan[k * st + n..(k + 1) * st].copy_from_slice(&m.d[..n]);
+        let src = if m.full { &m.m[..n * n] } else { &m.d[..n] };
+        for (j, v) in src.iter().enumerate() {
+            self.scan[(n + j) * self.cap + k] = *v;
         }
     }
 
     fn push(&mut self, f: Field, n: usize) {
-        self.scan.extend_from_slice(f.c(n));
-        self.scan.extend_from_slice(Self::scan_metric(&f.metric));
+        let (len, comps) = (self.fields.len(), Self::scan_stride(n, f.metric.full));
+        if len == self.cap {
+            // Double the room, moving each component's run to its new place.
+            let cap = (2 * self.cap).max(16);
+            let mut scan = vec![0.0; comps * cap];
+            for j in 0..comps {
+                scan[j * cap..j * cap + len].copy_from_slice(self.component(j));
+            }
+            self.scan = scan;
+            self.cap = cap;
+        }
+        let values = f.c(n).iter().chain(Self::scan_metric(&f.metric));
+        for (j, v) in values.enumerate() {
+            self.scan[j * self.cap + len] = *v;
+        }
         self.fields.push(f);
     }
 
     fn remove(&mut self, k: usize, n: usize, full: bool) {
-        let st = Self::scan_stride(n, full);
-        self.scan.drain(k * st..(k + 1) * st);
+        let len = self.fields.len();
+        for j in 0..Self::scan_stride(n, full) {
+            let start = j * self.cap;
+            self.scan.copy_within(start + k + 1..start + len, start + k);
+        }
         self.fields.remove(k);
     }
 
@@ -353,49 +387,63 @@ impl SubModel {
         active: &mut Vec<usize>,
     ) -> usize {
         let n = dim::<N>(xn.len());
-        let st = Self::scan_stride(n, full);
+        let xn = &xn[..n];
         let len = self.fields.len();
         q.resize(len, 0.0);
         active.resize(len, 0);
         // Plain slices: the stores to q cannot then make the compiler reload
         // the `active` vector's pointer and length.
-        let (qs, act) = (&mut q[..], &mut active[..]);
+        let (q, act) = (&mut q[..], &mut active[..]);
+        if full {
+            self.q_full::<N>(xn, q);
+        } else {
+            self.q_diagonal::<N>(xn, q);
+        }
         let mut count = 0;
-        for (k, (qk, e)) in qs.iter_mut().zip(self.scan.chunks_exact(st)).enumerate() {
-            let v = Self::q::<N>(e, xn, full);
-            *qk = v;
+        for (k, &v) in q.iter().enumerate() {
             act[count] = k;
             count += usize::from(v < q_lim);
         }
         count
     }
 
-    /// q_k = (x - c_k)^T D_k (x - c_k) of field k from the packed scan entry.
+    /// q_k = sum_i D_k,ii (x_i - c_k,i)^2 of every field, one input at a time
+    /// over all fields (loops the compiler vectorises). Each q_k gets its
+    /// terms in the order i = 1..n, as a sum per field would.
     #[inline(always)]
-    fn q<const N: usize>(entry: &[f64], xn: &[f64], full: bool) -> f64 {
-        let n = dim::<N>(xn.len());
-        let xn = &xn[..n];
-        let (c, m) = entry.split_at(n);
-        if full {
-            // q = |M (x - c)|^2 with M upper triangular, row-major.
-            let mut q = 0.0;
-            for r in 0..n {
-                let row = &m[r * n..(r + 1) * n];
-                let z: f64 = (r..n).map(|l| row[l] * (xn[l] - c[l])).sum();
-                q += z * z;
+    fn q_diagonal<const N: usize>(&self, xn: &[f64], q: &mut [f64]) {
+        let n = xn.len();
+        let term = |x: f64, c: f64, d: f64| {
+            let v = x - c;
+            d * v * v
+        };
+        for ((q, c), d) in q.iter_mut().zip(self.component(0)).zip(self.component(n)) {
+            *q = term(xn[0], *c, *d);
+        }
+        for i in 1..dim::<N>(n) {
+            for ((q, c), d) in q
+                .iter_mut()
+                .zip(self.component(i))
+                .zip(self.component(n + i))
+            {
+                *q += term(xn[i], *c, *d);
             }
-            q
-        } else {
-            // Every term is >= +0, so the sum from -0.0 (one addition fewer
-            // than from 0.0) is the same.
-            xn.iter()
-                .zip(&c[..n])
-                .zip(&m[..n])
-                .map(|((x, c), d)| {
-                    let v = x - c;
-                    d * v * v
-                })
-                .sum()
+        }
+    }
+
+    /// q_k = |M_k (x - c_k)|^2 of every field, M upper triangular.
+    #[inline(always)]
+    fn q_full<const N: usize>(&self, xn: &[f64], q: &mut [f64]) {
+        let n = dim::<N>(xn.len());
+        for (k, qk) in q.iter_mut().enumerate() {
+            let mut sum = 0.0;
+            for r in 0..n {
+                let z: f64 = (r..n)
+                    .map(|l| self.component(n + r * n + l)[k] * (xn[l] - self.component(l)[k]))
+                    .sum();
+                sum += z * z;
+            }
+            *qk = sum;
         }
     }
 }
@@ -553,6 +601,7 @@ impl Lwpr {
             SubModel {
                 fields: Vec::new(),
                 scan: Vec::new(),
+                cap: 0,
             };
             params.n_out
         ];
@@ -956,8 +1005,7 @@ impl Lwpr {
         // The prediction before the update; the update of every field active
         // above the threshold.
         let (mut sw, mut swy) = (0.0, 0.0);
-        for i in 0..count {
-            let (k, w) = (s.active[i], s.w[i]);
+        for (&k, &w) in s.active[..count].iter().zip(&s.w[..count]) {
             let q = s.q[k];
             if w > second.0 {
                 if w > best.0 {
@@ -1206,7 +1254,9 @@ impl Persist for Lwpr {
                     ));
                 }
             }
-            if sub.scan.len() != sub.fields.len() * SubModel::scan_stride(n, full) {
+            if sub.cap < sub.fields.len()
+                || sub.scan.len() != sub.cap * SubModel::scan_stride(n, full)
+            {
                 return Err(format!("output {o}: inconsistent receptive fields"));
             }
         }
