@@ -478,13 +478,23 @@ struct Scratch {
     /// q of each field of the current output, and the fields that can be active.
     q: Vec<f64>,
     active: Vec<usize>,
-    /// The activations of the fields in `active`.
-    w: Vec<f64>,
+    /// The activations of the fields in `active`, and their mean updates'
+    /// weights.
+    acts: Vec<Act>,
     /// Residual input for `Field::predict`.
     z: Vec<f64>,
     /// The temporaries of one field update (see `split_temps`) for n_in > 4;
     /// smaller inputs keep them on the stack.
     temps: Vec<f64>,
+}
+
+/// An active field's activation w, and the weights of its mean update:
+/// lw = lambda_0 sum_w_0 and inv = 1 / (lw + w).
+#[derive(Debug, Clone, Copy, Default)]
+struct Act {
+    w: f64,
+    lw: f64,
+    inv: f64,
 }
 
 /// Number of n_in-long temporaries of one field update.
@@ -747,7 +757,7 @@ impl Lwpr {
         xn: &[f64],
         temps: &mut [f64],
         y: f64,
-        w: f64,
+        a: Act,
         q: f64,
     ) -> f64 {
         let n = dim::<N>(params.n_in);
@@ -762,11 +772,11 @@ impl Lwpr {
         // Projections used for prediction (as Field::n_used); n_data changes
         // only at the end, so the re-projection uses as many.
         let used = r_n - usize::from(proj[(r_n - 1) * st + N_DATA] <= 2.0 * n as f64);
-        // 1. Weighted means with lambda_0 and sum_w_0. With the updated mean
-        // the residuals are the old ones times kappa = lw / (lw + w), as
-        // x - x_0' = kappa (x - x_0), so the PLS update reuses them.
-        let lw = proj[LAMBDA] * proj[SUM_W];
-        let inv = 1.0 / (lw + w);
+        // 1. Weighted means with lambda_0 and sum_w_0 (lw and inv from the
+        // caller). With the updated mean the residuals are the old ones times
+        // kappa = lw / (lw + w), as x - x_0' = kappa (x - x_0), so the PLS
+        // update reuses them.
+        let Act { w, lw, inv } = a;
         let kappa = lw * inv;
         {
             let (mean, var) = f.x[n..3 * n].split_at_mut(n);
@@ -887,11 +897,14 @@ impl Lwpr {
                 f.ssp = 0.0;
             }
         }
-        // 6. Data counts and annealed forgetting factors.
+        // 6. Data counts and annealed forgetting factors, of the new
+        // projection too. (With R = n, there is none.)
         let tau = params.tau_lambda;
         let lf = params.final_lambda * (1.0 - tau);
-        for r in 0..f.n_reg.min(n) {
-            let sc = &mut f.proj[r * st..r * st + SCALARS];
+        let r_n = if R > 0 { R } else { f.n_reg.min(n) };
+        let proj = &mut f.proj[..r_n * st];
+        for r in 0..r_n {
+            let sc = &mut proj[r * st..r * st + SCALARS];
             sc[N_DATA] = sc[LAMBDA] * sc[N_DATA] + 1.0;
             sc[LAMBDA] = tau * sc[LAMBDA] + lf;
         }
@@ -991,22 +1004,30 @@ impl Lwpr {
             &mut s.q,
             &mut s.active,
         );
-        // Activations from the scan before any update, all first: their exp
-        // calls are independent, so they overlap instead of each one
-        // delaying the start of its field's update.
-        if s.w.len() < count {
-            s.w.resize(count, 0.0);
+        // Activations from the scan before any update, and each field's
+        // 1 / (lw + w), all first: the exp calls, the divisions and the first
+        // reads of each field's memory are independent, so they overlap
+        // instead of each one delaying the start of its field's update.
+        if s.acts.len() < count {
+            s.acts.resize(count, Act::default());
         }
-        for (w, &k) in s.w.iter_mut().zip(&s.active[..count]) {
-            *w = weight(params.kernel, s.q[k], BISQUARE_SUPPORT, q_skip);
+        for (a, &k) in s.acts.iter_mut().zip(&s.active[..count]) {
+            let w = weight(params.kernel, s.q[k], BISQUARE_SUPPORT, q_skip);
+            let proj = &sub.fields[k].proj;
+            let lw = proj[LAMBDA] * proj[SUM_W];
+            *a = Act {
+                w,
+                lw,
+                inv: 1.0 / (lw + w),
+            };
         }
         let mut best = (0.0_f64, usize::MAX);
         let mut second = (0.0_f64, usize::MAX);
         // The prediction before the update; the update of every field active
         // above the threshold.
         let (mut sw, mut swy) = (0.0, 0.0);
-        for (&k, &w) in s.active[..count].iter().zip(&s.w[..count]) {
-            let q = s.q[k];
+        for (&k, &a) in s.active[..count].iter().zip(&s.acts[..count]) {
+            let (q, w) = (s.q[k], a.w);
             if w > second.0 {
                 if w > best.0 {
                     second = best;
@@ -1031,9 +1052,9 @@ impl Lwpr {
                 // Fields with all n projections (for n_in = 2, every field)
                 // take a path where their number is a constant too.
                 let yk = if N > 0 && f.n_reg == N {
-                    Self::update_field::<N, N>(params, f, &s.xn, temps, y, w, q)
+                    Self::update_field::<N, N>(params, f, &s.xn, temps, y, a, q)
                 } else {
-                    Self::update_field::<N, 0>(params, f, &s.xn, temps, y, w, q)
+                    Self::update_field::<N, 0>(params, f, &s.xn, temps, y, a, q)
                 };
                 if params.update_d {
                     sub.sync_metric::<N>(k, n);
