@@ -497,6 +497,27 @@ struct Act {
     inv: f64,
 }
 
+/// What the second half of a field update (`finish_field`) needs from the
+/// first (`start_field`). z_1 and 1 / SSs2_r are here for N > 0 and in the
+/// field's temporaries otherwise.
+#[derive(Debug, Clone, Copy)]
+struct Started<const N: usize> {
+    w: f64,
+    q: f64,
+    /// y - beta_0 after the mean update.
+    y0: f64,
+    /// The leave-one-out error of the last projection.
+    e_cv: f64,
+    /// lambda of the last projection.
+    lam_last: f64,
+    /// Projections used for prediction.
+    used: usize,
+    /// Whether the field has enough data for the error sums and the metric.
+    ready: bool,
+    z1: [f64; N],
+    inv_s2: [f64; N],
+}
+
 /// Number of n_in-long temporaries of one field update.
 const TEMPS: usize = 5;
 
@@ -739,11 +760,11 @@ impl Lwpr {
         })
     }
 
-    /// The PLS update of one field (Vijayakumar et al. 2005, Table 3, in the
-    /// library's order), then its metric, the add-projection check, and the
-    /// data counts and forgetting factors. Returns the field's prediction
-    /// before the update (normalised units). `temps` holds the update's
-    /// temporaries (`split_temps`).
+    /// The first half of a field's update: the mean and the PLS update
+    /// (Vijayakumar et al. 2005, Table 3, in the library's order). Returns
+    /// the field's prediction before the update (normalised units) and what
+    /// `finish_field` needs. `temps` holds the update's temporaries
+    /// (`split_temps`).
     ///
     /// Speed: one pass over the projections does the prediction before the
     /// update and the PLS update, as projection r needs only the residual
@@ -751,7 +772,7 @@ impl Lwpr {
     /// slices of length n and over r < n_reg <= n, so with n a constant
     /// (N > 0) they unroll and need (almost) no bounds checks.
     #[inline(always)]
-    fn update_field<const N: usize, const R: usize>(
+    fn start_field<const N: usize, const R: usize>(
         params: &Params,
         f: &mut Field,
         xn: &[f64],
@@ -759,7 +780,7 @@ impl Lwpr {
         y: f64,
         a: Act,
         q: f64,
-    ) -> f64 {
+    ) -> (f64, Started<N>) {
         let n = dim::<N>(params.n_in);
         let st = stride(n);
         // n_reg <= n always; the min tells the compiler so. R > 0: the
@@ -767,7 +788,14 @@ impl Lwpr {
         debug_assert!(R == 0 || f.n_reg == R);
         let r_n = dim::<R>(f.n_reg.min(n));
         let xn = &xn[..n];
-        let (z, z1, _, s_new, inv_s2) = split_temps(temps, n);
+        let (z, z1_temp, _, _, inv_s2_temp) = split_temps(temps, n);
+        let (mut z1_own, mut inv_s2_own) = ([0.0; N], [0.0; N]);
+        let z1 = if N > 0 { &mut z1_own[..] } else { z1_temp };
+        let inv_s2 = if N > 0 {
+            &mut inv_s2_own[..]
+        } else {
+            inv_s2_temp
+        };
         let proj = &mut f.proj[..r_n * st];
         // Projections used for prediction (as Field::n_used); n_data changes
         // only at the end, so the re-projection uses as many.
@@ -853,6 +881,47 @@ impl Lwpr {
         }
         let lam_last = proj[(r_n - 1) * st + LAMBDA];
         f.ssp = lam_last * f.ssp + w * w * lev;
+        let started = Started {
+            w,
+            q,
+            y0,
+            e_cv,
+            lam_last,
+            used,
+            ready,
+            z1: z1_own,
+            inv_s2: inv_s2_own,
+        };
+        (y_before, started)
+    }
+
+    /// The second half of a field's update (after `start_field`): the
+    /// re-projection, the metric, the add-projection check, and the data
+    /// counts and forgetting factors. `temps`: the ones `start_field` had,
+    /// for N = 0.
+    #[inline(always)]
+    fn finish_field<const N: usize, const R: usize>(
+        params: &Params,
+        f: &mut Field,
+        xn: &[f64],
+        temps: &mut [f64],
+        started: &Started<N>,
+    ) {
+        let n = dim::<N>(params.n_in);
+        let st = stride(n);
+        let r_n = dim::<R>(f.n_reg.min(n));
+        let xn = &xn[..n];
+        let (z, z1_temp, _, s_new, _) = split_temps(temps, n);
+        let z1 = if N > 0 { &started.z1[..] } else { z1_temp };
+        let Started {
+            w,
+            y0,
+            lam_last,
+            used,
+            ready,
+            ..
+        } = *started;
+        let proj = &mut f.proj[..r_n * st];
         // Re-projection with the new U, P: the fitted error e. Projections
         // left out have s_new = 0.
         z.copy_from_slice(z1);
@@ -882,7 +951,7 @@ impl Lwpr {
         }
         // 4. Distance metric, once the field has enough data for a gradient.
         if params.update_d && ready {
-            Self::update_metric::<N, R>(params, f, xn, temps, w, q, (e, e_cv));
+            Self::update_metric::<N, R>(params, f, xn, temps, started, e);
         }
         // 5. Add a projection?
         if r_n < n && r_n >= 2 {
@@ -908,7 +977,6 @@ impl Lwpr {
             sc[N_DATA] = sc[LAMBDA] * sc[N_DATA] + 1.0;
             sc[LAMBDA] = tau * sc[LAMBDA] + lf;
         }
-        y_before
     }
 
     /// Gradient step on the penalised leave-one-out cost of one field
@@ -916,22 +984,27 @@ impl Lwpr {
     /// library): dJ1/dw = (-E/W + e_cv^2 - sum_r (2 Pse_r H_r + 2 Ps_r^2 r_r))
     /// / W with Ps_r = s_r / SSs2_r, Pse_r = Ps_r e, and the transient
     /// multiplier (sum_e2 / E)^4 clipped to 1. Projections with too little
-    /// data (n_data_r (1 - lambda_r) <= 0.1) are left out. `(e, e_cv)` are
-    /// the fitted and the leave-one-out error of the last projection.
+    /// data (n_data_r (1 - lambda_r) <= 0.1) are left out. e is the fitted
+    /// error, `started.e_cv` the leave-one-out error of the last projection.
     #[inline(always)]
     fn update_metric<const N: usize, const R: usize>(
         params: &Params,
         f: &mut Field,
         xn: &[f64],
         temps: &mut [f64],
-        w: f64,
-        q: f64,
-        (e, e_cv): (f64, f64),
+        started: &Started<N>,
+        e: f64,
     ) {
         let n = dim::<N>(params.n_in);
         let st = stride(n);
         let r_n = dim::<R>(f.n_reg.min(n));
-        let (_, _, dx_temp, s_new, inv_s2) = split_temps(temps, n);
+        let Started { w, q, e_cv, .. } = *started;
+        let (_, _, dx_temp, s_new, inv_s2_temp) = split_temps(temps, n);
+        let inv_s2 = if N > 0 {
+            &started.inv_s2[..]
+        } else {
+            inv_s2_temp
+        };
         // dx in an array of its own for N > 0: the general metric step is
         // not inlined, so what it is given lives in memory, and the other
         // temporaries stay in registers only if they do not share that.
@@ -985,6 +1058,35 @@ impl Lwpr {
         }
     }
 
+    /// `finish_field` of field k, then its metric's copy in the scan.
+    /// `temps`: the ones its `start_field` had, for N = 0.
+    #[inline(always)]
+    fn finish_pending<const N: usize>(
+        params: &Params,
+        sub: &mut SubModel,
+        xn: &[f64],
+        temps: &mut [f64],
+        k: usize,
+        started: &Started<N>,
+    ) {
+        let mut stack = [[0.0; N]; TEMPS];
+        let temps = if N > 0 {
+            stack.as_flattened_mut()
+        } else {
+            temps
+        };
+        let f = &mut sub.fields[k];
+        // n_reg is as start_field saw it: it changes only at the end.
+        if N > 0 && f.n_reg == N {
+            Self::finish_field::<N, N>(params, f, xn, temps, started);
+        } else {
+            Self::finish_field::<N, 0>(params, f, xn, temps, started);
+        }
+        if params.update_d {
+            sub.sync_metric::<N>(k, params.n_in);
+        }
+    }
+
     /// Updates the fields of output `o` with (s.xn, y); returns the
     /// prediction before the update (normalised units), or None.
     fn update_output<const N: usize>(
@@ -1024,7 +1126,14 @@ impl Lwpr {
         let mut best = (0.0_f64, usize::MAX);
         let mut second = (0.0_f64, usize::MAX);
         // The prediction before the update; the update of every field active
-        // above the threshold.
+        // above the threshold. Two fields are in flight: the second half of
+        // one's update runs after the first half of the next one's, so that
+        // their chains of dependent divisions and square roots overlap. (The
+        // fields are independent, and each one's operations keep their
+        // order.) For N = 0 the two use the two halves of `s.temps`.
+        let tn = TEMPS * n;
+        let mut pending: Option<(usize, usize, Started<N>)> = None;
+        let mut slot = 0;
         let (mut sw, mut swy) = (0.0, 0.0);
         for (&k, &a) in s.active[..count].iter().zip(&s.acts[..count]) {
             let (q, w) = (s.q[k], a.w);
@@ -1043,22 +1152,30 @@ impl Lwpr {
                 // of two halves then a load of the whole cannot be forwarded
                 // and stalls).
                 let mut stack = [[0.0; N]; TEMPS];
+                let (first, second) = s.temps[..2 * tn].split_at_mut(tn);
+                let (mine, theirs) = if slot == 0 {
+                    (first, second)
+                } else {
+                    (second, first)
+                };
                 let temps = if N > 0 {
                     stack.as_flattened_mut()
                 } else {
-                    &mut s.temps[..]
+                    mine
                 };
                 let f = &mut sub.fields[k];
                 // Fields with all n projections (for n_in = 2, every field)
                 // take a path where their number is a constant too.
-                let yk = if N > 0 && f.n_reg == N {
-                    Self::update_field::<N, N>(params, f, &s.xn, temps, y, a, q)
+                let (yk, started) = if N > 0 && f.n_reg == N {
+                    Self::start_field::<N, N>(params, f, &s.xn, temps, y, a, q)
                 } else {
-                    Self::update_field::<N, 0>(params, f, &s.xn, temps, y, a, q)
+                    Self::start_field::<N, 0>(params, f, &s.xn, temps, y, a, q)
                 };
-                if params.update_d {
-                    sub.sync_metric::<N>(k, n);
+                if let Some((kp, _, sp)) = pending.take() {
+                    Self::finish_pending::<N>(params, sub, &s.xn, theirs, kp, &sp);
                 }
+                pending = Some((k, slot, started));
+                slot ^= 1;
                 yk
             } else if counts {
                 sub.fields[k].predict::<N>(&s.xn, &mut s.z).0
@@ -1069,6 +1186,10 @@ impl Lwpr {
                 sw += w;
                 swy += w * yk;
             }
+        }
+        if let Some((kp, sp_slot, sp)) = pending {
+            let temps = &mut s.temps[sp_slot * tn..(sp_slot + 1) * tn];
+            Self::finish_pending::<N>(params, sub, &s.xn, temps, kp, &sp);
         }
         let before = (sw > 0.0).then(|| swy / sw);
         let w_max = best.0;
@@ -1154,7 +1275,7 @@ impl OnlineRegressor for Lwpr {
         s.yn.clear();
         s.yn.extend(y.iter().zip(&params.norm_out).map(|(y, s)| y / s));
         s.z.resize(n, 0.0);
-        s.temps.resize(TEMPS * n, 0.0);
+        s.temps.resize(2 * TEMPS * n, 0.0);
         let q_skip = q_skip.0;
         let mut before = Some(Vec::with_capacity(params.n_out));
         for (o, sub) in subs.iter_mut().enumerate() {
