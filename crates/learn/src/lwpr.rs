@@ -257,14 +257,19 @@ impl Field {
 /// The receptive fields of one output dimension (the library's
 /// `LWPR_SubModel`): each output is learned independently.
 ///
-/// `scan` packs each field's centre and metric (D's diagonal, or the full M)
-/// for the activation scan; it is derived state, rebuilt when a file is read.
+/// `scan` holds each field's centre and metric (D's diagonal, or the full M)
+/// for the activation scan, by component: component j of field k is at
+/// j cap + k, so that the scan computes the q of several fields at once
+/// (SIMD). It is derived state, rebuilt when a file is read.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(from = "SubModelFile")]
 struct SubModel {
     fields: Vec<Field>,
     #[serde(skip)]
     scan: Vec<f64>,
+    /// Number of fields `scan` has room for.
+    #[serde(skip)]
+    cap: usize,
 }
 
 /// What a sub-model file holds.
@@ -275,22 +280,34 @@ struct SubModelFile {
 
 impl From<SubModelFile> for SubModel {
     fn from(file: SubModelFile) -> Self {
-        // Lengths are checked afterwards (Persist::check); a malformed field
-        // only gives a malformed scan here, never a panic.
-        let mut scan = Vec::new();
-        for f in &file.fields {
-            scan.extend_from_slice(f.x.get(..f.metric.n).unwrap_or(&[]));
-            scan.extend_from_slice(Self::scan_metric(&f.metric));
+        let mut sub = Self {
+            fields: Vec::new(),
+            scan: Vec::new(),
+            cap: 0,
+        };
+        // Lengths are checked afterwards (Persist::check); fields of mixed or
+        // malformed shapes leave the scan empty here, never a panic.
+        let shape = file.fields.first().map(|f| (f.metric.n, f.metric.full));
+        let fits = |f: &Field, (n, full): (usize, bool)| {
+            f.x.len() >= n
+                && f.metric.n == n
+                && f.metric.full == full
+                && Self::scan_metric(&f.metric).len() == Self::scan_stride(n, full) - n
+        };
+        match shape {
+            Some(shape) if file.fields.iter().all(|f| fits(f, shape)) => {
+                for f in file.fields {
+                    sub.push(f, shape.0);
+                }
+            }
+            _ => sub.fields = file.fields,
         }
-        Self {
-            fields: file.fields,
-            scan,
-        }
+        sub
     }
 }
 
 impl SubModel {
-    /// Entries per field in `scan`.
+    /// Components per field in `scan`.
     #[inline]
     fn scan_stride(n: usize, full: bool) -> usize {
         if full {
@@ -310,33 +327,56 @@ impl SubModel {
         }
     }
 
+    /// Component j of every field (a slice of the field count).
+    #[inline(always)]
+    fn component(&self, j: usize) -> &[f64] {
+        &self.scan[j * self.cap..j * self.cap + self.fields.len()]
+    }
+
     /// Refreshes field k's metric in `scan` after its metric changed.
     #[inline]
     fn sync_metric<const N: usize>(&mut self, k: usize, n: usize) {
         let n = dim::<N>(n);
-        let f = &self.fields[k];
-        let st = Self::scan_stride(n, f.metric.full);
-        let src = Self::scan_metric(&f.metric);
-        for (o, v) in self.scan[k * st + n..(k + 1) * st].iter_mut().zip(src) {
-            *o = *v;
+        let m = &self.fields[k].metric;
+        let src = if m.full { &m.m[..n * n] } else { &m.d[..n] };
+        for (j, v) in src.iter().enumerate() {
+            self.scan[(n + j) * self.cap + k] = *v;
         }
     }
 
     fn push(&mut self, f: Field, n: usize) {
-        self.scan.extend_from_slice(f.c(n));
-        self.scan.extend_from_slice(Self::scan_metric(&f.metric));
+        let (len, comps) = (self.fields.len(), Self::scan_stride(n, f.metric.full));
+        if len == self.cap {
+            // Double the room, moving each component's run to its new place.
+            let cap = (2 * self.cap).max(16);
+            let mut scan = vec![0.0; comps * cap];
+            for j in 0..comps {
+                scan[j * cap..j * cap + len].copy_from_slice(self.component(j));
+            }
+            self.scan = scan;
+            self.cap = cap;
+        }
+        let values = f.c(n).iter().chain(Self::scan_metric(&f.metric));
+        for (j, v) in values.enumerate() {
+            self.scan[j * self.cap + len] = *v;
+        }
         self.fields.push(f);
     }
 
     fn remove(&mut self, k: usize, n: usize, full: bool) {
-        let st = Self::scan_stride(n, full);
-        self.scan.drain(k * st..(k + 1) * st);
+        let len = self.fields.len();
+        for j in 0..Self::scan_stride(n, full) {
+            let start = j * self.cap;
+            self.scan.copy_within(start + k + 1..start + len, start + k);
+        }
         self.fields.remove(k);
     }
 
-    /// Fills `q` with every field's q and `active` with the indices of those
-    /// below `q_lim`, in order. Branch-free over all fields, so that only
-    /// the few active ones take the unpredictable branches and the `exp`.
+    /// Fills `q` with every field's q and the front of `active` with the
+    /// indices of those below `q_lim`, in order; returns their number.
+    /// Branch-free over all fields, so that only the few active ones take
+    /// the unpredictable branches and the `exp`. (`active` keeps the length
+    /// of `q`, so that it need not be refilled each time.)
     #[inline(always)]
     fn scan<const N: usize>(
         &self,
@@ -345,43 +385,65 @@ impl SubModel {
         q_lim: f64,
         q: &mut Vec<f64>,
         active: &mut Vec<usize>,
-    ) {
+    ) -> usize {
         let n = dim::<N>(xn.len());
-        let st = Self::scan_stride(n, full);
+        let xn = &xn[..n];
         let len = self.fields.len();
         q.resize(len, 0.0);
         active.resize(len, 0);
-        let mut count = 0;
-        for (k, (qk, e)) in q.iter_mut().zip(self.scan.chunks_exact(st)).enumerate() {
-            *qk = Self::q::<N>(e, xn, full);
-            active[count] = k;
-            count += usize::from(*qk < q_lim);
+        // Plain slices: the stores to q cannot then make the compiler reload
+        // the `active` vector's pointer and length.
+        let (q, act) = (&mut q[..], &mut active[..]);
+        if full {
+            self.q_full::<N>(xn, q);
+        } else {
+            self.q_diagonal::<N>(xn, q);
         }
-        active.truncate(count);
+        let mut count = 0;
+        for (k, &v) in q.iter().enumerate() {
+            act[count] = k;
+            count += usize::from(v < q_lim);
+        }
+        count
     }
 
-    /// q_k = (x - c_k)^T D_k (x - c_k) of field k from the packed scan entry.
+    /// q_k = sum_i D_k,ii (x_i - c_k,i)^2 of every field, one input at a time
+    /// over all fields (loops the compiler vectorises). Each q_k gets its
+    /// terms in the order i = 1..n, as a sum per field would.
     #[inline(always)]
-    fn q<const N: usize>(entry: &[f64], xn: &[f64], full: bool) -> f64 {
+    fn q_diagonal<const N: usize>(&self, xn: &[f64], q: &mut [f64]) {
+        let n = xn.len();
+        let term = |x: f64, c: f64, d: f64| {
+            let v = x - c;
+            d * v * v
+        };
+        for ((q, c), d) in q.iter_mut().zip(self.component(0)).zip(self.component(n)) {
+            *q = term(xn[0], *c, *d);
+        }
+        for i in 1..dim::<N>(n) {
+            for ((q, c), d) in q
+                .iter_mut()
+                .zip(self.component(i))
+                .zip(self.component(n + i))
+            {
+                *q += term(xn[i], *c, *d);
+            }
+        }
+    }
+
+    /// q_k = |M_k (x - c_k)|^2 of every field, M upper triangular.
+    #[inline(always)]
+    fn q_full<const N: usize>(&self, xn: &[f64], q: &mut [f64]) {
         let n = dim::<N>(xn.len());
-        let xn = &xn[..n];
-        let (c, m) = entry.split_at(n);
-        if full {
-            // q = |M (x - c)|^2 with M upper triangular, row-major.
-            let mut q = 0.0;
+        for (k, qk) in q.iter_mut().enumerate() {
+            let mut sum = 0.0;
             for r in 0..n {
-                let row = &m[r * n..(r + 1) * n];
-                let z: f64 = (r..n).map(|l| row[l] * (xn[l] - c[l])).sum();
-                q += z * z;
+                let z: f64 = (r..n)
+                    .map(|l| self.component(n + r * n + l)[k] * (xn[l] - self.component(l)[k]))
+                    .sum();
+                sum += z * z;
             }
-            q
-        } else {
-            let mut q = 0.0;
-            for ((x, c), d) in xn.iter().zip(&c[..n]).zip(&m[..n]) {
-                let v = x - c;
-                q += d * v * v;
-            }
-            q
+            *qk = sum;
         }
     }
 }
@@ -416,18 +478,70 @@ struct Scratch {
     /// q of each field of the current output, and the fields that can be active.
     q: Vec<f64>,
     active: Vec<usize>,
-    dx: Vec<f64>,
+    /// The activations of the fields in `active`, and their mean updates'
+    /// weights.
+    acts: Vec<Act>,
+    /// Residual input for `Field::predict`.
     z: Vec<f64>,
-    /// Residual inputs z_r before each projection, n_in x n_in.
-    xres: Vec<f64>,
-    /// Projections with the old U, P and old mean, and re-computed with the
-    /// new U, P.
-    s: Vec<f64>,
-    s_new: Vec<f64>,
-    /// Leave-one-out errors e_cv,r.
-    e_cv: Vec<f64>,
-    /// 1 / SSs2_r after the update.
-    inv_s2: Vec<f64>,
+    /// The temporaries of one field update (see `split_temps`) for n_in > 4;
+    /// smaller inputs keep them on the stack.
+    temps: Vec<f64>,
+}
+
+/// An active field's activation w, and the weights of its mean update:
+/// lw = lambda_0 sum_w_0 and inv = 1 / (lw + w).
+#[derive(Debug, Clone, Copy, Default)]
+struct Act {
+    w: f64,
+    lw: f64,
+    inv: f64,
+}
+
+/// What the second half of a field update (`finish_field`) needs from the
+/// first (`start_field`). z_1 and 1 / SSs2_r are here for N > 0 and in the
+/// field's temporaries otherwise.
+#[derive(Debug, Clone, Copy)]
+struct Started<const N: usize> {
+    w: f64,
+    q: f64,
+    /// y - beta_0 after the mean update.
+    y0: f64,
+    /// The leave-one-out error of the last projection.
+    e_cv: f64,
+    /// lambda of the last projection.
+    lam_last: f64,
+    /// Projections used for prediction.
+    used: usize,
+    /// Whether the field has enough data for the error sums and the metric.
+    ready: bool,
+    z1: [f64; N],
+    inv_s2: [f64; N],
+}
+
+/// Number of n_in-long temporaries of one field update.
+const TEMPS: usize = 5;
+
+/// The temporaries of one field update in `buf` (TEMPS n_in values):
+/// - z: the residual input z_r of the projection at hand (old U, P, mean),
+///   then the re-projection's residual;
+/// - z1: z_1 with the updated mean, kappa (x - x_0);
+/// - dx: x - c for the metric gradient;
+/// - s_new: s_r re-computed with the new U, P (0 for projections not used);
+/// - inv_s2: 1 / SSs2_r after the update.
+///
+/// With n a constant, the pieces have constant offsets and lengths, so the
+/// loops over them need no bounds checks.
+#[inline(always)]
+#[allow(clippy::type_complexity)]
+fn split_temps(
+    buf: &mut [f64],
+    n: usize,
+) -> (&mut [f64], &mut [f64], &mut [f64], &mut [f64], &mut [f64]) {
+    let (z, rest) = buf[..TEMPS * n].split_at_mut(n);
+    let (z1, rest) = rest.split_at_mut(n);
+    let (dx, rest) = rest.split_at_mut(n);
+    let (s_new, inv_s2) = rest.split_at_mut(n);
+    (z, z1, dx, s_new, inv_s2)
 }
 
 /// Buffers of the `&self` queries.
@@ -518,6 +632,7 @@ impl Lwpr {
             SubModel {
                 fields: Vec::new(),
                 scan: Vec::new(),
+                cap: 0,
             };
             params.n_out
         ];
@@ -592,9 +707,9 @@ impl Lwpr {
         let p = &self.params;
         let (n, full) = (dim::<N>(p.n_in), self.full());
         let q_skip = self.q_skip.1;
-        sub.scan::<N>(xn, full, q_limit(p.kernel, q_skip), q, active);
+        let count = sub.scan::<N>(xn, full, q_limit(p.kernel, q_skip), q, active);
         let (mut sw, mut swy, mut swyy, mut swsig) = (0.0, 0.0, 0.0, 0.0);
-        for &k in active.iter() {
+        for &k in &active[..count] {
             let f = &sub.fields[k];
             let w = weight(p.kernel, q[k], BISQUARE_SUPPORT, q_skip);
             if w > p.cutoff && f.trustworthy {
@@ -645,89 +760,98 @@ impl Lwpr {
         })
     }
 
-    /// The PLS update of one field (Vijayakumar et al. 2005, Table 3, in the
-    /// library's order), then its metric, the add-projection check, and the
-    /// data counts and forgetting factors. Returns the field's prediction
-    /// before the update (normalised units).
-    fn update_field<const N: usize>(
+    /// The first half of a field's update: the mean and the PLS update
+    /// (Vijayakumar et al. 2005, Table 3, in the library's order). Returns
+    /// the field's prediction before the update (normalised units) and what
+    /// `finish_field` needs. `temps` holds the update's temporaries
+    /// (`split_temps`).
+    ///
+    /// Speed: one pass over the projections does the prediction before the
+    /// update and the PLS update, as projection r needs only the residual
+    /// z_r of the old U, P, which the pass carries along. The loops run over
+    /// slices of length n and over r < n_reg <= n, so with n a constant
+    /// (N > 0) they unroll and need (almost) no bounds checks.
+    #[inline(always)]
+    fn start_field<const N: usize, const R: usize>(
         params: &Params,
         f: &mut Field,
-        s: &mut Scratch,
+        xn: &[f64],
+        temps: &mut [f64],
         y: f64,
-        w: f64,
+        a: Act,
         q: f64,
-    ) -> f64 {
+    ) -> (f64, Started<N>) {
         let n = dim::<N>(params.n_in);
         let st = stride(n);
-        let r_n = f.n_reg;
-        // 0. The field's prediction before the update, as Field::predict:
-        // z_1 = x - x_0, s_r = u_r . z_r, z_{r+1} = z_r - s_r p_r. With the
-        // updated mean the residuals are these times kappa = lw / (lw + w),
-        // as x - x_0' = kappa (x - x_0), so the PLS update reuses them.
-        for i in 0..n {
-            s.xres[i] = s.xn[i] - f.x[n + i];
-        }
-        let used_before = f.n_used(n);
-        let mut y_before = f.beta0;
-        for r in 0..r_n {
-            let (head, tail) = s.xres.split_at_mut((r + 1) * n);
-            let xr = &head[r * n..];
-            let rec = &f.proj[r * st..(r + 1) * st];
-            let (u, p) = (
-                &rec[SCALARS..SCALARS + n],
-                &rec[SCALARS + n..SCALARS + 2 * n],
-            );
-            let sr: f64 = u.iter().zip(xr).map(|(a, b)| a * b).sum();
-            s.s[r] = sr;
-            if r < used_before {
-                y_before += rec[BETA] * sr;
-            }
-            if r + 1 < r_n {
-                for ((o, x), p) in tail[..n].iter_mut().zip(xr).zip(p) {
-                    *o = x - sr * p;
-                }
-            }
-        }
-        // 1. Weighted means with lambda_0 and sum_w_0.
-        let lw = f.proj[LAMBDA] * f.proj[SUM_W];
-        let inv = 1.0 / (lw + w);
+        // n_reg <= n always; the min tells the compiler so. R > 0: the
+        // caller has checked that n_reg = R.
+        debug_assert!(R == 0 || f.n_reg == R);
+        let r_n = dim::<R>(f.n_reg.min(n));
+        let xn = &xn[..n];
+        let (z, z1_temp, _, _, inv_s2_temp) = split_temps(temps, n);
+        let (mut z1_own, mut inv_s2_own) = ([0.0; N], [0.0; N]);
+        let z1 = if N > 0 { &mut z1_own[..] } else { z1_temp };
+        let inv_s2 = if N > 0 {
+            &mut inv_s2_own[..]
+        } else {
+            inv_s2_temp
+        };
+        let proj = &mut f.proj[..r_n * st];
+        // Projections used for prediction (as Field::n_used); n_data changes
+        // only at the end, so the re-projection uses as many.
+        let used = r_n - usize::from(proj[(r_n - 1) * st + N_DATA] <= 2.0 * n as f64);
+        // 1. Weighted means with lambda_0 and sum_w_0 (lw and inv from the
+        // caller). With the updated mean the residuals are the old ones times
+        // kappa = lw / (lw + w), as x - x_0' = kappa (x - x_0), so the PLS
+        // update reuses them.
+        let Act { w, lw, inv } = a;
         let kappa = lw * inv;
-        for v in &mut s.xres[..r_n * n] {
-            *v *= kappa;
-        }
         {
-            let (mean, var) = f.x[n..].split_at_mut(n);
+            let (mean, var) = f.x[n..3 * n].split_at_mut(n);
             for i in 0..n {
-                let xi = s.xn[i];
+                let xi = xn[i];
+                z[i] = xi - mean[i];
+                z1[i] = kappa * z[i];
                 mean[i] = (lw * mean[i] + w * xi) * inv;
                 let d = xi - mean[i];
                 var[i] = (lw * var[i] + w * d * d) * inv;
             }
         }
+        // The field's prediction before the update, as Field::predict, from
+        // the old beta_0 and beta_r.
+        let mut y_before = f.beta0;
         f.beta0 = (lw * f.beta0 + w * y) * inv;
         let y0 = y - f.beta0;
-        // 2. Per projection, s_r and the residual input from the old u_r, p_r
-        // (above); the target res_{r-1} and e_cv,r with the old beta_r; then
-        // the PLS statistics, and u_r, beta_r, p_r from them.
+        // The sums of w e_cv,r^2 and of w e^2 are updated once the field has
+        // enough data (the LWPR library's test on projection 1).
+        let ready = proj[N_DATA] * (1.0 - proj[LAMBDA]) > 0.1;
+        // 2. Per projection: s_r = u_r . z_r and z_{r+1} = z_r - s_r p_r
+        // with the old u_r, p_r (before the update: z_1 = x - x_0); the
+        // target res_{r-1} and e_cv,r with the old beta_r; then the PLS
+        // statistics, and u_r, beta_r, p_r from them.
         let mut res = y0;
         let mut lev = 0.0;
+        let mut e_cv = 0.0;
         for r in 0..r_n {
-            let xr = &s.xres[r * n..(r + 1) * n];
-            let rec = &mut f.proj[r * st..(r + 1) * st];
+            let rec = &mut proj[r * st..(r + 1) * st];
             let (sc, mats) = rec.split_at_mut(SCALARS);
             let (u, mats) = mats.split_at_mut(n);
             let (p, mats) = mats.split_at_mut(n);
             let (sxy, ssx) = mats.split_at_mut(n);
-            let sr = kappa * s.s[r];
+            let s_old: f64 = u.iter().zip(z.iter()).map(|(a, b)| a * b).sum();
+            if r < used {
+                y_before += sc[BETA] * s_old;
+            }
+            let sr = kappa * s_old;
             let yt = res;
             res -= sc[BETA] * sr;
-            s.e_cv[r] = res;
+            e_cv = res;
             let lam = sc[LAMBDA];
             let slow = 0.9 + 0.1 * lam;
             sc[SUM_W] = lam * sc[SUM_W] + w;
             let mut norm2 = 0.0;
-            for (a, x) in sxy.iter_mut().zip(xr) {
-                *a = slow * *a + w * yt * x;
+            for (a, z) in sxy.iter_mut().zip(z.iter()) {
+                *a = slow * *a + w * yt * (kappa * z);
                 norm2 += *a * *a;
             }
             if norm2 > MIN_U_NORM2 {
@@ -739,55 +863,95 @@ impl Lwpr {
             sc[SS_S2] = lam * sc[SS_S2] + w * sr * sr;
             sc[SS_YRES] = lam * sc[SS_YRES] + w * yt * sr;
             let k = 1.0 / sc[SS_S2];
-            s.inv_s2[r] = k;
+            inv_s2[r] = k;
             sc[BETA] = sc[SS_YRES] * k;
-            for ((a, p), x) in ssx.iter_mut().zip(p.iter_mut()).zip(xr) {
-                *a = lam * *a + w * sr * x;
+            let next = r + 1 < r_n;
+            for ((a, p), z) in ssx.iter_mut().zip(p.iter_mut()).zip(z.iter_mut()) {
+                *a = lam * *a + w * sr * (kappa * *z);
+                if next {
+                    // z_{r+1} from the old p_r, before it is replaced.
+                    *z -= s_old * *p;
+                }
                 *p = *a * k;
             }
             lev += sr * sr * k;
+            if ready {
+                sc[SUM_E_CV2] = lam * sc[SUM_E_CV2] + w * e_cv * e_cv;
+            }
         }
-        let lam_last = f.get(r_n - 1, n, LAMBDA);
+        let lam_last = proj[(r_n - 1) * st + LAMBDA];
         f.ssp = lam_last * f.ssp + w * w * lev;
-        // Re-projection with the new U, P: the fitted error e.
-        let used = f.n_used(n);
-        for (z, x) in s.z[..n].iter_mut().zip(&s.xres[..n]) {
-            *z = *x;
-        }
+        let started = Started {
+            w,
+            q,
+            y0,
+            e_cv,
+            lam_last,
+            used,
+            ready,
+            z1: z1_own,
+            inv_s2: inv_s2_own,
+        };
+        (y_before, started)
+    }
+
+    /// The second half of a field's update (after `start_field`): the
+    /// re-projection, the metric, the add-projection check, and the data
+    /// counts and forgetting factors. `temps`: the ones `start_field` had,
+    /// for N = 0.
+    #[inline(always)]
+    fn finish_field<const N: usize, const R: usize>(
+        params: &Params,
+        f: &mut Field,
+        xn: &[f64],
+        temps: &mut [f64],
+        started: &Started<N>,
+    ) {
+        let n = dim::<N>(params.n_in);
+        let st = stride(n);
+        let r_n = dim::<R>(f.n_reg.min(n));
+        let xn = &xn[..n];
+        let (z, z1_temp, _, s_new, _) = split_temps(temps, n);
+        let z1 = if N > 0 { &started.z1[..] } else { z1_temp };
+        let Started {
+            w,
+            y0,
+            lam_last,
+            used,
+            ready,
+            ..
+        } = *started;
+        let proj = &mut f.proj[..r_n * st];
+        // Re-projection with the new U, P: the fitted error e. Projections
+        // left out have s_new = 0.
+        z.copy_from_slice(z1);
+        s_new.fill(0.0);
         let mut yp = 0.0;
         for r in 0..used {
-            let rec = &f.proj[r * st..(r + 1) * st];
+            let rec = &proj[r * st..(r + 1) * st];
             let (u, p) = (
                 &rec[SCALARS..SCALARS + n],
                 &rec[SCALARS + n..SCALARS + 2 * n],
             );
-            let sr: f64 = u.iter().zip(&s.z[..n]).map(|(a, b)| a * b).sum();
+            let sr: f64 = u.iter().zip(z.iter()).map(|(a, b)| a * b).sum();
             if r + 1 < used {
-                for (z, p) in s.z[..n].iter_mut().zip(p) {
+                for (z, p) in z.iter_mut().zip(p) {
                     *z -= sr * p;
                 }
             }
-            s.s_new[r] = sr;
+            s_new[r] = sr;
             yp += rec[BETA] * sr;
         }
-        for v in &mut s.s_new[used..r_n] {
-            *v = 0.0;
-        }
         let e = y0 - yp;
-        let ready = f.proj[N_DATA] * (1.0 - f.proj[LAMBDA]) > 0.1;
         if ready {
-            for r in 0..r_n {
-                let sc = &mut f.proj[r * st..r * st + SCALARS];
-                sc[SUM_E_CV2] = sc[LAMBDA] * sc[SUM_E_CV2] + w * s.e_cv[r] * s.e_cv[r];
-            }
             f.sum_e2 = lam_last * f.sum_e2 + w * e * e;
         }
-        if f.proj[N_DATA] > 2.0 * n as f64 {
+        if proj[N_DATA] > 2.0 * n as f64 {
             f.trustworthy = true;
         }
         // 4. Distance metric, once the field has enough data for a gradient.
         if params.update_d && ready {
-            Self::update_metric::<N>(params, f, s, w, q, e);
+            Self::update_metric::<N, R>(params, f, xn, temps, started, e);
         }
         // 5. Add a projection?
         if r_n < n && r_n >= 2 {
@@ -802,14 +966,17 @@ impl Lwpr {
                 f.ssp = 0.0;
             }
         }
-        // 6. Data counts and annealed forgetting factors.
+        // 6. Data counts and annealed forgetting factors, of the new
+        // projection too. (With R = n, there is none.)
         let tau = params.tau_lambda;
         let lf = params.final_lambda * (1.0 - tau);
-        for sc in f.proj.chunks_exact_mut(st) {
+        let r_n = if R > 0 { R } else { f.n_reg.min(n) };
+        let proj = &mut f.proj[..r_n * st];
+        for r in 0..r_n {
+            let sc = &mut proj[r * st..r * st + SCALARS];
             sc[N_DATA] = sc[LAMBDA] * sc[N_DATA] + 1.0;
             sc[LAMBDA] = tau * sc[LAMBDA] + lf;
         }
-        y_before
     }
 
     /// Gradient step on the penalised leave-one-out cost of one field
@@ -817,30 +984,44 @@ impl Lwpr {
     /// library): dJ1/dw = (-E/W + e_cv^2 - sum_r (2 Pse_r H_r + 2 Ps_r^2 r_r))
     /// / W with Ps_r = s_r / SSs2_r, Pse_r = Ps_r e, and the transient
     /// multiplier (sum_e2 / E)^4 clipped to 1. Projections with too little
-    /// data (n_data_r (1 - lambda_r) <= 0.1) are left out.
-    fn update_metric<const N: usize>(
+    /// data (n_data_r (1 - lambda_r) <= 0.1) are left out. e is the fitted
+    /// error, `started.e_cv` the leave-one-out error of the last projection.
+    #[inline(always)]
+    fn update_metric<const N: usize, const R: usize>(
         params: &Params,
         f: &mut Field,
-        s: &mut Scratch,
-        w: f64,
-        q: f64,
+        xn: &[f64],
+        temps: &mut [f64],
+        started: &Started<N>,
         e: f64,
     ) {
         let n = dim::<N>(params.n_in);
         let st = stride(n);
-        let r_n = f.n_reg;
-        let e_cv = s.e_cv[r_n - 1];
+        let r_n = dim::<R>(f.n_reg.min(n));
+        let Started { w, q, e_cv, .. } = *started;
+        let (_, _, dx_temp, s_new, inv_s2_temp) = split_temps(temps, n);
+        let inv_s2 = if N > 0 {
+            &started.inv_s2[..]
+        } else {
+            inv_s2_temp
+        };
+        // dx in an array of its own for N > 0: the general metric step is
+        // not inlined, so what it is given lives in memory, and the other
+        // temporaries stay in registers only if they do not share that.
+        let mut dx_own = [0.0; N];
+        let dx = if N > 0 { &mut dx_own[..] } else { dx_temp };
+        let proj = &mut f.proj[..r_n * st];
         let e_cv2 = e_cv * e_cv;
-        let sum_w = f.proj[SUM_W];
-        let big_e = f.get(r_n - 1, n, SUM_E_CV2);
+        let sum_w = proj[SUM_W];
+        let big_e = proj[(r_n - 1) * st + SUM_E_CV2];
         let transient = ((f.sum_e2 / (big_e + 1e-10)).powi(4)).min(1.0);
         let mut lev = 0.0;
         let mut trace_terms = 0.0;
         for r in 0..r_n {
-            let sc = &f.proj[r * st..r * st + SCALARS];
+            let sc = &proj[r * st..r * st + SCALARS];
             if sc[N_DATA] * (1.0 - sc[LAMBDA]) > 0.1 {
-                let ps = s.s_new[r] * s.inv_s2[r];
-                lev += s.s_new[r] * ps;
+                let ps = s_new[r] * inv_s2[r];
+                lev += s_new[r] * ps;
                 trace_terms += 2.0 * ps * (e * sc[H_TR] + ps * sc[R_TR]);
             }
         }
@@ -848,8 +1029,9 @@ impl Lwpr {
         let inv_w = 1.0 / sum_w;
         let dj1dw = (-big_e * inv_w + e_cv2 - trace_terms) * inv_w;
         let (dwdq, d2wdq2) = derivatives(params.kernel, w, q);
-        for ((d, x), c) in s.dx.iter_mut().zip(&s.xn).zip(&f.x[..n]) {
-            *d = x - c;
+        let c = &f.x[..n];
+        for i in 0..n {
+            dx[i] = xn[i] - c[i];
         }
         let step = MetricStep {
             dwdq,
@@ -861,18 +1043,47 @@ impl Lwpr {
             meta: params.meta.then_some(params.meta_rate),
             safety: SafetyStyle::HalveAndSkip,
         };
-        f.metric.step(&s.dx, &step);
+        f.metric.step(dx, &step);
         // Leave-one-out traces after the step, which used the old ones.
         let inv_1mh = transient / (1.0 - h);
         let hk = w * e_cv * inv_1mh;
         let rk = w * w * e_cv2 * inv_1mh;
         for r in 0..r_n {
-            let sc = &mut f.proj[r * st..r * st + SCALARS];
+            let sc = &mut proj[r * st..r * st + SCALARS];
             if sc[N_DATA] * (1.0 - sc[LAMBDA]) > 0.1 {
-                let sr = s.s_new[r];
-                sc[H_TR] = sc[LAMBDA] * sc[H_TR] + hk * sr;
-                sc[R_TR] = sc[LAMBDA] * sc[R_TR] + rk * sr * sr;
+                let s = s_new[r];
+                sc[H_TR] = sc[LAMBDA] * sc[H_TR] + hk * s;
+                sc[R_TR] = sc[LAMBDA] * sc[R_TR] + rk * s * s;
             }
+        }
+    }
+
+    /// `finish_field` of field k, then its metric's copy in the scan.
+    /// `temps`: the ones its `start_field` had, for N = 0.
+    #[inline(always)]
+    fn finish_pending<const N: usize>(
+        params: &Params,
+        sub: &mut SubModel,
+        xn: &[f64],
+        temps: &mut [f64],
+        k: usize,
+        started: &Started<N>,
+    ) {
+        let mut stack = [[0.0; N]; TEMPS];
+        let temps = if N > 0 {
+            stack.as_flattened_mut()
+        } else {
+            temps
+        };
+        let f = &mut sub.fields[k];
+        // n_reg is as start_field saw it: it changes only at the end.
+        if N > 0 && f.n_reg == N {
+            Self::finish_field::<N, N>(params, f, xn, temps, started);
+        } else {
+            Self::finish_field::<N, 0>(params, f, xn, temps, started);
+        }
+        if params.update_d {
+            sub.sync_metric::<N>(k, params.n_in);
         }
     }
 
@@ -888,22 +1099,44 @@ impl Lwpr {
         let full = params.metric == MetricKind::Full;
         let n = dim::<N>(params.n_in);
         let y = s.yn[o];
-        sub.scan::<N>(
+        let count = sub.scan::<N>(
             &s.xn,
             full,
             q_limit(params.kernel, q_skip),
             &mut s.q,
             &mut s.active,
         );
+        // Activations from the scan before any update, and each field's
+        // 1 / (lw + w), all first: the exp calls, the divisions and the first
+        // reads of each field's memory are independent, so they overlap
+        // instead of each one delaying the start of its field's update.
+        if s.acts.len() < count {
+            s.acts.resize(count, Act::default());
+        }
+        for (a, &k) in s.acts.iter_mut().zip(&s.active[..count]) {
+            let w = weight(params.kernel, s.q[k], BISQUARE_SUPPORT, q_skip);
+            let proj = &sub.fields[k].proj;
+            let lw = proj[LAMBDA] * proj[SUM_W];
+            *a = Act {
+                w,
+                lw,
+                inv: 1.0 / (lw + w),
+            };
+        }
         let mut best = (0.0_f64, usize::MAX);
         let mut second = (0.0_f64, usize::MAX);
-        // Activations from the scan before any update; the prediction before
-        // the update; the update of every field active above the threshold.
+        // The prediction before the update; the update of every field active
+        // above the threshold. Two fields are in flight: the second half of
+        // one's update runs after the first half of the next one's, so that
+        // their chains of dependent divisions and square roots overlap. (The
+        // fields are independent, and each one's operations keep their
+        // order.) For N = 0 the two use the two halves of `s.temps`.
+        let tn = TEMPS * n;
+        let mut pending: Option<(usize, usize, Started<N>)> = None;
+        let mut slot = 0;
         let (mut sw, mut swy) = (0.0, 0.0);
-        for i in 0..s.active.len() {
-            let k = s.active[i];
-            let q = s.q[k];
-            let w = weight(params.kernel, q, BISQUARE_SUPPORT, q_skip);
+        for (&k, &a) in s.active[..count].iter().zip(&s.acts[..count]) {
+            let (q, w) = (s.q[k], a.w);
             if w > second.0 {
                 if w > best.0 {
                     second = best;
@@ -914,10 +1147,35 @@ impl Lwpr {
             }
             let counts = w > params.cutoff && sub.fields[k].trustworthy;
             let yk = if w > UPDATE_THRESHOLD {
-                let yk = Self::update_field::<N>(params, &mut sub.fields[k], s, y, w, q);
-                if params.update_d {
-                    sub.sync_metric::<N>(k, n);
+                // For n_in <= 4 the temporaries are a local array, which the
+                // compiler keeps in registers: no stores and reloads (a store
+                // of two halves then a load of the whole cannot be forwarded
+                // and stalls).
+                let mut stack = [[0.0; N]; TEMPS];
+                let (first, second) = s.temps[..2 * tn].split_at_mut(tn);
+                let (mine, theirs) = if slot == 0 {
+                    (first, second)
+                } else {
+                    (second, first)
+                };
+                let temps = if N > 0 {
+                    stack.as_flattened_mut()
+                } else {
+                    mine
+                };
+                let f = &mut sub.fields[k];
+                // Fields with all n projections (for n_in = 2, every field)
+                // take a path where their number is a constant too.
+                let (yk, started) = if N > 0 && f.n_reg == N {
+                    Self::start_field::<N, N>(params, f, &s.xn, temps, y, a, q)
+                } else {
+                    Self::start_field::<N, 0>(params, f, &s.xn, temps, y, a, q)
+                };
+                if let Some((kp, _, sp)) = pending.take() {
+                    Self::finish_pending::<N>(params, sub, &s.xn, theirs, kp, &sp);
                 }
+                pending = Some((k, slot, started));
+                slot ^= 1;
                 yk
             } else if counts {
                 sub.fields[k].predict::<N>(&s.xn, &mut s.z).0
@@ -928,6 +1186,10 @@ impl Lwpr {
                 sw += w;
                 swy += w * yk;
             }
+        }
+        if let Some((kp, sp_slot, sp)) = pending {
+            let temps = &mut s.temps[sp_slot * tn..(sp_slot + 1) * tn];
+            Self::finish_pending::<N>(params, sub, &s.xn, temps, kp, &sp);
         }
         let before = (sw > 0.0).then(|| swy / sw);
         let w_max = best.0;
@@ -1012,17 +1274,8 @@ impl OnlineRegressor for Lwpr {
         s.xn.extend(x.iter().zip(&params.norm_in).map(|(x, s)| x / s));
         s.yn.clear();
         s.yn.extend(y.iter().zip(&params.norm_out).map(|(y, s)| y / s));
-        for v in [
-            &mut s.dx,
-            &mut s.z,
-            &mut s.s,
-            &mut s.s_new,
-            &mut s.e_cv,
-            &mut s.inv_s2,
-        ] {
-            v.resize(n, 0.0);
-        }
-        s.xres.resize(n * n, 0.0);
+        s.z.resize(n, 0.0);
+        s.temps.resize(2 * TEMPS * n, 0.0);
         let q_skip = q_skip.0;
         let mut before = Some(Vec::with_capacity(params.n_out));
         for (o, sub) in subs.iter_mut().enumerate() {
@@ -1143,7 +1396,9 @@ impl Persist for Lwpr {
                     ));
                 }
             }
-            if sub.scan.len() != sub.fields.len() * SubModel::scan_stride(n, full) {
+            if sub.cap < sub.fields.len()
+                || sub.scan.len() != sub.cap * SubModel::scan_stride(n, full)
+            {
                 return Err(format!("output {o}: inconsistent receptive fields"));
             }
         }
