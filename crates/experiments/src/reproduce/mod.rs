@@ -462,63 +462,45 @@ fn run_all(
         .collect::<Result<_, _>>()?;
     let mut metrics = BTreeMap::new();
     let mut sections = Vec::new();
-    let init: Vec<&InitMapRecords> = results
-        .iter()
-        .filter_map(|r| match r {
-            Records::InitMap(r) => Some(r),
-            _ => None,
-        })
-        .collect();
+    let init: Vec<&InitMapRecords> = pick(&results, |r| match r {
+        Records::InitMap(r) => Some(r),
+        _ => None,
+    });
     if !init.is_empty() {
         sections.extend(init_map_outputs(&init, &data, &figs)?);
     }
-    let reaching: Vec<&ReachingRecords> = results
-        .iter()
-        .filter_map(|r| match r {
-            Records::Reaching(r) => Some(r),
-            _ => None,
-        })
-        .collect();
+    let reaching: Vec<&ReachingRecords> = pick(&results, |r| match r {
+        Records::Reaching(r) => Some(r),
+        _ => None,
+    });
     if !reaching.is_empty() {
         sections.extend(reaching_outputs(&reaching, &data, &figs, &mut metrics)?);
     }
-    let rotation: Vec<&RotationRecords> = results
-        .iter()
-        .filter_map(|r| match r {
-            Records::Rotation(r) => Some(r),
-            _ => None,
-        })
-        .collect();
+    let rotation: Vec<&RotationRecords> = pick(&results, |r| match r {
+        Records::Rotation(r) => Some(r),
+        _ => None,
+    });
     if !rotation.is_empty() {
         sections.extend(rotation_outputs(&rotation, &data, &figs, &mut metrics)?);
     }
-    let reach: Vec<&ReachableSpaceRecords> = results
-        .iter()
-        .filter_map(|r| match r {
-            Records::ReachableSpace(r) => Some(r.as_ref()),
-            _ => None,
-        })
-        .collect();
+    let reach: Vec<&ReachableSpaceRecords> = pick(&results, |r| match r {
+        Records::ReachableSpace(r) => Some(r.as_ref()),
+        _ => None,
+    });
     if !reach.is_empty() {
         sections.extend(reachable_outputs(&reach, &opts.out, &mut metrics)?);
     }
-    let babble: Vec<&BabblingRecords> = results
-        .iter()
-        .filter_map(|r| match r {
-            Records::Babbling(r) => Some(r.as_ref()),
-            _ => None,
-        })
-        .collect();
+    let babble: Vec<&BabblingRecords> = pick(&results, |r| match r {
+        Records::Babbling(r) => Some(r.as_ref()),
+        _ => None,
+    });
     if !babble.is_empty() {
         sections.extend(babbling_outputs(&babble, &opts.out, &mut metrics)?);
     }
-    let lwpr: Vec<&ReachingRecords> = results
-        .iter()
-        .filter_map(|r| match r {
-            Records::ReachingLwpr(r) => Some(r),
-            _ => None,
-        })
-        .collect();
+    let lwpr: Vec<&ReachingRecords> = pick(&results, |r| match r {
+        Records::ReachingLwpr(r) => Some(r),
+        _ => None,
+    });
     if !lwpr.is_empty() {
         sections.extend(comparison_outputs(
             &reaching,
@@ -529,13 +511,10 @@ fn run_all(
             &mut metrics,
         )?);
     }
-    let analytic: Vec<&ReachingRecords> = results
-        .iter()
-        .filter_map(|r| match r {
-            Records::Analytic(r) => Some(r),
-            _ => None,
-        })
-        .collect();
+    let analytic: Vec<&ReachingRecords> = pick(&results, |r| match r {
+        Records::Analytic(r) => Some(r),
+        _ => None,
+    });
     if !analytic.is_empty() {
         sections.extend(comparison_outputs(
             &reaching,
@@ -582,6 +561,14 @@ fn run_all(
         std::fs::remove_dir_all(&c.dir).map_err(|e| io(&c.dir, e))?;
     }
     Ok(outcome)
+}
+
+/// The records of one experiment, in job order.
+fn pick<'a, T: ?Sized>(
+    results: &'a [Records],
+    f: impl Fn(&'a Records) -> Option<&'a T>,
+) -> Vec<&'a T> {
+    results.iter().filter_map(f).collect()
 }
 
 /// Mean over seeds of the values that exist, inserted as `key` (and

@@ -25,7 +25,24 @@ struct MovementCsvRow<'a> {
     path: String,
 }
 
-fn path_text(m: &ProbeMovement) -> String {
+impl<'a> MovementCsvRow<'a> {
+    fn of(seed: u64, phase: &'a str, iteration: usize, movement: usize, m: &ProbeMovement) -> Self {
+        Self {
+            seed,
+            phase,
+            iteration,
+            movement,
+            goal_x1: m.goal[1],
+            goal_x2: m.goal[2],
+            straightness: m.straightness,
+            reached: m.reached,
+            path: path_text(m),
+        }
+    }
+}
+
+/// A movement's path as `x1:x2` pairs (px, 2 decimals), space-separated.
+pub(super) fn path_text(m: &ProbeMovement) -> String {
     m.path
         .iter()
         .map(|p| format!("{:.2}:{:.2}", p[0], p[1]))
@@ -68,17 +85,7 @@ pub(super) fn rotation_outputs(
                 it.movements
                     .iter()
                     .enumerate()
-                    .map(move |(i, m)| MovementCsvRow {
-                        seed: s,
-                        phase: &it.phase,
-                        iteration: it.iteration,
-                        movement: i,
-                        goal_x1: m.goal[1],
-                        goal_x2: m.goal[2],
-                        straightness: m.straightness,
-                        reached: m.reached,
-                        path: path_text(m),
-                    })
+                    .map(move |(i, m)| MovementCsvRow::of(s, &it.phase, it.iteration, i, m))
             }),
         )?;
     }
@@ -241,17 +248,7 @@ pub(super) fn init_map_outputs(
             [("fixed", &r.fixed), ("online", &r.online)]
                 .into_iter()
                 .filter_map(|(phase, m)| Some((phase, m.as_ref()?)))
-                .map(|(phase, m)| MovementCsvRow {
-                    seed: s,
-                    phase,
-                    iteration: 0,
-                    movement: 0,
-                    goal_x1: m.goal[1],
-                    goal_x2: m.goal[2],
-                    straightness: m.straightness,
-                    reached: m.reached,
-                    path: path_text(m),
-                }),
+                .map(|(phase, m)| MovementCsvRow::of(s, phase, 0, 0, m)),
         )?;
     }
     let first = recs[0];

@@ -5,6 +5,7 @@ use std::path::Path;
 
 use serde::Serialize;
 
+use super::probes_out::path_text;
 use super::{fmt_ms, put, write_csv, ExperimentError};
 use crate::figures::{mean_sd, Figure, Panel, Series, Style};
 use crate::probes::table1_points;
@@ -90,12 +91,7 @@ pub(super) fn reaching_outputs(
                         goal_x2: m.goal[2],
                         straightness: m.straightness,
                         reached: m.reached,
-                        path: m
-                            .path
-                            .iter()
-                            .map(|p| format!("{:.2}:{:.2}", p[0], p[1]))
-                            .collect::<Vec<_>>()
-                            .join(" "),
+                        path: path_text(m),
                     })
             }),
         )?;
