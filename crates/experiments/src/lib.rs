@@ -4,7 +4,9 @@
 //! figures and the HTML report, plus the comparisons the paper lacked.
 //!
 //! - [`run`]: the lifelong run loop behind `autoreach run`.
-//! - [`reaching`]: experiment E1 (1200 trials, marker shift, recalibrations).
+//! - [`reaching`]: experiment E1 (1200 trials, marker shift, recalibrations),
+//!   also run with LWPR (`reaching-lwpr`) and with the nominal model
+//!   instead of learned maps (`analytic`).
 //! - [`probes`]: ballistic (Fig. 5) and closed-loop (Fig. 7) probes on clones.
 //! - [`probes_rotation`]: experiment `rotation` (Fig. 8).
 //! - [`probes_init_map`]: experiment `init-map` (Fig. 3).
