@@ -1043,7 +1043,11 @@ impl Lwpr {
             meta: params.meta.then_some(params.meta_rate),
             safety: SafetyStyle::HalveAndSkip,
         };
-        f.metric.step(dx, &step);
+        if N > 0 {
+            f.metric.step_n::<N>(dx, &step);
+        } else {
+            f.metric.step(dx, &step);
+        }
         // Leave-one-out traces after the step, which used the old ones.
         let inv_1mh = transient / (1.0 - h);
         let hk = w * e_cv * inv_1mh;

@@ -144,6 +144,80 @@ impl Metric {
         }
     }
 
+    /// As `step`, for n = N > 0 a constant (the learners' small-input
+    /// paths): the full metric's step is specialised for N too, with its
+    /// loops unrolled and no bounds checks. The same operations in the same
+    /// order as `step`, so the same results.
+    #[inline(always)]
+    pub fn step_n<const N: usize>(&mut self, dx: &[f64], s: &MetricStep) {
+        debug_assert!(N > 0 && self.n == N && dx.len() == N);
+        if !self.full && s.meta.is_none() {
+            self.step_diagonal(&dx[..N], s);
+        } else if self.full {
+            self.step_full::<N>(&dx[..N], s);
+        } else {
+            self.step_general(dx, s);
+        }
+    }
+
+    /// `step_general`'s full-metric branch and `recompute_d` for n = N.
+    /// Sums start from -0.0 as `Iterator::sum` does. Not inlined: in the
+    /// learner's update it would slow the diagonal path (cross2d_c +250
+    /// instructions per update), which never takes it.
+    #[inline(never)]
+    fn step_full<const N: usize>(&mut self, dx: &[f64], s: &MetricStep) {
+        let nn = N * N;
+        let dx = &dx[..N];
+        let m = &mut self.m[..nn];
+        let d = &mut self.d[..nn];
+        let (alpha, b, h) = (&mut self.alpha[..nn], &mut self.b[..nn], &mut self.h[..nn]);
+        let limit = 0.1 * m.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
+        let mut row_grads = [(0.0, 0.0); N];
+        for r in 0..N {
+            let row = r * N;
+            let mut z = -0.0;
+            for l in r..N {
+                z += m[row + l] * dx[l];
+            }
+            let mut row_sq = -0.0;
+            for j in r..N {
+                row_sq += m[row + j].powi(2);
+            }
+            for l in r..N {
+                let k = row + l;
+                let mut md = -0.0;
+                for j in r..N {
+                    md += m[row + j] * d[j * N + l];
+                }
+                let dq = 2.0 * z * dx[l];
+                let d2q = 2.0 * dx[l] * dx[l];
+                let dj2 = 4.0 * s.penalty * md;
+                let d2j2 = 4.0 * s.penalty * (d[l * N + l] + m[k].powi(2) + row_sq);
+                row_grads[l] = grad(s, dq, d2q, dj2, d2j2);
+            }
+            for l in r..N {
+                let k = row + l;
+                let e = Elem {
+                    m: &mut m[k],
+                    alpha: &mut alpha[k],
+                    b: &mut b[k],
+                    h: &mut h[k],
+                };
+                apply_elem(e, row_grads[l], limit, s);
+            }
+        }
+        for i in 0..N {
+            for j in i..N {
+                let mut v = -0.0;
+                for k in 0..=i {
+                    v += m[k * N + i] * m[k * N + j];
+                }
+                d[i * N + j] = v;
+                d[j * N + i] = v;
+            }
+        }
+    }
+
     /// The common case (diagonal, no meta) without the second derivatives
     /// that only IDBD needs: the hot path of every update. Inlined, so that
     /// for a constant n (the learners' small-input paths) the loops unroll
@@ -221,29 +295,14 @@ impl Metric {
 
     /// Applies one element's step with the meta update and the safety rule.
     #[inline]
-    fn apply(&mut self, k: usize, (djdm, d2jdm2): (f64, f64), limit: f64, s: &MetricStep) {
-        let tm = s.transient;
-        if let Some(rate) = s.meta {
-            let step = (rate * tm * djdm * self.h[k]).clamp(-0.1, 0.1);
-            self.b[k] = (self.b[k] - step).clamp(-10.0, 10.0);
-            self.alpha[k] = self.b[k].exp();
-        }
-        let mut delta = self.alpha[k] * tm * djdm;
-        if delta.abs() > limit {
-            self.alpha[k] *= 0.5;
-            if s.meta.is_some() {
-                self.b[k] = self.alpha[k].ln();
-            }
-            delta = match s.safety {
-                SafetyStyle::HalveAndStep => self.alpha[k] * tm * djdm,
-                SafetyStyle::HalveAndSkip => 0.0,
-            };
-        }
-        self.m[k] -= delta;
-        if s.meta.is_some() {
-            self.h[k] = self.h[k] * (1.0 - self.alpha[k] * d2jdm2 * tm).max(0.0)
-                - self.alpha[k] * djdm * tm;
-        }
+    fn apply(&mut self, k: usize, g: (f64, f64), limit: f64, s: &MetricStep) {
+        let e = Elem {
+            m: &mut self.m[k],
+            alpha: &mut self.alpha[k],
+            b: &mut self.b[k],
+            h: &mut self.h[k],
+        };
+        apply_elem(e, g, limit, s);
     }
 
     fn recompute_d(&mut self) {
@@ -262,6 +321,41 @@ impl Metric {
                 *d = m * m;
             }
         }
+    }
+}
+
+/// One element of a metric's arrays.
+struct Elem<'a> {
+    m: &'a mut f64,
+    alpha: &'a mut f64,
+    b: &'a mut f64,
+    h: &'a mut f64,
+}
+
+/// One element's step (dJ/dM, d2J/dM2) with the meta update and the
+/// safety rule.
+#[inline(always)]
+fn apply_elem(e: Elem<'_>, (djdm, d2jdm2): (f64, f64), limit: f64, s: &MetricStep) {
+    let tm = s.transient;
+    if let Some(rate) = s.meta {
+        let step = (rate * tm * djdm * *e.h).clamp(-0.1, 0.1);
+        *e.b = (*e.b - step).clamp(-10.0, 10.0);
+        *e.alpha = e.b.exp();
+    }
+    let mut delta = *e.alpha * tm * djdm;
+    if delta.abs() > limit {
+        *e.alpha *= 0.5;
+        if s.meta.is_some() {
+            *e.b = e.alpha.ln();
+        }
+        delta = match s.safety {
+            SafetyStyle::HalveAndStep => *e.alpha * tm * djdm,
+            SafetyStyle::HalveAndSkip => 0.0,
+        };
+    }
+    *e.m -= delta;
+    if s.meta.is_some() {
+        *e.h = *e.h * (1.0 - *e.alpha * d2jdm2 * tm).max(0.0) - *e.alpha * djdm * tm;
     }
 }
 
