@@ -900,7 +900,7 @@ impl Lwpr {
     /// counts and forgetting factors. `temps`: the ones `start_field` had,
     /// for N = 0.
     #[inline(always)]
-    fn finish_field<const N: usize, const R: usize>(
+    fn finish_field<const N: usize, const R: usize, const F: bool>(
         params: &Params,
         f: &mut Field,
         xn: &[f64],
@@ -951,7 +951,7 @@ impl Lwpr {
         }
         // 4. Distance metric, once the field has enough data for a gradient.
         if params.update_d && ready {
-            Self::update_metric::<N, R>(params, f, xn, temps, started, e);
+            Self::update_metric::<N, R, F>(params, f, xn, temps, started, e);
         }
         // 5. Add a projection?
         if r_n < n && r_n >= 2 {
@@ -987,7 +987,7 @@ impl Lwpr {
     /// data (n_data_r (1 - lambda_r) <= 0.1) are left out. e is the fitted
     /// error, `started.e_cv` the leave-one-out error of the last projection.
     #[inline(always)]
-    fn update_metric<const N: usize, const R: usize>(
+    fn update_metric<const N: usize, const R: usize, const F: bool>(
         params: &Params,
         f: &mut Field,
         xn: &[f64],
@@ -1043,8 +1043,8 @@ impl Lwpr {
             meta: params.meta.then_some(params.meta_rate),
             safety: SafetyStyle::HalveAndSkip,
         };
-        if N > 0 {
-            f.metric.step_n::<N>(dx, &step);
+        if N > 0 && F {
+            f.metric.step_full::<N>(dx, &step);
         } else {
             f.metric.step(dx, &step);
         }
@@ -1065,7 +1065,7 @@ impl Lwpr {
     /// `finish_field` of field k, then its metric's copy in the scan.
     /// `temps`: the ones its `start_field` had, for N = 0.
     #[inline(always)]
-    fn finish_pending<const N: usize>(
+    fn finish_pending<const N: usize, const F: bool>(
         params: &Params,
         sub: &mut SubModel,
         xn: &[f64],
@@ -1082,9 +1082,9 @@ impl Lwpr {
         let f = &mut sub.fields[k];
         // n_reg is as start_field saw it: it changes only at the end.
         if N > 0 && f.n_reg == N {
-            Self::finish_field::<N, N>(params, f, xn, temps, started);
+            Self::finish_field::<N, N, F>(params, f, xn, temps, started);
         } else {
-            Self::finish_field::<N, 0>(params, f, xn, temps, started);
+            Self::finish_field::<N, 0, F>(params, f, xn, temps, started);
         }
         if params.update_d {
             sub.sync_metric::<N>(k, params.n_in);
@@ -1093,14 +1093,18 @@ impl Lwpr {
 
     /// Updates the fields of output `o` with (s.xn, y); returns the
     /// prediction before the update (normalised units), or None.
-    fn update_output<const N: usize>(
+    ///
+    /// F: the metric is full (used for N > 0 only). The full metric's step
+    /// is inlined in the F paths alone, as in the others its code would cost
+    /// the diagonal step registers (cross2d_c +250 instructions per update).
+    fn update_output<const N: usize, const F: bool>(
         params: &Params,
         sub: &mut SubModel,
         o: usize,
         s: &mut Scratch,
         q_skip: f64,
     ) -> Option<f64> {
-        let full = params.metric == MetricKind::Full;
+        let full = F || params.metric == MetricKind::Full;
         let n = dim::<N>(params.n_in);
         let y = s.yn[o];
         let count = sub.scan::<N>(
@@ -1176,7 +1180,7 @@ impl Lwpr {
                     Self::start_field::<N, 0>(params, f, &s.xn, temps, y, a, q)
                 };
                 if let Some((kp, _, sp)) = pending.take() {
-                    Self::finish_pending::<N>(params, sub, &s.xn, theirs, kp, &sp);
+                    Self::finish_pending::<N, F>(params, sub, &s.xn, theirs, kp, &sp);
                 }
                 pending = Some((k, slot, started));
                 slot ^= 1;
@@ -1193,7 +1197,7 @@ impl Lwpr {
         }
         if let Some((kp, sp_slot, sp)) = pending {
             let temps = &mut s.temps[sp_slot * tn..(sp_slot + 1) * tn];
-            Self::finish_pending::<N>(params, sub, &s.xn, temps, kp, &sp);
+            Self::finish_pending::<N, F>(params, sub, &s.xn, temps, kp, &sp);
         }
         let before = (sw > 0.0).then(|| swy / sw);
         let w_max = best.0;
@@ -1274,6 +1278,7 @@ impl OnlineRegressor for Lwpr {
             ..
         } = self;
         let n = params.n_in;
+        let full = params.metric == MetricKind::Full;
         s.xn.clear();
         s.xn.extend(x.iter().zip(&params.norm_in).map(|(x, s)| x / s));
         s.yn.clear();
@@ -1284,11 +1289,15 @@ impl OnlineRegressor for Lwpr {
         let mut before = Some(Vec::with_capacity(params.n_out));
         for (o, sub) in subs.iter_mut().enumerate() {
             let yo = match n {
-                1 => Self::update_output::<1>(params, sub, o, s, q_skip),
-                2 => Self::update_output::<2>(params, sub, o, s, q_skip),
-                3 => Self::update_output::<3>(params, sub, o, s, q_skip),
-                4 => Self::update_output::<4>(params, sub, o, s, q_skip),
-                _ => Self::update_output::<0>(params, sub, o, s, q_skip),
+                1 if !full => Self::update_output::<1, false>(params, sub, o, s, q_skip),
+                2 if !full => Self::update_output::<2, false>(params, sub, o, s, q_skip),
+                3 if !full => Self::update_output::<3, false>(params, sub, o, s, q_skip),
+                4 if !full => Self::update_output::<4, false>(params, sub, o, s, q_skip),
+                1 => Self::update_output::<1, true>(params, sub, o, s, q_skip),
+                2 => Self::update_output::<2, true>(params, sub, o, s, q_skip),
+                3 => Self::update_output::<3, true>(params, sub, o, s, q_skip),
+                4 => Self::update_output::<4, true>(params, sub, o, s, q_skip),
+                _ => Self::update_output::<0, false>(params, sub, o, s, q_skip),
             };
             before = match (before, yo) {
                 (Some(mut v), Some(yo)) => {

@@ -144,28 +144,14 @@ impl Metric {
         }
     }
 
-    /// As `step`, for n = N > 0 a constant (the learners' small-input
-    /// paths): the full metric's step is specialised for N too, with its
-    /// loops unrolled and no bounds checks. The same operations in the same
-    /// order as `step`, so the same results.
+    /// `step` of a full metric with n = N > 0 a constant (the learners'
+    /// small-input paths): `step_general`'s full-metric branch and
+    /// `recompute_d` with the loops unrolled and no bounds checks, the same
+    /// operations in the same order, so the same results. Sums start from
+    /// -0.0 as `Iterator::sum` does.
     #[inline(always)]
-    pub fn step_n<const N: usize>(&mut self, dx: &[f64], s: &MetricStep) {
-        debug_assert!(N > 0 && self.n == N && dx.len() == N);
-        if !self.full && s.meta.is_none() {
-            self.step_diagonal(&dx[..N], s);
-        } else if self.full {
-            self.step_full::<N>(&dx[..N], s);
-        } else {
-            self.step_general(dx, s);
-        }
-    }
-
-    /// `step_general`'s full-metric branch and `recompute_d` for n = N.
-    /// Sums start from -0.0 as `Iterator::sum` does. Not inlined: in the
-    /// learner's update it would slow the diagonal path (cross2d_c +250
-    /// instructions per update), which never takes it.
-    #[inline(never)]
-    fn step_full<const N: usize>(&mut self, dx: &[f64], s: &MetricStep) {
+    pub fn step_full<const N: usize>(&mut self, dx: &[f64], s: &MetricStep) {
+        debug_assert!(self.full && self.n == N && dx.len() == N);
         let nn = N * N;
         let dx = &dx[..N];
         let m = &mut self.m[..nn];
