@@ -146,57 +146,100 @@ impl Metric {
 
     /// `step` of a full metric with n = N > 0 a constant (the learners'
     /// small-input paths): `step_general`'s full-metric branch and
-    /// `recompute_d` with the loops unrolled and no bounds checks, the same
-    /// operations in the same order, so the same results. Sums start from
-    /// -0.0 as `Iterator::sum` does.
+    /// `recompute_d` with the loops unrolled and no bounds checks. Sums
+    /// start from -0.0 as `Iterator::sum` does.
+    ///
+    /// Every element's gradient depends only on the old M and D (a row's
+    /// steps change only that row, whose gradients come first), so all are
+    /// taken first; then the meta updates of all elements, then their
+    /// `exp`s, then the steps. Each element sees the operations of `apply`
+    /// in their order, so the results are the same, but the `exp` calls
+    /// follow one another and the state between them is in local arrays.
     #[inline(always)]
     pub fn step_full<const N: usize>(&mut self, dx: &[f64], s: &MetricStep) {
         debug_assert!(self.full && self.n == N && dx.len() == N);
         let nn = N * N;
-        let dx = &dx[..N];
-        let m = &mut self.m[..nn];
-        let d = &mut self.d[..nn];
-        let (alpha, b, h) = (&mut self.alpha[..nn], &mut self.b[..nn], &mut self.h[..nn]);
-        let limit = 0.1 * m.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
-        let mut row_grads = [(0.0, 0.0); N];
+        let dx: [f64; N] = std::array::from_fn(|i| dx[i]);
+        let load = |v: &[f64]| -> [[f64; N]; N] {
+            let v = &v[..nn];
+            std::array::from_fn(|r| std::array::from_fn(|l| v[r * N + l]))
+        };
+        let (mut m, d) = (load(&self.m), load(&self.d));
+        let (mut alpha, mut b, mut h) = (load(&self.alpha), load(&self.b), load(&self.h));
+        let limit = 0.1 * m.iter().flatten().fold(0.0_f64, |a, v| a.max(v.abs()));
+        let mut g = [[(0.0, 0.0); N]; N];
         for r in 0..N {
-            let row = r * N;
             let mut z = -0.0;
             for l in r..N {
-                z += m[row + l] * dx[l];
+                z += m[r][l] * dx[l];
             }
             let mut row_sq = -0.0;
             for j in r..N {
-                row_sq += m[row + j].powi(2);
+                row_sq += m[r][j].powi(2);
             }
             for l in r..N {
-                let k = row + l;
                 let mut md = -0.0;
                 for j in r..N {
-                    md += m[row + j] * d[j * N + l];
+                    md += m[r][j] * d[j][l];
                 }
                 let dq = 2.0 * z * dx[l];
                 let d2q = 2.0 * dx[l] * dx[l];
                 let dj2 = 4.0 * s.penalty * md;
-                let d2j2 = 4.0 * s.penalty * (d[l * N + l] + m[k].powi(2) + row_sq);
-                row_grads[l] = grad(s, dq, d2q, dj2, d2j2);
-            }
-            for l in r..N {
-                let k = row + l;
-                let e = Elem {
-                    m: &mut m[k],
-                    alpha: &mut alpha[k],
-                    b: &mut b[k],
-                    h: &mut h[k],
-                };
-                apply_elem(e, row_grads[l], limit, s);
+                let d2j2 = 4.0 * s.penalty * (d[l][l] + m[r][l].powi(2) + row_sq);
+                g[r][l] = grad(s, dq, d2q, dj2, d2j2);
             }
         }
+        let tm = s.transient;
+        if let Some(rate) = s.meta {
+            for r in 0..N {
+                for l in r..N {
+                    let step = (rate * tm * g[r][l].0 * h[r][l]).clamp(-0.1, 0.1);
+                    b[r][l] = (b[r][l] - step).clamp(-10.0, 10.0);
+                }
+            }
+            for r in 0..N {
+                for l in r..N {
+                    alpha[r][l] = b[r][l].exp();
+                }
+            }
+        }
+        for r in 0..N {
+            for l in r..N {
+                let (djdm, d2jdm2) = g[r][l];
+                let a = &mut alpha[r][l];
+                let mut delta = *a * tm * djdm;
+                if delta.abs() > limit {
+                    *a *= 0.5;
+                    if s.meta.is_some() {
+                        b[r][l] = a.ln();
+                    }
+                    delta = match s.safety {
+                        SafetyStyle::HalveAndStep => *a * tm * djdm,
+                        SafetyStyle::HalveAndSkip => 0.0,
+                    };
+                }
+                m[r][l] -= delta;
+                if s.meta.is_some() {
+                    h[r][l] = h[r][l] * (1.0 - *a * d2jdm2 * tm).max(0.0) - *a * djdm * tm;
+                }
+            }
+        }
+        let store = |v: &mut [f64], a: &[[f64; N]; N]| {
+            let v = &mut v[..nn];
+            for r in 0..N {
+                v[r * N..(r + 1) * N].copy_from_slice(&a[r]);
+            }
+        };
+        store(&mut self.m, &m);
+        store(&mut self.alpha, &alpha);
+        store(&mut self.b, &b);
+        store(&mut self.h, &h);
+        let d = &mut self.d[..nn];
         for i in 0..N {
             for j in i..N {
                 let mut v = -0.0;
                 for k in 0..=i {
-                    v += m[k * N + i] * m[k * N + j];
+                    v += m[k][i] * m[k][j];
                 }
                 d[i * N + j] = v;
                 d[j * N + i] = v;
