@@ -399,3 +399,73 @@ fn grad(s: &MetricStep, dq: f64, d2q: f64, dj2: f64, d2j2: f64) -> (f64, f64) {
         d2wdm2 * s.dj1dw + s.w_over_sum_w * d2j2,
     )
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A deterministic full metric of size n, its M upper triangular, with
+    /// non-trivial rates and IDBD memory.
+    fn metric(n: usize, seed: &mut u64) -> Metric {
+        let mut next = || {
+            *seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (*seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let mut m = Metric::new(&vec![25.0; n], 250.0, true);
+        for r in 0..n {
+            for l in r..n {
+                let k = r * n + l;
+                m.m[k] += next();
+                m.alpha[k] *= 1.0 + next();
+                m.b[k] += next();
+                m.h[k] = next() * 1e-3;
+            }
+        }
+        m.recompute_d();
+        m
+    }
+
+    fn check<const N: usize>() {
+        let mut seed = 7 + N as u64;
+        for case in 0..200 {
+            let mut a = metric(N, &mut seed);
+            let mut b = a.clone();
+            let dx: Vec<f64> = (0..N)
+                .map(|i| 0.1 * (i as f64 + 1.0) - 0.013 * case as f64)
+                .collect();
+            let s = MetricStep {
+                dwdq: -0.3 - 1e-3 * case as f64,
+                d2wdq2: 0.15,
+                dj1dw: 0.02 * (case as f64 - 100.0),
+                w_over_sum_w: 0.01,
+                penalty: 1e-6 / N as f64,
+                transient: 0.9,
+                meta: (case % 3 != 0).then_some(250.0),
+                safety: if case % 2 == 0 {
+                    SafetyStyle::HalveAndSkip
+                } else {
+                    SafetyStyle::HalveAndStep
+                },
+            };
+            a.step(&dx, &s);
+            b.step_full::<N>(&dx, &s);
+            let bits = |m: &Metric| {
+                [&m.m, &m.d, &m.alpha, &m.b, &m.h]
+                    .iter()
+                    .flat_map(|v| v.iter().map(|x| x.to_bits()))
+                    .collect::<Vec<_>>()
+            };
+            assert_eq!(bits(&a), bits(&b), "n = {N}, case {case}");
+        }
+    }
+
+    #[test]
+    fn full_step_for_a_constant_n_is_bit_identical_to_the_general_one() {
+        check::<1>();
+        check::<2>();
+        check::<3>();
+        check::<4>();
+    }
+}
