@@ -144,6 +144,109 @@ impl Metric {
         }
     }
 
+    /// `step` of a full metric with n = N > 0 a constant (the learners'
+    /// small-input paths): `step_general`'s full-metric branch and
+    /// `recompute_d` with the loops unrolled and no bounds checks. Sums
+    /// start from -0.0 as `Iterator::sum` does.
+    ///
+    /// Every element's gradient depends only on the old M and D (a row's
+    /// steps change only that row, whose gradients come first), so all are
+    /// taken first; then the meta updates of all elements, then their
+    /// `exp`s, then the steps. Each element sees the operations of `apply`
+    /// in their order, so the results are the same, but the `exp` calls
+    /// follow one another and the state between them is in local arrays.
+    #[inline(always)]
+    pub fn step_full<const N: usize>(&mut self, dx: &[f64], s: &MetricStep) {
+        debug_assert!(self.full && self.n == N && dx.len() == N);
+        let nn = N * N;
+        let dx: [f64; N] = std::array::from_fn(|i| dx[i]);
+        let load = |v: &[f64]| -> [[f64; N]; N] {
+            let v = &v[..nn];
+            std::array::from_fn(|r| std::array::from_fn(|l| v[r * N + l]))
+        };
+        let (mut m, d) = (load(&self.m), load(&self.d));
+        let (mut alpha, mut b, mut h) = (load(&self.alpha), load(&self.b), load(&self.h));
+        let limit = 0.1 * m.iter().flatten().fold(0.0_f64, |a, v| a.max(v.abs()));
+        let mut g = [[(0.0, 0.0); N]; N];
+        for r in 0..N {
+            let mut z = -0.0;
+            for l in r..N {
+                z += m[r][l] * dx[l];
+            }
+            let mut row_sq = -0.0;
+            for j in r..N {
+                row_sq += m[r][j].powi(2);
+            }
+            for l in r..N {
+                let mut md = -0.0;
+                for j in r..N {
+                    md += m[r][j] * d[j][l];
+                }
+                let dq = 2.0 * z * dx[l];
+                let d2q = 2.0 * dx[l] * dx[l];
+                let dj2 = 4.0 * s.penalty * md;
+                let d2j2 = 4.0 * s.penalty * (d[l][l] + m[r][l].powi(2) + row_sq);
+                g[r][l] = grad(s, dq, d2q, dj2, d2j2);
+            }
+        }
+        let tm = s.transient;
+        if let Some(rate) = s.meta {
+            for r in 0..N {
+                for l in r..N {
+                    let step = (rate * tm * g[r][l].0 * h[r][l]).clamp(-0.1, 0.1);
+                    b[r][l] = (b[r][l] - step).clamp(-10.0, 10.0);
+                }
+            }
+            for r in 0..N {
+                for l in r..N {
+                    alpha[r][l] = b[r][l].exp();
+                }
+            }
+        }
+        for r in 0..N {
+            for l in r..N {
+                let (djdm, d2jdm2) = g[r][l];
+                let a = &mut alpha[r][l];
+                let mut delta = *a * tm * djdm;
+                if delta.abs() > limit {
+                    *a *= 0.5;
+                    if s.meta.is_some() {
+                        b[r][l] = a.ln();
+                    }
+                    delta = match s.safety {
+                        SafetyStyle::HalveAndStep => *a * tm * djdm,
+                        SafetyStyle::HalveAndSkip => 0.0,
+                    };
+                }
+                m[r][l] -= delta;
+                if s.meta.is_some() {
+                    h[r][l] = h[r][l] * (1.0 - *a * d2jdm2 * tm).max(0.0) - *a * djdm * tm;
+                }
+            }
+        }
+        let store = |v: &mut [f64], a: &[[f64; N]; N]| {
+            let v = &mut v[..nn];
+            for r in 0..N {
+                v[r * N..(r + 1) * N].copy_from_slice(&a[r]);
+            }
+        };
+        store(&mut self.m, &m);
+        store(&mut self.alpha, &alpha);
+        store(&mut self.b, &b);
+        store(&mut self.h, &h);
+        let d = &mut self.d[..nn];
+        for i in 0..N {
+            for j in i..N {
+                let mut v = -0.0;
+                for k in 0..=i {
+                    v += m[k][i] * m[k][j];
+                }
+                d[i * N + j] = v;
+                d[j * N + i] = v;
+            }
+        }
+    }
+
     /// The common case (diagonal, no meta) without the second derivatives
     /// that only IDBD needs: the hot path of every update. Inlined, so that
     /// for a constant n (the learners' small-input paths) the loops unroll
@@ -221,29 +324,14 @@ impl Metric {
 
     /// Applies one element's step with the meta update and the safety rule.
     #[inline]
-    fn apply(&mut self, k: usize, (djdm, d2jdm2): (f64, f64), limit: f64, s: &MetricStep) {
-        let tm = s.transient;
-        if let Some(rate) = s.meta {
-            let step = (rate * tm * djdm * self.h[k]).clamp(-0.1, 0.1);
-            self.b[k] = (self.b[k] - step).clamp(-10.0, 10.0);
-            self.alpha[k] = self.b[k].exp();
-        }
-        let mut delta = self.alpha[k] * tm * djdm;
-        if delta.abs() > limit {
-            self.alpha[k] *= 0.5;
-            if s.meta.is_some() {
-                self.b[k] = self.alpha[k].ln();
-            }
-            delta = match s.safety {
-                SafetyStyle::HalveAndStep => self.alpha[k] * tm * djdm,
-                SafetyStyle::HalveAndSkip => 0.0,
-            };
-        }
-        self.m[k] -= delta;
-        if s.meta.is_some() {
-            self.h[k] = self.h[k] * (1.0 - self.alpha[k] * d2jdm2 * tm).max(0.0)
-                - self.alpha[k] * djdm * tm;
-        }
+    fn apply(&mut self, k: usize, g: (f64, f64), limit: f64, s: &MetricStep) {
+        let e = Elem {
+            m: &mut self.m[k],
+            alpha: &mut self.alpha[k],
+            b: &mut self.b[k],
+            h: &mut self.h[k],
+        };
+        apply_elem(e, g, limit, s);
     }
 
     fn recompute_d(&mut self) {
@@ -265,6 +353,41 @@ impl Metric {
     }
 }
 
+/// One element of a metric's arrays.
+struct Elem<'a> {
+    m: &'a mut f64,
+    alpha: &'a mut f64,
+    b: &'a mut f64,
+    h: &'a mut f64,
+}
+
+/// One element's step (dJ/dM, d2J/dM2) with the meta update and the
+/// safety rule.
+#[inline(always)]
+fn apply_elem(e: Elem<'_>, (djdm, d2jdm2): (f64, f64), limit: f64, s: &MetricStep) {
+    let tm = s.transient;
+    if let Some(rate) = s.meta {
+        let step = (rate * tm * djdm * *e.h).clamp(-0.1, 0.1);
+        *e.b = (*e.b - step).clamp(-10.0, 10.0);
+        *e.alpha = e.b.exp();
+    }
+    let mut delta = *e.alpha * tm * djdm;
+    if delta.abs() > limit {
+        *e.alpha *= 0.5;
+        if s.meta.is_some() {
+            *e.b = e.alpha.ln();
+        }
+        delta = match s.safety {
+            SafetyStyle::HalveAndStep => *e.alpha * tm * djdm,
+            SafetyStyle::HalveAndSkip => 0.0,
+        };
+    }
+    *e.m -= delta;
+    if s.meta.is_some() {
+        *e.h = *e.h * (1.0 - *e.alpha * d2jdm2 * tm).max(0.0) - *e.alpha * djdm * tm;
+    }
+}
+
 /// dJ/dM and its diagonal second derivative for one element, from
 /// dq/dM, d2q/dM2 and the penalty term's derivatives.
 #[inline]
@@ -275,4 +398,74 @@ fn grad(s: &MetricStep, dq: f64, d2q: f64, dj2: f64, d2j2: f64) -> (f64, f64) {
         dwdm * s.dj1dw + s.w_over_sum_w * dj2,
         d2wdm2 * s.dj1dw + s.w_over_sum_w * d2j2,
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A deterministic full metric of size n, its M upper triangular, with
+    /// non-trivial rates and IDBD memory.
+    fn metric(n: usize, seed: &mut u64) -> Metric {
+        let mut next = || {
+            *seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (*seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let mut m = Metric::new(&vec![25.0; n], 250.0, true);
+        for r in 0..n {
+            for l in r..n {
+                let k = r * n + l;
+                m.m[k] += next();
+                m.alpha[k] *= 1.0 + next();
+                m.b[k] += next();
+                m.h[k] = next() * 1e-3;
+            }
+        }
+        m.recompute_d();
+        m
+    }
+
+    fn check<const N: usize>() {
+        let mut seed = 7 + N as u64;
+        for case in 0..200 {
+            let mut a = metric(N, &mut seed);
+            let mut b = a.clone();
+            let dx: Vec<f64> = (0..N)
+                .map(|i| 0.1 * (i as f64 + 1.0) - 0.013 * case as f64)
+                .collect();
+            let s = MetricStep {
+                dwdq: -0.3 - 1e-3 * case as f64,
+                d2wdq2: 0.15,
+                dj1dw: 0.02 * (case as f64 - 100.0),
+                w_over_sum_w: 0.01,
+                penalty: 1e-6 / N as f64,
+                transient: 0.9,
+                meta: (case % 3 != 0).then_some(250.0),
+                safety: if case % 2 == 0 {
+                    SafetyStyle::HalveAndSkip
+                } else {
+                    SafetyStyle::HalveAndStep
+                },
+            };
+            a.step(&dx, &s);
+            b.step_full::<N>(&dx, &s);
+            let bits = |m: &Metric| {
+                [&m.m, &m.d, &m.alpha, &m.b, &m.h]
+                    .iter()
+                    .flat_map(|v| v.iter().map(|x| x.to_bits()))
+                    .collect::<Vec<_>>()
+            };
+            assert_eq!(bits(&a), bits(&b), "n = {N}, case {case}");
+        }
+    }
+
+    #[test]
+    fn full_step_for_a_constant_n_is_bit_identical_to_the_general_one() {
+        check::<1>();
+        check::<2>();
+        check::<3>();
+        check::<4>();
+    }
 }
