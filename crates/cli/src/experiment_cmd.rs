@@ -24,19 +24,19 @@ pub struct ExperimentArgs {
     /// Seed of the body, the agent and the targets.
     #[arg(long, default_value_t = 1)]
     seed: u64,
-    /// The shrunken protocol (CI): every trial number scaled by 1/4.
+    #[command(flatten)]
+    run: RunArgs,
+}
+
+/// Options shared by `experiment` and `reproduce`.
+#[derive(Debug, Args)]
+pub struct RunArgs {
+    /// The shrunken protocols (CI): every trial number scaled by 1/4.
     #[arg(long)]
     quick: bool,
     /// No progress bars.
     #[arg(long)]
     quiet: bool,
-    #[command(flatten)]
-    ckpt: CheckpointArgs,
-}
-
-/// Checkpoint options shared by `experiment` and `reproduce`.
-#[derive(Debug, Args)]
-pub struct CheckpointArgs {
     /// Checkpoint every experiment after every N units (trials, test
     /// iterations) into OUT/checkpoints/ (0: never); removed once the
     /// outputs are written.
@@ -59,14 +59,8 @@ pub struct ReproduceArgs {
     /// s.d. bands over them.
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..=1000))]
     seeds: u64,
-    /// The shrunken protocols (CI): every trial number scaled by 1/4.
-    #[arg(long)]
-    quick: bool,
-    /// No progress bars.
-    #[arg(long)]
-    quiet: bool,
     #[command(flatten)]
-    ckpt: CheckpointArgs,
+    run: RunArgs,
 }
 
 /// Runs `autoreach experiment`.
@@ -76,7 +70,7 @@ pub fn experiment(args: ExperimentArgs) -> Result<()> {
         .as_deref()
         .map(ExperimentName::parse)
         .transpose()?;
-    if let Some(dir) = &args.ckpt.resume {
+    if let Some(dir) = &args.run.resume {
         let opts = reproduce::checkpointed_options(dir)?;
         if let Some(n) = name {
             if opts.experiments != [n] {
@@ -92,7 +86,7 @@ pub fn experiment(args: ExperimentArgs) -> Result<()> {
                 );
             }
         }
-        return go(opts, args.quiet, true);
+        return go(opts, args.run.quiet, true);
     }
     let Some(name) = name else {
         anyhow::bail!("an experiment name or --resume DIR is needed");
@@ -102,28 +96,28 @@ pub fn experiment(args: ExperimentArgs) -> Result<()> {
             out: args.out,
             experiments: vec![name],
             seeds: vec![args.seed],
-            quick: args.quick,
-            checkpoint_every: args.ckpt.checkpoint_every,
+            quick: args.run.quick,
+            checkpoint_every: args.run.checkpoint_every,
         },
-        args.quiet,
+        args.run.quiet,
         false,
     )
 }
 
 /// Runs `autoreach reproduce`.
 pub fn reproduce(args: ReproduceArgs) -> Result<()> {
-    if let Some(dir) = &args.ckpt.resume {
-        return go(reproduce::checkpointed_options(dir)?, args.quiet, true);
+    if let Some(dir) = &args.run.resume {
+        return go(reproduce::checkpointed_options(dir)?, args.run.quiet, true);
     }
     go(
         Options {
             out: args.out,
             experiments: ExperimentName::ALL.to_vec(),
             seeds: (1..=args.seeds).collect(),
-            quick: args.quick,
-            checkpoint_every: args.ckpt.checkpoint_every,
+            quick: args.run.quick,
+            checkpoint_every: args.run.checkpoint_every,
         },
-        args.quiet,
+        args.run.quiet,
         false,
     )
 }

@@ -1,7 +1,7 @@
 //! Integration tests of the `autoreach` binary (the crate's single
 //! integration-test entry point): they run the built executable.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 fn autoreach(args: &[&str]) -> Output {
@@ -211,6 +211,23 @@ fn kill_after_checkpoint(args: &[&str], ckpt: &std::path::Path, not: &[u8]) -> V
     seen
 }
 
+/// Runs `args` (which checkpoint to `ckpt`) and SIGKILLs it after its first
+/// checkpoint, resumes with `resume` and kills that after its next one,
+/// then resumes to the end. `outputs` must not exist before the end (else a
+/// kill came too late and nothing was interrupted).
+fn kill_twice_then_resume(args: &[&str], resume: &[&str], ckpt: &Path, outputs: &Path) {
+    let first = kill_after_checkpoint(args, ckpt, &[]);
+    assert!(!outputs.exists(), "the first kill came too late");
+    kill_after_checkpoint(resume, ckpt, &first);
+    assert!(!outputs.exists(), "the second kill came too late");
+    let out = autoreach(resume);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
 #[test]
 fn run_killed_twice_and_resumed_matches_an_uninterrupted_run() {
     let dir = temp_dir("resume");
@@ -234,24 +251,8 @@ fn run_killed_twice_and_resumed_matches_an_uninterrupted_run() {
     let ckpt = b.join("checkpoint.bin");
     let mut args = common.to_vec();
     args.extend(["--out", &b_s, "--checkpoint-every", "10"]);
-    let first = kill_after_checkpoint(&args, &ckpt, &[]);
-    assert!(
-        !b.join("trials.csv").exists(),
-        "the first kill came too late"
-    );
-    // resume, and kill the resumed run once it has checkpointed again
     let resume = ["run", "--resume", &b_s, "--quiet"];
-    kill_after_checkpoint(&resume, &ckpt, &first);
-    assert!(
-        !b.join("trials.csv").exists(),
-        "the second kill came too late"
-    );
-    let out = autoreach(&resume);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    kill_twice_then_resume(&args, &resume, &ckpt, &b.join("trials.csv"));
 
     let (csv_a, sum_a) = run_outputs(&a);
     let (csv_b, sum_b) = run_outputs(&b);
@@ -375,23 +376,8 @@ fn reproduce_killed_twice_and_resumed_matches_an_uninterrupted_run() {
         "--checkpoint-every",
         "10",
     ];
-    let first = kill_after_checkpoint(&args, &ckpt, &[]);
-    assert!(
-        !b.join("report.html").exists(),
-        "the first kill came too late"
-    );
     let resume = ["reproduce", "--resume", &b_s, "--quiet"];
-    kill_after_checkpoint(&resume, &ckpt, &first);
-    assert!(
-        !b.join("report.html").exists(),
-        "the second kill came too late"
-    );
-    let out = autoreach(&resume);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    kill_twice_then_resume(&args, &resume, &ckpt, &b.join("report.html"));
     let (files_a, metrics_a) = reproduce_outputs(&a);
     let (files_b, metrics_b) = reproduce_outputs(&b);
     assert!(files_a.len() >= 10, "{} data files", files_a.len());
