@@ -632,12 +632,9 @@ impl Agent {
             None => self.forward.forward_with_jacobian(q.as_slice()),
         };
         if let Some((_, j)) = fwd {
-            if j.nrows() == 3 && j.ncols() == 4 {
-                let a = nalgebra::Matrix3x4::from_fn(|r, c| j[(r, c)]);
-                let n = null_vector(&a);
-                if n[i].abs() > NULL_COMPONENT_MIN * n.norm() {
-                    v -= n * (v[i] / n[i]);
-                }
+            let n = null_vector(&j);
+            if n[i].abs() > NULL_COMPONENT_MIN * n.norm() {
+                v -= n * (v[i] / n[i]);
             }
         }
         for k in 0..4 {

@@ -16,10 +16,10 @@
 
 use autoreach_robot::vision::perceive;
 use autoreach_robot::BodyDescription;
-use nalgebra::{DMatrix, Matrix3, Matrix3x4, Matrix4x3, Vector2, Vector3, Vector4};
+use nalgebra::{Matrix3, Matrix3x4, Matrix4x3, Vector2, Vector3, Vector4};
 use serde::{Deserialize, Serialize};
 
-use crate::open_loop::ForwardModel;
+use crate::open_loop::{Eval, ForwardModel};
 
 /// Central-difference step of the model's Jacobians (rad): the model is
 /// smooth, so the truncation error (h^2) and the rounding error (eps/h) are
@@ -127,12 +127,11 @@ fn jacobian(
 }
 
 impl ForwardModel for NominalModel {
-    fn forward_with_jacobian(&self, q: &[f64]) -> Option<(Vector3<f64>, DMatrix<f64>)> {
+    fn forward_with_jacobian(&self, q: &[f64]) -> Option<Eval> {
         if q.len() != 4 {
             return None;
         }
-        let (y, j) = self.head_for_arm_with_jacobian(&Vector4::from_column_slice(q))?;
-        Some((y, DMatrix::from_fn(3, 4, |r, c| j[(r, c)])))
+        self.head_for_arm_with_jacobian(&Vector4::from_column_slice(q))
     }
 }
 

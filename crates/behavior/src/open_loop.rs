@@ -6,7 +6,7 @@
 use autoreach_learn::OnlineRegressor;
 use std::cell::RefCell;
 
-use nalgebra::{DMatrix, Matrix3, Matrix3x4, Matrix4, Vector3, Vector4};
+use nalgebra::{Matrix3, Matrix3x4, Matrix4, Vector3, Vector4};
 use optimization_engine::{
     alm::{AlmCache, AlmFactory, AlmOptimizer, AlmProblem, NO_JACOBIAN_MAPPING, NO_MAPPING},
     constraints::{Ball2, Rectangle},
@@ -137,22 +137,23 @@ const NULL_PULL: f64 = 0.5;
 /// learner has it; so does the nominal model of [`crate::analytic`].
 pub trait ForwardModel {
     /// `fwd(q)` and `d fwd / d q` at `q` (4 arm joints), or `None`.
-    fn forward_with_jacobian(&self, q: &[f64]) -> Option<(Vector3<f64>, DMatrix<f64>)>;
+    fn forward_with_jacobian(&self, q: &[f64]) -> Option<Eval>;
 }
 
 impl<M: OnlineRegressor + ?Sized> ForwardModel for M {
-    fn forward_with_jacobian(&self, q: &[f64]) -> Option<(Vector3<f64>, DMatrix<f64>)> {
+    fn forward_with_jacobian(&self, q: &[f64]) -> Option<Eval> {
         match self.predict_with_jacobian(q) {
-            Ok(Some((y, j))) if y.len() == 3 && y.iter().all(|v| v.is_finite()) => {
-                Some((Vector3::new(y[0], y[1], y[2]), j))
+            Ok(Some((y, j)))
+                if y.len() == 3 && j.shape() == (3, 4) && y.iter().all(|v| v.is_finite()) =>
+            {
+                Some((
+                    Vector3::new(y[0], y[1], y[2]),
+                    Matrix3x4::from_fn(|r, c| j[(r, c)]),
+                ))
             }
             _ => None,
         }
     }
-}
-
-fn eval<M: ForwardModel + ?Sized>(map: &M, q: &[f64]) -> Option<(Vector3<f64>, DMatrix<f64>)> {
-    map.forward_with_jacobian(q)
 }
 
 /// The map evaluated through a one-entry cache: PANOC asks for F1(u) and
@@ -163,8 +164,8 @@ struct Memo<'a, M: ?Sized> {
     last: RefCell<Option<([f64; 4], Option<Eval>)>>,
 }
 
-/// fwd(q) and its Jacobian.
-type Eval = (Vector3<f64>, Matrix3x4<f64>);
+/// fwd(q) and its Jacobian d fwd / d q (3x4).
+pub type Eval = (Vector3<f64>, Matrix3x4<f64>);
 
 impl<'a, M: ForwardModel + ?Sized> Memo<'a, M> {
     fn new(map: &'a M) -> Self {
@@ -181,7 +182,7 @@ impl<'a, M: ForwardModel + ?Sized> Memo<'a, M> {
                 return v;
             }
         }
-        let v = eval(self.map, u).map(|(y, j)| (y, Matrix3x4::from_fn(|r, c| j[(r, c)])));
+        let v = self.map.forward_with_jacobian(u);
         *self.last.borrow_mut() = Some((key, v));
         v
     }
@@ -261,7 +262,10 @@ impl Inverter {
             return Some(best);
         }
         let (lo_s, hi_s) = (lo.as_slice(), hi.as_slice());
-        let residual = |q: &[f64]| eval(map, q).map(|(y, _)| (y - target).norm());
+        let residual = |q: &[f64]| {
+            map.forward_with_jacobian(q)
+                .map(|(y, _)| (y - target).norm())
+        };
 
         // Closest point when the warm start did not meet eps.
         let mut start = warm;
@@ -402,10 +406,9 @@ impl Inverter {
         let mut q = *start;
         let mut best: Option<WarmStart> = None;
         let mut it = 0;
-        while let Some((y, jd)) = eval(map, q.as_slice()) {
+        while let Some((y, mut j)) = map.forward_with_jacobian(q.as_slice()) {
             let e = target - y;
             let res = e.norm();
-            let mut j = nalgebra::Matrix3x4::from_fn(|r, c| jd[(r, c)]);
             // a small active set: joints at a bound whose descent direction
             // points outwards are frozen so the others compensate
             let g = j.transpose() * e;
@@ -488,7 +491,7 @@ impl Inverter {
         let mut u = [start[0], start[1], start[2], start[3]];
         let status = panoc.solve(&mut u).ok()?;
         let q = Vector4::from_column_slice(&u);
-        let (y, _) = eval(map, &u)?;
+        let (y, _) = map.forward_with_jacobian(&u)?;
         Some((q, (y - target).norm(), status.iterations()))
     }
 }

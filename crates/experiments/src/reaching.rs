@@ -324,10 +324,18 @@ impl Job for ReachingJob {
 
     fn step(&mut self) -> Result<(), RunError> {
         let t = self.done();
-        let settings = self.rec.settings.clone();
+        // what this trial's schedule asks for (copied: self is mutated below)
+        let s = &self.rec.settings;
+        let shift = (t == s.shift_at).then_some(s.shift_m);
+        let recalibration = s
+            .recalibrations
+            .contains(&t)
+            .then_some(s.recalibration_sigma_deg);
+        let probe_after = s.ballistic_stages.contains(&t);
+        let capture = s.capture_trials.contains(&t);
+        let max_trial_s = s.max_trial_s;
         let mut perturbed = false;
-        if t == settings.shift_at {
-            let [a, b, c] = settings.shift_m;
+        if let Some([a, b, c]) = shift {
             apply(
                 &mut self.sim,
                 Perturbation::MarkerShift(Vector3::new(a, b, c)),
@@ -338,10 +346,10 @@ impl Job for ReachingJob {
             });
             perturbed = true;
         }
-        if settings.recalibrations.contains(&t) {
+        if let Some(sigma_deg) = recalibration {
             let p = Perturbation::Recalibration {
                 seed: self.rec.seed.wrapping_mul(1_000_003).wrapping_add(t),
-                sigma: settings.recalibration_sigma_deg.to_radians(),
+                sigma: sigma_deg.to_radians(),
             };
             apply(&mut self.sim, p)?;
             self.rec.events.push(PerturbationEvent {
@@ -350,17 +358,16 @@ impl Job for ReachingJob {
             });
             perturbed = true;
         }
-        if perturbed && settings.ballistic_stages.contains(&t) {
+        if perturbed && probe_after {
             let p = ballistic_probe(&self.sim, &self.agent, t, true);
             self.rec.ballistic.push(p);
         }
         let (target, reachable) = self.sampler.draw(&self.sim)?;
         place_target(&mut self.sim, &target);
-        let capture = settings.capture_trials.contains(&t);
         let o = trial_capturing(
             &mut self.sim,
             &mut self.agent,
-            settings.max_trial_s,
+            max_trial_s,
             capture,
             &mut self.rec.trajectories,
         )?;

@@ -497,33 +497,29 @@ fn run_all(
     if !babble.is_empty() {
         sections.extend(babbling_outputs(&babble, &opts.out, &mut metrics)?);
     }
-    let lwpr: Vec<&ReachingRecords> = pick(&results, |r| match r {
+    // the comparisons the paper lacked: variants of the reaching protocol
+    let lwpr = pick(&results, |r| match r {
         Records::ReachingLwpr(r) => Some(r),
         _ => None,
     });
-    if !lwpr.is_empty() {
-        sections.extend(comparison_outputs(
-            &reaching,
-            &lwpr,
-            &LEARNER_COMPARISON,
-            &data,
-            &figs,
-            &mut metrics,
-        )?);
-    }
-    let analytic: Vec<&ReachingRecords> = pick(&results, |r| match r {
+    let analytic = pick(&results, |r| match r {
         Records::Analytic(r) => Some(r),
         _ => None,
     });
-    if !analytic.is_empty() {
-        sections.extend(comparison_outputs(
-            &reaching,
-            &analytic,
-            &ANALYTIC_COMPARISON,
-            &data,
-            &figs,
-            &mut metrics,
-        )?);
+    for (variant, spec) in [
+        (lwpr, &LEARNER_COMPARISON),
+        (analytic, &ANALYTIC_COMPARISON),
+    ] {
+        if !variant.is_empty() {
+            sections.extend(comparison_outputs(
+                &reaching,
+                &variant,
+                spec,
+                &data,
+                &figs,
+                &mut metrics,
+            )?);
+        }
     }
     let wall_s = wall.elapsed().as_secs_f64();
     metrics.insert("wall_s".to_string(), wall_s);
