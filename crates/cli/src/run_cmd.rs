@@ -9,10 +9,11 @@
 
 use anyhow::{Context, Result};
 use autoreach_behavior::{Agent, AgentConfig};
-use autoreach_experiments::checkpoint::Checkpointer;
-use autoreach_experiments::run::{self, RunCheckpoint, RunProgress, RunSettings, Targets};
 use autoreach_learn::LearnerKind;
 use autoreach_robot::{Body, BodyDescription, SimHumanoid, JAMES_TOML};
+use autoreach_runtime::checkpoint::Checkpointer;
+use autoreach_runtime::lifelong::{self as run, RunCheckpoint, RunProgress, RunSettings, Targets};
+use autoreach_runtime::RunConfig;
 use clap::{Args, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::{Deserialize, Serialize};
@@ -84,13 +85,15 @@ fn fresh(args: &RunArgs) -> Result<(SimHumanoid, Agent, RunProgress)> {
             .with_context(|| format!("reading body file {}", p.display()))?,
     };
     let body = BodyDescription::from_toml(&text).context("invalid body file")?;
-    let mut config = match &args.config {
-        None => AgentConfig::default(),
+    let (mut config, perturbations) = match &args.config {
+        None => (AgentConfig::default(), Vec::new()),
         Some(p) => {
             let t = std::fs::read_to_string(p)
-                .with_context(|| format!("reading agent config {}", p.display()))?;
-            AgentConfig::from_toml(&t)
-                .with_context(|| format!("invalid agent config {}", p.display()))?
+                .with_context(|| format!("reading config {}", p.display()))?;
+            let c = RunConfig::from_toml(&t)
+                .with_context(|| format!("invalid config {}", p.display()))?;
+            let s = c.schedule(args.seed);
+            (c.agent, s)
         }
     };
     if let Some(k) = args.learner {
@@ -106,9 +109,10 @@ fn fresh(args: &RunArgs) -> Result<(SimHumanoid, Agent, RunProgress)> {
             TargetArg::Reaching => Targets::Reaching,
             TargetArg::ReachableSpace => Targets::ReachableSpace,
         },
+        perturbations,
         ..RunSettings::default()
     };
-    let mut progress = RunProgress::new(settings, &sim);
+    let mut progress = RunProgress::new(settings, sim.time());
     progress.meta = serde_json::to_string(&Meta {
         seed: args.seed,
         checkpoint_every: args.checkpoint_every.unwrap_or(0),
@@ -132,7 +136,10 @@ pub fn run(args: RunArgs) -> Result<()> {
                     Checkpointer::in_dir(dir, 0).path().display()
                 )
             })?;
-            (dir.clone(), c.sim, c.agent, c.progress, meta)
+            // the body's own state comes back from the checkpoint
+            let mut sim = SimHumanoid::james(0);
+            let (agent, progress) = c.restore(&mut sim)?;
+            (dir.clone(), sim, agent, progress, meta)
         }
     };
     let every = args.checkpoint_every.unwrap_or(meta.checkpoint_every);

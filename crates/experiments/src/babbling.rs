@@ -31,7 +31,7 @@ use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
 use crate::probes::ballistic_probe;
-use crate::run::{self, RunError, RunProgress, RunSettings, Targets};
+use autoreach_runtime::lifelong::{self as run, RunError, RunProgress, RunSettings, Targets};
 
 /// Settings of the comparison.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -242,7 +242,7 @@ pub fn babbling(settings: &BabblingSettings, seed: u64) -> Result<BabblingRecord
                 targets: Targets::Reaching,
                 ..RunSettings::default()
             },
-            sim,
+            sim.time(),
         )
     };
     let mut curve = Vec::new();

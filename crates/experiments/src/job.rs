@@ -9,7 +9,7 @@
 use serde::de::DeserializeOwned;
 use serde::Serialize;
 
-use crate::checkpoint::{CheckpointError, Checkpointer};
+use autoreach_runtime::checkpoint::{CheckpointError, Checkpointer};
 
 /// One experiment for one seed as a resumable state machine.
 pub trait Job: Serialize + DeserializeOwned {

@@ -1,9 +1,10 @@
 //! # autoreach-experiments
 //!
 //! The paper's experiments (Jamone et al. 2012, section 6), probes, metrics,
-//! figures and the HTML report, plus the comparisons the paper lacked.
+//! figures and the HTML report, plus the comparisons the paper lacked. The
+//! trial loop itself is the runtime's ([`autoreach_runtime`]); these are the
+//! scenarios around it on the simulated body.
 //!
-//! - [`run`]: the lifelong run loop behind `autoreach run`.
 //! - [`reaching`]: experiment E1 (1200 trials, marker shift, recalibrations),
 //!   also run with LWPR (`reaching-lwpr`) and with the nominal model
 //!   instead of learned maps (`analytic`).
@@ -13,13 +14,11 @@
 //! - [`reproduce`]: the experiment registry behind `autoreach reproduce`.
 //! - [`report`]: the self-contained `report.html`.
 //! - [`figures`]: plotters figures with an embedded font (PNG + SVG).
-//! - [`checkpoint`]: atomic, versioned, self-checking checkpoints.
 //! - [`job`]: experiments as resumable state machines, checkpointed.
 //! - [`reachable_space`]: the reachable-space map experiment (Figs. 9-10).
 //! - [`babbling`]: motor babbling against goal-directed learning.
 
 pub mod babbling;
-pub mod checkpoint;
 pub mod figures;
 pub mod job;
 pub mod probes;
@@ -29,4 +28,3 @@ pub mod reachable_space;
 pub mod reaching;
 pub mod report;
 pub mod reproduce;
-pub mod run;

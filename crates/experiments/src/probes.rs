@@ -9,7 +9,8 @@
 //!   at that posture (the minimum-jerk motion ends there on the simulated
 //!   body), in pixels.
 //! - [`closed_loop_stage`] (Fig. 7): the closed-loop test movement (gaze
-//!   still, to the 8 goals at +-50 px and back) with learning frozen.
+//!   still, to the 8 goals at +-50 px and back) with learning frozen;
+//!   [`servo_to`] and [`closed_loop_probe`] drive it on any [`Body`].
 
 use autoreach_behavior::Agent;
 use autoreach_robot::ground_truth::{reaching_box, table1, ReachOptions, Reacher};
@@ -17,7 +18,7 @@ use autoreach_robot::{Body, SimHumanoid};
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
-use crate::run::{closed_loop_probe, visual_error_at, ProbeMovement, REACH_TOLERANCE_M};
+use autoreach_robot::World;
 
 /// One ballistic probe: the 8 Table 1 reaches at one learning stage.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -77,7 +78,7 @@ pub fn ballistic_probe(
     let reacher = Reacher::new(
         body.description(),
         ReachOptions {
-            tolerance: REACH_TOLERANCE_M,
+            tolerance: autoreach_robot::ground_truth::REACH_TOLERANCE_M,
             ..ReachOptions::default()
         },
     );
@@ -89,7 +90,7 @@ pub fn ballistic_probe(
         .iter()
         .map(|q_head| {
             let (q, _, _) = agent.open_loop_posture(q_head, &q_c);
-            visual_error_at(body, q_head, &q)
+            body.visual_error_at(q_head, &q)
         })
         .collect();
     BallisticProbe {
@@ -172,4 +173,105 @@ pub fn closed_loop_stage(body: &SimHumanoid, agent: &Agent, stage: u64) -> Close
         inverse_samples,
         movements: closed_loop_probe(&mut b, &mut a, false).unwrap_or_default(),
     }
+}
+
+/// One closed-loop probe movement (paper section 6.2).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ProbeMovement {
+    /// Visual goal (px).
+    pub goal: Vector3<f64>,
+    /// Hand's visual state at the start (px).
+    pub start: Vector3<f64>,
+    /// The (x1, x2) path, one point per frame (px).
+    pub path: Vec<[f64; 2]>,
+    /// [`straightness`] of the path: 1 is straight.
+    pub straightness: f64,
+    /// |x - goal| fell below the tolerance.
+    pub reached: bool,
+}
+
+/// Straightness index of an (x1, x2) path: its length over the straight
+/// distance between its first and last points, so at least 1 (the
+/// movement stops within the tolerance of the goal, so measuring to the
+/// goal itself would let a straight path score below 1). 1 for a path that
+/// did not move.
+pub fn straightness(path: &[[f64; 2]]) -> f64 {
+    let d = |a: &[f64; 2], b: &[f64; 2]| ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt();
+    let len: f64 = path.windows(2).map(|w| d(&w[0], &w[1])).sum();
+    match (path.first(), path.last()) {
+        (Some(a), Some(b)) if d(a, b) > 0.0 => len / d(a, b),
+        _ => 1.0,
+    }
+}
+
+/// The paper's closed-loop probe goals: (x1, x2) in {-50, 0, 50}^2 without
+/// the origin, x0 = 0 (Fig. 7).
+pub fn probe_goals() -> Vec<Vector3<f64>> {
+    let mut g = Vec::new();
+    for a in [-50.0, 0.0, 50.0] {
+        for b in [-50.0, 0.0, 50.0] {
+            if a != 0.0 || b != 0.0 {
+                g.push(Vector3::new(0.0, a, b));
+            }
+        }
+    }
+    g
+}
+
+/// Drives the hand to `goal` with the agent's closed loop (gaze still)
+/// until |x - goal| < `tol` px on a frame or `max_s` seconds pass.
+pub fn servo_to<B: Body + ?Sized>(
+    body: &mut B,
+    agent: &mut Agent,
+    goal: &Vector3<f64>,
+    tol: f64,
+    max_s: f64,
+    learn: bool,
+) -> Option<ProbeMovement> {
+    let t0 = body.time();
+    let mut path: Vec<[f64; 2]> = Vec::new();
+    let mut start = None;
+    let mut last_seq = None;
+    let mut reached = false;
+    while body.time() - t0 < max_s {
+        let obs = body.sense();
+        let (cmd, x) = agent.servo_step(&obs, goal, learn);
+        let seq = obs.vision.map(|f| f.seq);
+        if seq != last_seq {
+            last_seq = seq;
+            // hand lost: the movement ends there (unreached)
+            let Some(x) = x else { break };
+            start.get_or_insert(x);
+            path.push([x[1], x[2]]);
+            if (x - goal).norm() < tol {
+                reached = true;
+                break;
+            }
+        }
+        let _ = body.act(&cmd);
+    }
+    let start = start?;
+    Some(ProbeMovement {
+        goal: *goal,
+        start,
+        straightness: straightness(&path),
+        path,
+        reached,
+    })
+}
+
+/// One iteration of the closed-loop test movement: to each probe goal and
+/// back to the fixation point (16 movements; one that starts with the hand
+/// out of sight is left out). `None` if the hand was lost for good.
+pub fn closed_loop_probe<B: Body + ?Sized>(
+    body: &mut B,
+    agent: &mut Agent,
+    learn: bool,
+) -> Option<Vec<ProbeMovement>> {
+    let mut out = Vec::new();
+    for g in probe_goals() {
+        out.extend(servo_to(body, agent, &g, 3.0, 4.0, learn));
+        out.extend(servo_to(body, agent, &Vector3::zeros(), 3.0, 4.0, learn));
+    }
+    (!out.is_empty()).then_some(out)
 }

@@ -13,8 +13,9 @@ use autoreach_robot::{Body, Command};
 use nalgebra::{Vector3, Vector4};
 use serde::{Deserialize, Serialize};
 
+use crate::probes::{servo_to, ProbeMovement};
 use crate::reaching::fresh;
-use crate::run::{servo_to, ProbeMovement, RunError};
+use autoreach_runtime::RunError;
 
 /// Settings of `init-map`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -57,7 +58,7 @@ pub fn run_init_map(settings: &InitMapSettings, seed: u64) -> Result<InitMapReco
         let r = Reacher::new(
             sim.description(),
             ReachOptions {
-                tolerance: crate::run::REACH_TOLERANCE_M,
+                tolerance: autoreach_robot::ground_truth::REACH_TOLERANCE_M,
                 ..ReachOptions::default()
             },
         );

@@ -10,15 +10,13 @@
 //! previous iteration lost it, and learns as usual.
 
 use autoreach_behavior::Agent;
-use autoreach_robot::{Perturbation, SimHumanoid};
+use autoreach_robot::{Body, Perturbation, SimHumanoid};
 use serde::{Deserialize, Serialize};
 
 use crate::job::{self, Job};
-use crate::probes::median;
+use crate::probes::{closed_loop_probe, median, ProbeMovement};
 use crate::reaching::{fresh, target_seed};
-use crate::run::{
-    self, closed_loop_probe, ProbeMovement, RunError, RunProgress, RunSettings, Targets,
-};
+use autoreach_runtime::lifelong::{self as run, RunError, RunProgress, RunSettings, Targets};
 
 /// Settings of the `rotation` experiment.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -146,7 +144,7 @@ impl RotationJob {
             ..RunSettings::default()
         };
         Ok(Self {
-            train: RunProgress::new(train, &sim),
+            train: RunProgress::new(train, sim.time()),
             sim,
             agent,
             rec: RotationRecords {

@@ -38,9 +38,12 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::checkpoint::{CheckpointError, Checkpointer};
 use crate::job::{self, Job};
-use crate::run::{self, RunError, RunProgress, RunSettings, Targets, TrialRow, REACH_TOLERANCE_M};
+use autoreach_robot::ground_truth::REACH_TOLERANCE_M;
+use autoreach_runtime::checkpoint::{CheckpointError, Checkpointer};
+use autoreach_runtime::lifelong::{
+    self as run, RunError, RunProgress, RunSettings, Targets, TrialRow,
+};
 
 /// Settings of the experiment.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -360,7 +363,7 @@ impl ReachableSpaceJob {
             ..RunSettings::default()
         };
         Ok(Self {
-            progress: RunProgress::new(rs, &sim),
+            progress: RunProgress::new(rs, sim.time()),
             settings: settings.clone(),
             seed,
             sim,
@@ -528,9 +531,18 @@ pub fn evaluate(
     };
     let nf = |r: &TrialRow| r.outcome == "target_not_found";
     let rows: Vec<&TrialRow> = trials.iter().collect();
-    let rows_below: Vec<&TrialRow> = trials.iter().filter(|r| r.target_yaw_deg < band).collect();
-    let rows_in: Vec<&TrialRow> = trials.iter().filter(|r| r.target_yaw_deg >= band).collect();
-    let reachable_rows: Vec<&TrialRow> = trials.iter().filter(|r| r.target_reachable).collect();
+    let rows_below: Vec<&TrialRow> = trials
+        .iter()
+        .filter(|r| r.target_yaw_deg.is_some_and(|y| y < band))
+        .collect();
+    let rows_in: Vec<&TrialRow> = trials
+        .iter()
+        .filter(|r| r.target_yaw_deg.is_some_and(|y| y >= band))
+        .collect();
+    let reachable_rows: Vec<&TrialRow> = trials
+        .iter()
+        .filter(|r| r.target_reachable == Some(true))
+        .collect();
     let zero_labels: Vec<&TrialRow> = zero_labelled(&trials);
     let stats = agent.map_stats().reachable;
     let clean_labels = clean_label_scores(settings, &trials, &holdout);
@@ -552,7 +564,7 @@ pub fn evaluate(
         target_not_found_rate_in_band: rate(&rows_in, &nf),
         success_rate: rate(&rows, &|r| r.success),
         success_rate_reachable: rate(&reachable_rows, &|r| r.success),
-        false_unreachable_label_rate: rate(&zero_labels, &|r| r.target_reachable),
+        false_unreachable_label_rate: rate(&zero_labels, &|r| r.target_reachable == Some(true)),
         clean_labels,
         map_samples: stats.samples,
         map_receptive_fields: stats.receptive_fields,
@@ -598,8 +610,17 @@ fn clean_label_scores(
         .iter()
         .filter(|r| r.outcome != "target_not_found" && r.outcome != "skipped")
     {
-        let q = deg(r.target_vergence_deg, r.target_yaw_deg, r.target_pitch_deg);
-        let _ = map.train(&q, r.target_reachable);
+        // rows of this simulator experiment always carry the drawn target
+        let (Some(v), Some(y), Some(p), Some(ok)) = (
+            r.target_vergence_deg,
+            r.target_yaw_deg,
+            r.target_pitch_deg,
+            r.target_reachable,
+        ) else {
+            continue;
+        };
+        let q = deg(v, y, p);
+        let _ = map.train(&q, ok);
     }
     let points: Vec<HoldoutPoint> = holdout
         .iter()

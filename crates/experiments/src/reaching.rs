@@ -5,7 +5,7 @@
 //! of representative early trials (Fig. 4), ballistic probes at learning
 //! stages (Fig. 5, Table 1) and closed-loop probes (Fig. 7).
 //!
-//! The loop is [`crate::run`]'s (the same target sampler, placement, trial
+//! The loop is the runtime's ([`autoreach_runtime::lifelong`]) (the same target sampler, placement, trial
 //! records) plus the perturbation schedule, the probes (on clones, between
 //! trials) and an optional per-tick trajectory capture.
 
@@ -19,7 +19,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::job::{self, Job};
 use crate::probes::{ballistic_probe, closed_loop_stage, BallisticProbe, ClosedLoopStage};
-use crate::run::{self, place_target, RunError, TargetSampler, Targets, TrialRow};
+use autoreach_robot::World;
+use autoreach_runtime::lifelong::{self as run, RunError, TargetSampler, Targets, TrialRow};
 
 /// Settings of the `reaching` experiment.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -363,7 +364,7 @@ impl Job for ReachingJob {
             self.rec.ballistic.push(p);
         }
         let (target, reachable) = self.sampler.draw(&self.sim)?;
-        place_target(&mut self.sim, &target);
+        self.sim.place_target(&target);
         let o = trial_capturing(
             &mut self.sim,
             &mut self.agent,
@@ -373,7 +374,7 @@ impl Job for ReachingJob {
         )?;
         self.rec
             .trials
-            .push(run::row(&self.sim, &o, &target, reachable));
+            .push(run::row(&self.sim, &o, Some((target, reachable))));
         self.probe(t + 1);
         Ok(())
     }

@@ -4,11 +4,10 @@
 //! file, never panics.
 
 use autoreach_behavior::{Agent, AgentConfig};
-use autoreach_experiments::checkpoint::{self, CheckpointError, Checkpointer, FORMAT_VERSION};
-use autoreach_experiments::run::{
-    self, RunCheckpoint, RunProgress, RunSettings, ScheduledPerturbation, Targets,
-};
 use autoreach_robot::{Body, Perturbation, SimHumanoid};
+use autoreach_runtime::checkpoint::{self, CheckpointError, Checkpointer, FORMAT_VERSION};
+use autoreach_runtime::lifelong::{self as run, RunCheckpoint, RunProgress, RunSettings, Targets};
+use autoreach_runtime::ScheduledPerturbation;
 use nalgebra::Vector3;
 use std::path::{Path, PathBuf};
 
@@ -55,7 +54,7 @@ fn a_run_resumed_from_a_mid_run_checkpoint_equals_the_uninterrupted_run() {
     let ckpt = Checkpointer::in_dir(&dir, 10);
     let copy = dir.join("at20.bin");
     let (mut sim, mut agent) = fresh(2);
-    let mut progress = RunProgress::new(settings(), &sim);
+    let mut progress = RunProgress::new(settings(), sim.time());
     // after trial 30 is recorded, the file still holds the state after 20
     let full = run::run_resumable(
         &mut sim,
@@ -76,13 +75,16 @@ fn a_run_resumed_from_a_mid_run_checkpoint_equals_the_uninterrupted_run() {
     let (plain_rows, _) = run::run(&mut sim2, &mut agent2, &settings(), |_, _| {}).expect("run");
     assert_eq!(plain_rows, full_rows);
 
-    let mut c = RunCheckpoint::load(&Checkpointer::new(&copy, 0)).expect("load");
-    assert_eq!(c.progress.trials_done(), 20);
-    assert_eq!(c.agent.trials_done(), 20);
-    assert_eq!(c.progress.rows[..], full_rows[..20]);
-    let resumed = run::run_resumable(&mut c.sim, &mut c.agent, &mut c.progress, None, |_, _| {})
+    let c = RunCheckpoint::load(&Checkpointer::new(&copy, 0)).expect("load");
+    // any simulator will do: the checkpoint restores its whole state
+    let mut c_sim = SimHumanoid::james(99);
+    let (mut c_agent, mut c_progress) = c.restore(&mut c_sim).expect("restore");
+    assert_eq!(c_progress.trials_done(), 20);
+    assert_eq!(c_agent.trials_done(), 20);
+    assert_eq!(c_progress.rows[..], full_rows[..20]);
+    let resumed = run::run_resumable(&mut c_sim, &mut c_agent, &mut c_progress, None, |_, _| {})
         .expect("resume");
-    assert_eq!(c.progress.rows, full_rows);
+    assert_eq!(c_progress.rows, full_rows);
     // everything but the wall-clock fields
     assert_eq!(resumed.control_ticks, full.control_ticks);
     assert_eq!(resumed.body_time_s, full.body_time_s);
@@ -93,10 +95,10 @@ fn a_run_resumed_from_a_mid_run_checkpoint_equals_the_uninterrupted_run() {
     );
     assert_eq!(resumed.fwd_error_deg_by_block, full.fwd_error_deg_by_block);
     // the body carried on from the same true state, perturbed twice
-    assert_eq!(c.sim.time(), sim.time());
-    assert_eq!(c.sim.hand_position(), sim.hand_position());
-    assert_eq!(c.sim.description(), sim.description());
-    assert_ne!(c.sim.description(), c.sim.nominal());
+    assert_eq!(c_sim.time(), sim.time());
+    assert_eq!(c_sim.hand_position(), sim.hand_position());
+    assert_eq!(c_sim.description(), sim.description());
+    assert_ne!(c_sim.description(), c_sim.nominal());
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -108,7 +110,7 @@ fn small_checkpoint(path: &Path) -> Vec<u8> {
             trials: 3,
             ..RunSettings::default()
         },
-        &sim,
+        sim.time(),
     );
     run::run_resumable(&mut sim, &mut agent, &mut progress, None, |_, _| {}).expect("run");
     run::save_checkpoint(&Checkpointer::new(path, 1), &sim, &agent, &progress).expect("save");

@@ -119,7 +119,7 @@ fn full_protocol_metrics() {
 
 #[test]
 fn a_resumed_reachable_space_run_gives_the_same_records() {
-    use autoreach_experiments::checkpoint::Checkpointer;
+    use autoreach_runtime::checkpoint::Checkpointer;
     let settings = ReachableSpaceSettings {
         trials: 120,
         slice_cells: 5,

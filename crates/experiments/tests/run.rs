@@ -3,8 +3,9 @@
 //! closed loop re-adapts after a 45 degree visual rotation.
 
 use autoreach_behavior::{Agent, AgentConfig};
-use autoreach_experiments::run::{self, closed_loop_probe, RunSettings, Targets};
+use autoreach_experiments::probes::closed_loop_probe;
 use autoreach_robot::{Body, Perturbation, SimHumanoid};
+use autoreach_runtime::lifelong::{self as run, RunSettings, Targets};
 
 fn fresh(seed: u64) -> (SimHumanoid, Agent) {
     let sim = SimHumanoid::james(seed);
@@ -62,7 +63,7 @@ fn a_300_trial_run_learns_to_reach_and_is_reproducible() {
 
 /// Median straightness of the movements: robust to the odd movement that
 /// starts next to its goal (tiny straight distance).
-fn mean_straightness(m: &[run::ProbeMovement]) -> f64 {
+fn mean_straightness(m: &[autoreach_experiments::probes::ProbeMovement]) -> f64 {
     let mut v: Vec<f64> = m.iter().map(|m| m.straightness).collect();
     v.sort_by(f64::total_cmp);
     0.5 * (v[(v.len() - 1) / 2] + v[v.len() / 2])
@@ -131,7 +132,7 @@ fn rotation_case(seed: u64) {
 
 #[test]
 fn straightness_is_one_for_a_straight_path_and_above_for_a_detour() {
-    use autoreach_experiments::run::straightness;
+    use autoreach_experiments::probes::straightness;
     // collinear points, unevenly spaced: exactly 1
     let line = [[0.0, 0.0], [3.0, 4.0], [4.5, 6.0], [6.0, 8.0]];
     assert!((straightness(&line) - 1.0).abs() < 1e-12);

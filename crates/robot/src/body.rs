@@ -5,6 +5,7 @@
 //! (u right, v down).
 
 use crate::range::Range;
+use crate::world::World;
 use nalgebra::{Vector2, Vector3, Vector4};
 use serde::{Deserialize, Serialize};
 
@@ -100,6 +101,10 @@ pub enum BodyError {
     /// A hardware driver failure (not produced by the simulator).
     #[error("body driver: {0}")]
     Driver(String),
+    /// A saved body state that cannot be restored (another body, corrupt
+    /// bytes, or a body that cannot restore state at all).
+    #[error("body state: {0}")]
+    State(String),
 }
 
 /// The hardware interface: read encoders and detections, send velocities,
@@ -116,4 +121,27 @@ pub trait Body {
     fn act(&mut self, command: &Command) -> Result<(), BodyError>;
     /// Body clock (s).
     fn time(&self) -> f64;
+    /// The simulator-only capabilities, if this body has them (a simulator
+    /// returns itself; a real robot keeps the default `None`).
+    fn world(&self) -> Option<&dyn World> {
+        None
+    }
+    /// Mutable form of [`Body::world`].
+    fn world_mut(&mut self) -> Option<&mut dyn World> {
+        None
+    }
+    /// The body's own state for a checkpoint, if it can save one. A real
+    /// robot cannot (default `None`): a resumed run continues with the body
+    /// as it stands.
+    fn save_state(&self) -> Option<Vec<u8>> {
+        None
+    }
+    /// Restore a state written by [`Body::save_state`] of the same kind of
+    /// body; the state is unchanged on error.
+    fn load_state(&mut self, state: &[u8]) -> Result<(), BodyError> {
+        let _ = state;
+        Err(BodyError::State(
+            "this body cannot restore a saved state".into(),
+        ))
+    }
 }

@@ -20,6 +20,23 @@ pub struct ReachOptions {
     pub max_iterations: usize,
 }
 
+/// The task's reach tolerance (m): 3 mm, the depth that 3 px of disparity
+/// (the agent's success tolerance) spans at the reaching distance. The
+/// default 1 cm would admit targets up to a centimetre beyond the folded
+/// arm, which no reach can zero in the image.
+pub const REACH_TOLERANCE_M: f64 = 0.003;
+
+impl ReachOptions {
+    /// The options the experiments and `robot check` judge targets by:
+    /// [`REACH_TOLERANCE_M`], default seeds and iterations.
+    pub fn task() -> Self {
+        Self {
+            tolerance: REACH_TOLERANCE_M,
+            ..Self::default()
+        }
+    }
+}
+
 impl Default for ReachOptions {
     fn default() -> Self {
         Self {

@@ -10,6 +10,8 @@
 //! - [`sim`]: [`SimHumanoid`], the simulated James-like humanoid;
 //! - [`vision`]: oracle projection, rendering and colour segmentation;
 //! - [`perturb`]: the paper's perturbations;
+//! - [`world`]: [`World`], the simulator-only capabilities (targets,
+//!   ground truth, perturbations) the runtime uses when a body has them;
 //! - [`ground_truth`]: fixation, reachability, box fractions (tests and
 //!   metrics only; the agent never sees them).
 
@@ -23,10 +25,12 @@ pub mod perturb;
 pub mod range;
 pub mod sim;
 pub mod vision;
+pub mod world;
 
 pub use body::{Body, BodyError, BodyInfo, Command, Observation, StereoPoint, VisionFrame};
 pub use body_file::{BodyDescription, BodyFileError, VisionMode, JAMES_TOML};
 pub use head::{HeadAngles, HeadGeometry};
-pub use perturb::{Link, Perturbation};
+pub use perturb::{Link, Perturbation, PerturbationError};
 pub use range::Range;
 pub use sim::SimHumanoid;
+pub use world::{TargetRegion, World};

@@ -4,10 +4,12 @@
 
 use crate::body::{Body, BodyError, BodyInfo, Command, Observation, StereoPoint, VisionFrame};
 use crate::body_file::{BodyDescription, VisionMode};
+use crate::ground_truth;
 use crate::head::{HeadAngles, HeadFrames};
 use crate::perturb::{Link, Perturbation, PerturbationError};
 use crate::range::Range;
 use crate::vision::{perceive, rotate_visual, Ball, RgbImage, StereoRenderer};
+use crate::world::{TargetRegion, World};
 use nalgebra::{Vector2, Vector3, Vector4};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -395,5 +397,66 @@ impl Body for SimHumanoid {
 
     fn time(&self) -> f64 {
         self.tick as f64 * self.body.control_dt
+    }
+
+    fn world(&self) -> Option<&dyn World> {
+        Some(self)
+    }
+
+    fn world_mut(&mut self) -> Option<&mut dyn World> {
+        Some(self)
+    }
+
+    fn save_state(&self) -> Option<Vec<u8>> {
+        postcard::to_allocvec(self).ok()
+    }
+
+    fn load_state(&mut self, state: &[u8]) -> Result<(), BodyError> {
+        *self = Self::from_state(state)?;
+        Ok(())
+    }
+}
+
+impl SimHumanoid {
+    /// A simulator restored from [`Body::save_state`] bytes.
+    pub fn from_state(state: &[u8]) -> Result<Self, BodyError> {
+        postcard::from_bytes(state)
+            .map_err(|e| BodyError::State(format!("not a simulated humanoid's state: {e}")))
+    }
+}
+
+impl World for SimHumanoid {
+    fn target_region(&self, region: TargetRegion) -> (Vector3<f64>, Vector3<f64>) {
+        match region {
+            TargetRegion::Reaching => ground_truth::reaching_box(),
+            TargetRegion::ReachableSpace => ground_truth::reachable_space_box(),
+        }
+    }
+
+    fn reachable(&self, q_head: &Vector3<f64>) -> bool {
+        ground_truth::Reacher::new(&self.body, ground_truth::ReachOptions::task())
+            .reach_head(q_head)
+            .reachable
+    }
+
+    fn place_target(&mut self, q_head: &Vector3<f64>) -> bool {
+        let p = self
+            .body
+            .head
+            .fixation_point(&self.body.decode_head(q_head))
+            .ok();
+        self.set_target(p);
+        self.target.is_some()
+    }
+
+    fn visual_error_at(&self, q_head: &Vector3<f64>, q_arm: &Vector4<f64>) -> Option<f64> {
+        let mut b = self.clone();
+        b.set_head(q_head);
+        b.set_arm(q_arm);
+        b.hand_visual_state().map(|x| x.norm())
+    }
+
+    fn perturb(&mut self, p: &Perturbation) -> Result<(), PerturbationError> {
+        self.apply(*p)
     }
 }

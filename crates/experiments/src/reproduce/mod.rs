@@ -17,7 +17,6 @@ use serde::{Deserialize, Serialize};
 use autoreach_learn::LearnerKind;
 
 use crate::babbling::{babbling, BabblingError, BabblingRecords, BabblingSettings};
-use crate::checkpoint::{self, CheckpointError, Checkpointer};
 use crate::figures::{mean_sd, FigureError};
 use crate::job::{self, Job};
 use crate::probes_init_map::{run_init_map, InitMapRecords, InitMapSettings};
@@ -27,7 +26,8 @@ use crate::reachable_space::{
 };
 use crate::reaching::{ReachingJob, ReachingRecords, ReachingSettings};
 use crate::report;
-use crate::run::RunError;
+use autoreach_runtime::checkpoint::{self, CheckpointError, Checkpointer};
+use autoreach_runtime::RunError;
 
 mod other_out;
 mod probes_out;

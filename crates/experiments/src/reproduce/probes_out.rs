@@ -8,10 +8,10 @@ use serde::Serialize;
 
 use super::{fmt_ms, put, write_csv, ExperimentError};
 use crate::figures::{mean_sd, Figure, Panel, Series, Style};
+use crate::probes::ProbeMovement;
 use crate::probes_init_map::InitMapRecords;
 use crate::probes_rotation::RotationRecords;
 use crate::report::{Comparison, Section};
-use crate::run::ProbeMovement;
 #[derive(Serialize)]
 struct MovementCsvRow<'a> {
     seed: u64,

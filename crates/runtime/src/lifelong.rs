@@ -1,34 +1,39 @@
-//! The lifelong run behind `autoreach run` (paper section 6, the 1200-trial
-//! experiment without its perturbations): the experiment layer owns the loop
-//! `Body::sense -> Agent::step -> Body::act` (DESIGN.md section 1), draws the
-//! targets, places them, and records one row per trial.
+//! The lifelong run (paper section 5.4 and the 1200-trial experiment of
+//! section 6): trial after trial on any [`Body`], one row per trial, a
+//! summary, checkpoints.
 //!
-//! Targets: uniform in the paper's head-space reaching box, rejected until
-//! the fixated point is reachable (ground truth) for the *current* body; or
-//! uniform in the reachable-space box with no rejection. The target ball is
-//! put at the fixation point of the drawn head configuration.
+//! A trial: the perturbations scheduled before it are applied, a target is
+//! presented, the agent runs the trial to its outcome (attend, fixate, open
+//! loop, closed loop, fixate the hand), and its [`TrialRow`] is recorded.
+//!
+//! With a [`World`] (a simulator): targets are drawn uniformly in the
+//! body's reaching box, rejected until the fixated point is reachable for
+//! the *current* body (or in the reachable-space box with no rejection),
+//! and put at the fixation point of the drawn head configuration; the row
+//! carries the ground truth (reachability, ballistic error on a copy).
+//! Without one (a real robot): the lab shows the objects, the attention
+//! system finds them, and the ground-truth columns stay empty.
 //!
 //! Resumable: [`run_resumable`] carries the loop's own state in a
 //! [`RunProgress`] and, with a [`Checkpointer`], writes the whole run
-//! ([`RunCheckpoint`]: agent, simulator, progress) every N trials; resuming
-//! from it gives the same rows and the same deterministic summary fields as
-//! the uninterrupted run.
+//! ([`RunCheckpoint`]: agent, body state if the body can save one,
+//! progress) every N trials; resuming from it gives the same rows and the
+//! same deterministic summary fields as the uninterrupted run.
 
 use std::path::Path;
 use std::time::Instant;
 
-use autoreach_behavior::agent::Ending;
 use autoreach_behavior::{Agent, TrialOutcome};
-use autoreach_robot::ground_truth::{reachable_space_box, reaching_box, ReachOptions, Reacher};
-use autoreach_robot::{Body, Perturbation, SimHumanoid};
+use autoreach_robot::{Body, TargetRegion, World};
 use nalgebra::Vector3;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::checkpoint::{CheckpointError, Checkpointer};
+use crate::schedule::ScheduledPerturbation;
 
-/// Where targets are drawn.
+/// Where targets are drawn (bodies with a [`World`] only).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
 pub enum Targets {
@@ -39,13 +44,13 @@ pub enum Targets {
     ReachableSpace,
 }
 
-/// A perturbation applied to the body just before a trial starts.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct ScheduledPerturbation {
-    /// Index of the first trial that sees it.
-    pub before_trial: u64,
-    /// What changes.
-    pub perturbation: Perturbation,
+impl Targets {
+    fn region(self) -> TargetRegion {
+        match self {
+            Targets::Reaching => TargetRegion::Reaching,
+            Targets::ReachableSpace => TargetRegion::ReachableSpace,
+        }
+    }
 }
 
 /// Settings of a run.
@@ -57,12 +62,14 @@ pub struct RunSettings {
     pub seed: u64,
     /// Target distribution.
     pub targets: Targets,
-    /// Trials per block of the summary (50 in the issue).
+    /// Trials per block of the summary. Default 50: 24 blocks in the
+    /// paper's 1200 trials, fine enough to show the first 25 trials'
+    /// failures and the recovery after a perturbation.
     pub block: usize,
     /// A trial longer than this (body clock, s) aborts the run: the agent's
     /// own timeouts should end every trial far sooner.
     pub max_trial_s: f64,
-    /// Perturbation schedule (DESIGN.md 3.6), applied in order.
+    /// Perturbation schedule, applied in order before their trials.
     #[serde(default)]
     pub perturbations: Vec<ScheduledPerturbation>,
 }
@@ -97,7 +104,8 @@ pub enum RunError {
         /// The limit.
         max_s: f64,
     },
-    /// A scheduled perturbation was refused by the body.
+    /// A scheduled perturbation was refused by the body, or the body has
+    /// no [`World`] to apply it.
     #[error("perturbation before trial {trial}: {reason}")]
     Perturbation {
         /// Trial index.
@@ -108,6 +116,9 @@ pub enum RunError {
     /// Writing or reading a checkpoint failed.
     #[error(transparent)]
     Checkpoint(#[from] CheckpointError),
+    /// The body could not save or restore its state.
+    #[error("body state: {0}")]
+    BodyState(String),
     /// Writing the records failed.
     #[error("writing {path}: {reason}")]
     Io {
@@ -123,14 +134,16 @@ pub enum RunError {
 pub struct TrialRow {
     /// Trial index, from 0.
     pub index: u64,
-    /// Target head configuration drawn (encoder deg): vergence.
-    pub target_vergence_deg: f64,
+    /// Target head configuration (encoder deg): vergence. The drawn one
+    /// with a [`World`], else the one the agent fixated (empty if none).
+    pub target_vergence_deg: Option<f64>,
     /// Target yaw (encoder deg).
-    pub target_yaw_deg: f64,
+    pub target_yaw_deg: Option<f64>,
     /// Target pitch (encoder deg).
-    pub target_pitch_deg: f64,
-    /// Whether the target was reachable (ground truth) for the body.
-    pub target_reachable: bool,
+    pub target_pitch_deg: Option<f64>,
+    /// Whether the target was reachable for the body (ground truth; empty
+    /// without a [`World`]).
+    pub target_reachable: Option<bool>,
     /// Reached.
     pub success: bool,
     /// How the trial ended.
@@ -138,13 +151,15 @@ pub struct TrialRow {
     /// Body-clock duration (s).
     pub duration_s: f64,
     /// Ground-truth visual error (px) of the hand at the ballistic target
-    /// posture with the head at the target fixation (open loop only).
+    /// posture with the head at the target fixation (open loop only, on a
+    /// copy of the body; empty without a [`World`]).
     pub ballistic_error_px: Option<f64>,
-    /// |x| the agent saw when its open loop handed over (px).
+    /// |x| the agent saw when its open loop handed over (px): the
+    /// ballistic error by real execution.
     pub handover_error_px: Option<f64>,
     /// Forward-map prediction error before its update (deg, Fig. 6).
     pub fwd_error_before_update_deg: Option<f64>,
-    /// alpha(N) of the ballistic motion.
+    /// alpha(N) of the ballistic motion (eq. 6).
     pub alpha: f64,
     /// Forward-map samples after the trial.
     pub fwd_samples: u64,
@@ -203,18 +218,12 @@ pub struct RunSummary {
     pub body_time_s: f64,
 }
 
-/// Draws target head configurations.
+/// Draws target head configurations in a [`World`]'s target regions.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct TargetSampler {
     rng: ChaCha8Rng,
     targets: Targets,
 }
-
-/// A target is reachable when the marker can get this close (m): 3 mm, the
-/// depth that 3 px of disparity (the agent's success tolerance) spans at the
-/// reaching distance. The ground truth's 1 cm default admits targets up to
-/// a centimetre beyond the folded arm, which no reach can zero in the image.
-pub const REACH_TOLERANCE_M: f64 = 0.003;
 
 /// Draws tried before giving up on a reachable target.
 const MAX_DRAWS: usize = 10_000;
@@ -229,23 +238,12 @@ impl TargetSampler {
     }
 
     /// Next target head configuration and whether it is reachable for the
-    /// body's current state.
-    pub fn draw(&mut self, body: &SimHumanoid) -> Result<(Vector3<f64>, bool), RunError> {
-        let desc = body.description();
-        let reacher = Reacher::new(
-            desc,
-            ReachOptions {
-                tolerance: REACH_TOLERANCE_M,
-                ..ReachOptions::default()
-            },
-        );
-        let (lo, hi) = match self.targets {
-            Targets::Reaching => reaching_box(),
-            Targets::ReachableSpace => reachable_space_box(),
-        };
+    /// world's current body.
+    pub fn draw(&mut self, world: &dyn World) -> Result<(Vector3<f64>, bool), RunError> {
+        let (lo, hi) = world.target_region(self.targets.region());
         for _ in 0..MAX_DRAWS {
             let q = Vector3::from_fn(|i, _| lo[i] + (hi[i] - lo[i]) * self.rng.random::<f64>());
-            let reachable = reacher.reach_head(&q).reachable;
+            let reachable = world.reachable(&q);
             if reachable || self.targets == Targets::ReachableSpace {
                 return Ok((q, reachable));
             }
@@ -254,29 +252,9 @@ impl TargetSampler {
     }
 }
 
-/// Places the target ball at the point fixated by head encoders `q_head`.
-pub fn place_target(body: &mut SimHumanoid, q_head: &Vector3<f64>) {
-    let desc = body.description();
-    let p = desc.head.fixation_point(&desc.decode_head(q_head)).ok();
-    body.set_target(p);
-}
-
-/// Ground truth: |x| of the hand at arm posture `q_arm` with the head at
-/// `q_head` (px), on a copy of the body.
-pub fn visual_error_at(
-    body: &SimHumanoid,
-    q_head: &Vector3<f64>,
-    q_arm: &nalgebra::Vector4<f64>,
-) -> Option<f64> {
-    let mut b = body.clone();
-    b.set_head(q_head);
-    b.set_arm(q_arm);
-    b.hand_visual_state().map(|x| x.norm())
-}
-
 /// Runs one trial to its outcome, timing each tick into `ticks_ns`.
-pub fn run_trial(
-    body: &mut SimHumanoid,
+pub fn run_trial<B: Body + ?Sized>(
+    body: &mut B,
     agent: &mut Agent,
     max_s: f64,
     ticks_ns: &mut Vec<u32>,
@@ -301,23 +279,25 @@ pub fn run_trial(
     }
 }
 
-/// The row of one trial.
-pub fn row(
-    body: &SimHumanoid,
+/// The row of one trial. `target` is the drawn target and its ground-truth
+/// reachability, when a [`World`] drew one.
+pub fn row<B: Body + ?Sized>(
+    body: &B,
     o: &TrialOutcome,
-    target: &Vector3<f64>,
-    reachable: bool,
+    target: Option<(Vector3<f64>, bool)>,
 ) -> TrialRow {
-    let ballistic = match (o.ballistic_target, o.target_q_head) {
-        (Some(q), Some(h)) => visual_error_at(body, &h, &q),
+    let ballistic = match (body.world(), o.ballistic_target, o.target_q_head) {
+        (Some(w), Some(q), Some(h)) => w.visual_error_at(&h, &q),
         _ => None,
     };
+    let shown = target.map(|t| t.0).or(o.target_q_head);
+    let deg = |i: usize| shown.map(|q| q[i].to_degrees());
     TrialRow {
         index: o.index,
-        target_vergence_deg: target[0].to_degrees(),
-        target_yaw_deg: target[1].to_degrees(),
-        target_pitch_deg: target[2].to_degrees(),
-        target_reachable: reachable,
+        target_vergence_deg: deg(0),
+        target_yaw_deg: deg(1),
+        target_pitch_deg: deg(2),
+        target_reachable: target.map(|t| t.1),
         success: o.success,
         outcome: o.ending.name().to_string(),
         duration_s: o.duration,
@@ -370,13 +350,13 @@ where
 
 /// The lifelong run: `settings.trials` trials, `on_trial` called after each
 /// with the row and all rows so far. Returns the rows and the summary.
-pub fn run(
-    body: &mut SimHumanoid,
+pub fn run<B: Body + ?Sized>(
+    body: &mut B,
     agent: &mut Agent,
     settings: &RunSettings,
     on_trial: impl FnMut(&TrialRow, &[TrialRow]),
 ) -> Result<(Vec<TrialRow>, RunSummary), RunError> {
-    let mut progress = RunProgress::new(settings.clone(), body);
+    let mut progress = RunProgress::new(settings.clone(), body.time());
     let summary = run_resumable(body, agent, &mut progress, None, on_trial)?;
     Ok((progress.rows, summary))
 }
@@ -403,14 +383,14 @@ pub struct RunProgress {
 }
 
 impl RunProgress {
-    /// A run that has not started, on `body` as it is now.
-    pub fn new(settings: RunSettings, body: &SimHumanoid) -> Self {
+    /// A run that has not started, on a body whose clock reads `body_time`.
+    pub fn new(settings: RunSettings, body_time: f64) -> Self {
         Self {
             sampler: TargetSampler::new(settings.targets, settings.seed),
             settings,
             rows: Vec::new(),
             control_ticks: 0,
-            body_time_start: body.time(),
+            body_time_start: body_time,
             wall_s_before: 0.0,
             meta: String::new(),
         }
@@ -432,8 +412,8 @@ impl RunProgress {
 pub struct RunCheckpoint {
     /// The agent: maps, controller state, trial counter, RNG.
     pub agent: Agent,
-    /// The simulated body: true state, clock, RNG, applied perturbations.
-    pub sim: SimHumanoid,
+    /// The body's own state ([`Body::save_state`]), if it could save one.
+    pub body_state: Option<Vec<u8>>,
     /// The loop's own state.
     pub progress: RunProgress,
 }
@@ -442,7 +422,7 @@ pub struct RunCheckpoint {
 #[derive(Serialize)]
 struct RunCheckpointRef<'a> {
     agent: &'a Agent,
-    sim: &'a SimHumanoid,
+    body_state: Option<Vec<u8>>,
     progress: &'a RunProgress,
 }
 
@@ -454,12 +434,22 @@ impl RunCheckpoint {
     pub fn load(ckpt: &Checkpointer) -> Result<Self, CheckpointError> {
         ckpt.load(Self::KIND)
     }
+
+    /// Restores the body's saved state into `body` (when the checkpoint
+    /// holds one) and returns the agent and the progress to resume with.
+    pub fn restore<B: Body + ?Sized>(self, body: &mut B) -> Result<(Agent, RunProgress), RunError> {
+        if let Some(s) = &self.body_state {
+            body.load_state(s)
+                .map_err(|e| RunError::BodyState(e.to_string()))?;
+        }
+        Ok((self.agent, self.progress))
+    }
 }
 
 /// Writes the run's state as a [`RunCheckpoint`].
-pub fn save_checkpoint(
+pub fn save_checkpoint<B: Body + ?Sized>(
     ckpt: &Checkpointer,
-    body: &SimHumanoid,
+    body: &B,
     agent: &Agent,
     progress: &RunProgress,
 ) -> Result<(), CheckpointError> {
@@ -467,7 +457,7 @@ pub fn save_checkpoint(
         RunCheckpoint::KIND,
         &RunCheckpointRef {
             agent,
-            sim: body,
+            body_state: body.save_state(),
             progress,
         },
     )
@@ -477,8 +467,8 @@ pub fn save_checkpoint(
 /// checkpointing with `ckpt` when one is due (after every `every` trials).
 /// Scheduled perturbations are applied just before their trial. Returns
 /// the summary of all rows (`progress.rows`).
-pub fn run_resumable(
-    body: &mut SimHumanoid,
+pub fn run_resumable<B: Body + ?Sized>(
+    body: &mut B,
     agent: &mut Agent,
     progress: &mut RunProgress,
     ckpt: Option<&Checkpointer>,
@@ -511,34 +501,51 @@ pub fn run_resumable(
     Ok(summary)
 }
 
+/// Applies the perturbations scheduled before trial `index` (a body
+/// without a [`World`] refuses them).
+pub fn apply_scheduled<B: Body + ?Sized>(
+    body: &mut B,
+    schedule: &[ScheduledPerturbation],
+    index: u64,
+) -> Result<(), RunError> {
+    for p in schedule.iter().filter(|p| p.before_trial == index) {
+        let err = |reason: String| RunError::Perturbation {
+            trial: index,
+            reason,
+        };
+        let world = body
+            .world_mut()
+            .ok_or_else(|| err("this body cannot be perturbed by software".into()))?;
+        world
+            .perturb(&p.perturbation)
+            .map_err(|e| err(e.to_string()))?;
+    }
+    Ok(())
+}
+
 /// One trial of the run loop: the perturbations scheduled before it, a
-/// target from the sampler, the trial, its row appended to
-/// `progress.rows`; each control tick's wall time (ns) goes to `ticks_ns`.
-pub fn next_trial(
-    body: &mut SimHumanoid,
+/// target from the sampler (with a [`World`]), the trial, its row appended
+/// to `progress.rows`; each control tick's wall time (ns) goes to `ticks_ns`.
+pub fn next_trial<B: Body + ?Sized>(
+    body: &mut B,
     agent: &mut Agent,
     progress: &mut RunProgress,
     ticks_ns: &mut Vec<u32>,
 ) -> Result<(), RunError> {
     let index = progress.trials_done();
-    for p in progress
-        .settings
-        .perturbations
-        .iter()
-        .filter(|p| p.before_trial == index)
-    {
-        body.apply(p.perturbation)
-            .map_err(|e| RunError::Perturbation {
-                trial: index,
-                reason: e.to_string(),
-            })?;
-    }
-    let (target, reachable) = progress.sampler.draw(body)?;
-    place_target(body, &target);
+    apply_scheduled(body, &progress.settings.perturbations, index)?;
+    let target = match body.world_mut() {
+        Some(w) => {
+            let (q, reachable) = progress.sampler.draw(w)?;
+            w.place_target(&q);
+            Some((q, reachable))
+        }
+        None => None,
+    };
     let before = ticks_ns.len();
     let o = run_trial(body, agent, progress.settings.max_trial_s, ticks_ns)?;
     progress.control_ticks += (ticks_ns.len() - before) as u64;
-    progress.rows.push(row(body, &o, &target, reachable));
+    progress.rows.push(row(body, &o, target));
     Ok(())
 }
 
@@ -589,110 +596,4 @@ pub fn write_outputs(dir: &Path, rows: &[TrialRow], summary: &RunSummary) -> Res
     let text = serde_json::to_string_pretty(summary).map_err(|e| io(&json_path, &e))?;
     std::fs::write(&json_path, text + "\n").map_err(|e| io(&json_path, &e))?;
     Ok(())
-}
-
-/// Whether an ending counts as a failed reach of a reachable target.
-pub fn is_failure(e: Ending) -> bool {
-    e != Ending::Reached && e != Ending::Skipped
-}
-
-/// One closed-loop probe movement (paper section 6.2).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct ProbeMovement {
-    /// Visual goal (px).
-    pub goal: Vector3<f64>,
-    /// Hand's visual state at the start (px).
-    pub start: Vector3<f64>,
-    /// The (x1, x2) path, one point per frame (px).
-    pub path: Vec<[f64; 2]>,
-    /// [`straightness`] of the path: 1 is straight.
-    pub straightness: f64,
-    /// |x - goal| fell below the tolerance.
-    pub reached: bool,
-}
-
-/// Straightness index of an (x1, x2) path: its length over the straight
-/// distance between its first and last points, so at least 1 (the
-/// movement stops within the tolerance of the goal, so measuring to the
-/// goal itself would let a straight path score below 1). 1 for a path that
-/// did not move.
-pub fn straightness(path: &[[f64; 2]]) -> f64 {
-    let d = |a: &[f64; 2], b: &[f64; 2]| ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt();
-    let len: f64 = path.windows(2).map(|w| d(&w[0], &w[1])).sum();
-    match (path.first(), path.last()) {
-        (Some(a), Some(b)) if d(a, b) > 0.0 => len / d(a, b),
-        _ => 1.0,
-    }
-}
-
-/// The paper's closed-loop probe goals: (x1, x2) in {-50, 0, 50}^2 without
-/// the origin, x0 = 0 (Fig. 7).
-pub fn probe_goals() -> Vec<Vector3<f64>> {
-    let mut g = Vec::new();
-    for a in [-50.0, 0.0, 50.0] {
-        for b in [-50.0, 0.0, 50.0] {
-            if a != 0.0 || b != 0.0 {
-                g.push(Vector3::new(0.0, a, b));
-            }
-        }
-    }
-    g
-}
-
-/// Drives the hand to `goal` with the agent's closed loop (gaze still)
-/// until |x - goal| < `tol` px on a frame or `max_s` seconds pass.
-pub fn servo_to(
-    body: &mut SimHumanoid,
-    agent: &mut Agent,
-    goal: &Vector3<f64>,
-    tol: f64,
-    max_s: f64,
-    learn: bool,
-) -> Option<ProbeMovement> {
-    let t0 = body.time();
-    let mut path: Vec<[f64; 2]> = Vec::new();
-    let mut start = None;
-    let mut last_seq = None;
-    let mut reached = false;
-    while body.time() - t0 < max_s {
-        let obs = body.sense();
-        let (cmd, x) = agent.servo_step(&obs, goal, learn);
-        let seq = obs.vision.map(|f| f.seq);
-        if seq != last_seq {
-            last_seq = seq;
-            // hand lost: the movement ends there (unreached)
-            let Some(x) = x else { break };
-            start.get_or_insert(x);
-            path.push([x[1], x[2]]);
-            if (x - goal).norm() < tol {
-                reached = true;
-                break;
-            }
-        }
-        let _ = body.act(&cmd);
-    }
-    let start = start?;
-    Some(ProbeMovement {
-        goal: *goal,
-        start,
-        straightness: straightness(&path),
-        path,
-        reached,
-    })
-}
-
-/// One iteration of the closed-loop test movement: to each probe goal and
-/// back to the fixation point (16 movements; one that starts with the hand
-/// out of sight is left out). `None` if the hand was lost for good.
-pub fn closed_loop_probe(
-    body: &mut SimHumanoid,
-    agent: &mut Agent,
-    learn: bool,
-) -> Option<Vec<ProbeMovement>> {
-    let mut out = Vec::new();
-    for g in probe_goals() {
-        out.extend(servo_to(body, agent, &g, 3.0, 4.0, learn));
-        out.extend(servo_to(body, agent, &Vector3::zeros(), 3.0, 4.0, learn));
-    }
-    (!out.is_empty()).then_some(out)
 }

@@ -19,7 +19,7 @@
 //! killed. A foreign file, another version, a different kind, a truncated
 //! or corrupted file is a [`CheckpointError`], never a panic.
 //!
-//! The run loop ([`crate::run::run_resumable`]) checkpoints through
+//! The run loop ([`crate::lifelong::run_resumable`]) checkpoints through
 //! [`Checkpointer`]; experiments with state of their own can do the same
 //! with their own kind tag.
 
@@ -36,8 +36,10 @@ pub const MAGIC: &[u8; 16] = b"autoreach-ckpt\0\0";
 /// Version of the layout and of the states' encoding. Bump it whenever a
 /// checkpointed type changes shape: postcard is not self-describing, so an
 /// old file would otherwise decode into garbage or fail obscurely.
-/// History: 1, the first; 2, the agent holds the analytic baseline's model.
-pub const FORMAT_VERSION: u32 = 2;
+/// History: 1, the first; 2, the agent holds the analytic baseline's model;
+/// 3, run checkpoints hold the body's state as bytes of its own and rows
+/// with optional ground truth.
+pub const FORMAT_VERSION: u32 = 3;
 
 /// Header bytes before the kind text.
 const FIXED_HEAD: usize = 16 + 4 + 2;

@@ -1,0 +1,214 @@
+//! The runtime on a body that is not the simulated humanoid, perturbation
+//! schedules read from TOML, and run configuration files.
+
+#[path = "runtime/toy.rs"]
+mod toy;
+
+use autoreach_behavior::config::Synergy;
+use autoreach_behavior::{Agent, AgentConfig};
+use autoreach_robot::{Body, Perturbation};
+use autoreach_runtime::lifelong::{self as run, RunSettings};
+use autoreach_runtime::schedule;
+use autoreach_runtime::{RunConfig, ScheduledPerturbation};
+use nalgebra::Vector3;
+use toy::ToyBody;
+
+/// The agent configured for the toy: its own four synergies (ground-truth
+/// postures for the quadrant centres of its reaching box, the a-priori
+/// knowledge a lab would give its robot) and a search pattern over its box.
+fn toy_agent(body: &ToyBody, seed: u64) -> Agent {
+    let mut c = AgentConfig::default();
+    let (lo, hi) = ToyBody::reaching_box();
+    let mid = (lo + hi) / 2.0;
+    c.open_loop.synergies = [(0.25, 0.25), (0.75, 0.25), (0.25, 0.75), (0.75, 0.75)]
+        .iter()
+        .map(|&(a, b)| {
+            let h = Vector3::new(
+                mid[0],
+                lo[1] + a * (hi[1] - lo[1]),
+                lo[2] + b * (hi[2] - lo[2]),
+            );
+            let (q, _) = body.solve(&ToyBody::fixation(&h));
+            Synergy {
+                head_deg: [h[0].to_degrees(), h[1].to_degrees(), h[2].to_degrees()],
+                arm_deg: [0, 1, 2, 3].map(|i| q[i].to_degrees().round()),
+            }
+        })
+        .collect();
+    c.gaze.search_points_deg = vec![[20.0, -20.0], [10.0, -30.0], [30.0, -10.0]];
+    c.gaze.search_vergence_deg = 14.0;
+    Agent::new(c, &body.info(), seed).expect("agent for the toy body")
+}
+
+fn success_rate(rows: &[run::TrialRow]) -> f64 {
+    rows.iter().filter(|r| r.success).count() as f64 / rows.len() as f64
+}
+
+#[test]
+fn the_runtime_learns_to_reach_on_a_body_that_is_not_the_simulator() {
+    let mut body = ToyBody::new(3, true);
+    let mut agent = toy_agent(&body, 3);
+    let settings = RunSettings {
+        trials: 200,
+        seed: 17,
+        ..RunSettings::default()
+    };
+    let (rows, summary) = run::run(&mut body, &mut agent, &settings, |_, _| {}).expect("run");
+    assert_eq!(rows.len(), 200);
+    // Learning, not luck: the ballistic error with the learned forward map
+    // (last block, alpha ~ 0) must be well under that of the synergies
+    // (first block, alpha ~ 1): at least halved, as on the humanoid.
+    let b = &summary.ballistic_error_px_by_block;
+    let (first, last) = (
+        b[0].expect("first block"),
+        b[b.len() - 1].expect("last block"),
+    );
+    assert!(
+        last < 0.5 * first,
+        "ballistic px: first block {first:.1}, last {last:.1}"
+    );
+    // And the reaches succeed once the maps are learned: the humanoid's bar
+    // (>= 0.95 from trial 100 on) holds for any body the agent fits.
+    let late = success_rate(&rows[100..]);
+    assert!(late >= 0.95, "success on trials 100-200: {late:.3}");
+    // the ground truth came from the toy's own World
+    assert!(rows.iter().all(|r| r.target_reachable == Some(true)));
+}
+
+#[test]
+fn without_a_world_the_runtime_records_no_ground_truth_and_still_runs() {
+    let mut body = ToyBody::new(4, false);
+    let mut agent = toy_agent(&body, 4);
+    let settings = RunSettings {
+        trials: 30,
+        ..RunSettings::default()
+    };
+    let (rows, _) = run::run(&mut body, &mut agent, &settings, |_, _| {}).expect("run");
+    assert_eq!(rows.len(), 30);
+    assert!(rows
+        .iter()
+        .all(|r| r.target_reachable.is_none() && r.ballistic_error_px.is_none()));
+    // the targets it records are the ones it fixated (the experimenter's)
+    assert!(rows.iter().any(|r| r.target_yaw_deg.is_some()));
+    assert!(rows.iter().any(|r| r.success), "no trial succeeded");
+    // and a schedule cannot be applied to a body that has no world
+    let mut settings = settings;
+    settings.trials = 32;
+    settings.perturbations = vec![ScheduledPerturbation {
+        before_trial: 31,
+        perturbation: Perturbation::VisualRotation(0.5),
+    }];
+    let mut progress = run::RunProgress::new(settings, body.time());
+    let err = run::run_resumable(&mut body, &mut agent, &mut progress, None, |_, _| {})
+        .expect_err("perturbation without a world");
+    assert!(err.to_string().contains("before trial 31"), "{err}");
+}
+
+#[test]
+fn a_scheduled_perturbation_applies_exactly_before_its_trial() {
+    let text =
+        "[[perturbations]]\ntrial = 7\nkind = \"marker_shift\"\noffset_m = [0.0, 0.0, 0.05]\n";
+    let mut body = ToyBody::new(5, true);
+    let mut agent = toy_agent(&body, 5);
+    let settings = RunSettings {
+        trials: 10,
+        perturbations: schedule::from_toml(text, 1).expect("schedule"),
+        ..RunSettings::default()
+    };
+    let mut progress = run::RunProgress::new(settings, body.time());
+    let mut seen = Vec::new();
+    let mut ticks = Vec::new();
+    while !progress.finished() {
+        run::next_trial(&mut body, &mut agent, &mut progress, &mut ticks).expect("trial");
+        seen.push(body.clone());
+    }
+    // the toy's marker offset is visible in its hand position at a fixed posture
+    let q = body.sense().q_arm;
+    let offsets: Vec<f64> = seen
+        .iter()
+        .map(|b| (b.hand_at(&q) - ToyBody::new(0, true).hand_at(&q)).norm())
+        .collect();
+    for (i, d) in offsets.iter().enumerate() {
+        // trials 0-6 ran on the unshifted body, 7 onwards on the shifted one
+        assert_eq!(*d > 1e-9, i >= 7, "after trial {i}: marker moved {d} m");
+    }
+}
+
+#[test]
+fn schedule_errors_name_the_entry_the_field_the_range_and_the_value() {
+    let case = |body: &str| {
+        schedule::from_toml(body, 1)
+            .expect_err("must be refused")
+            .to_string()
+    };
+    let e = case("[[perturbations]]\ntrial = 3\nkind = \"wobble\"\n");
+    assert!(
+        e.contains("perturbations[0] (trial 3, wobble)") && e.contains("kind must be one of"),
+        "{e}"
+    );
+    let e = case("[[perturbations]]\ntrial = 800\nkind = \"recalibration\"\nsigma_deg = 50.0\n");
+    assert!(
+        e.contains("sigma_deg must be in [0, 10] deg, got 50"),
+        "{e}"
+    );
+    let e = case("[[perturbations]]\ntrial = 1\nkind = \"visual_rotation\"\n");
+    assert!(e.contains("angle_deg must be given"), "{e}");
+    let e = case("[[perturbations]]\ntrial = 1\nkind = \"visual_rotation\"\nangle_deg = 10.0\noffset_m = [0.0, 0.0, 0.0]\n");
+    assert!(
+        e.contains("offset_m must be absent for visual_rotation"),
+        "{e}"
+    );
+    let e = case(
+        "[[perturbations]]\ntrial = 1\nkind = \"link_length\"\nlink = \"tail\"\nlength_m = 0.2\n",
+    );
+    assert!(
+        e.contains("link must be \"forearm\" or \"upper_arm\", got \"tail\""),
+        "{e}"
+    );
+    let e =
+        case("[[perturbations]]\ntrial = 1\nkind = \"marker_shift\"\noffset_m = [0.0, 0.0, 2.0]\n");
+    assert!(
+        e.contains("offset_m must be finite with |value| <= 1 m, got 2"),
+        "{e}"
+    );
+    // an unknown key is a parse error that names it
+    let e =
+        case("[[perturbations]]\ntrial = 1\nkind = \"marker_shift\"\noffset = [0.0, 0.0, 0.0]\n");
+    assert!(e.contains("unknown field `offset`"), "{e}");
+}
+
+#[test]
+fn schedules_sort_by_trial_and_derive_recalibration_seeds_from_the_run() {
+    let text = "[[perturbations]]\ntrial = 9\nkind = \"recalibration\"\nsigma_deg = 1.0\n\n[[perturbations]]\ntrial = 2\nkind = \"visual_rotation\"\nangle_deg = 45.0\n";
+    let a = schedule::from_toml(text, 1).expect("schedule");
+    let b = schedule::from_toml(text, 2).expect("schedule");
+    assert_eq!(a.iter().map(|p| p.before_trial).collect::<Vec<_>>(), [2, 9]);
+    assert_eq!(
+        a[0].perturbation,
+        Perturbation::VisualRotation(45f64.to_radians())
+    );
+    // another run seed draws other offsets (as each seed of a study should)
+    assert_ne!(a[1], b[1]);
+    assert_eq!(
+        a,
+        schedule::from_toml(text, 1).expect("schedule"),
+        "deterministic"
+    );
+}
+
+#[test]
+fn a_config_file_carries_the_agent_and_the_schedule() {
+    let text = "[closed_loop]\ngain = 4.0\n\n[[perturbations]]\ntrial = 5\nkind = \"visual_rotation\"\nangle_deg = 30.0\n";
+    let c = RunConfig::from_toml(text).expect("config");
+    assert_eq!(c.agent.closed_loop.gain, 4.0);
+    assert_eq!(c.schedule(1).len(), 1);
+    // the agent's own validation still applies, naming the field
+    let e = RunConfig::from_toml("[closed_loop]\ngain = -1.0\n")
+        .expect_err("bad gain")
+        .to_string();
+    assert!(e.contains("closed_loop.gain"), "{e}");
+    let e = RunConfig::from_toml("[perturbations]\ntrial = 1\n")
+        .expect_err("not an array")
+        .to_string();
+    assert!(e.contains("perturbation schedule"), "{e}");
+}
