@@ -7,6 +7,9 @@ use std::sync::Mutex;
 
 use anyhow::{Context, Result};
 use autoreach_experiments::reproduce::{self, ExperimentName, Options, Progress};
+use autoreach_experiments::setup::Setup;
+use autoreach_robot::BodyDescription;
+use autoreach_runtime::RunConfig;
 use clap::Args;
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 
@@ -31,6 +34,14 @@ pub struct ExperimentArgs {
 /// Options shared by `experiment` and `reproduce`.
 #[derive(Debug, Args)]
 pub struct RunArgs {
+    /// Body file (TOML) of the simulated robot; default: the embedded
+    /// `james` body.
+    #[arg(long, value_name = "FILE", conflicts_with = "resume")]
+    robot: Option<PathBuf>,
+    /// Configuration file (TOML): the agent's tables and, optionally, a
+    /// `[[perturbations]]` schedule that replaces each experiment's own.
+    #[arg(long, value_name = "FILE", conflicts_with = "resume")]
+    config: Option<PathBuf>,
     /// The shrunken protocols (CI): every trial number scaled by 1/4.
     #[arg(long)]
     quick: bool,
@@ -98,10 +109,31 @@ pub fn experiment(args: ExperimentArgs) -> Result<()> {
             seeds: vec![args.seed],
             quick: args.run.quick,
             checkpoint_every: args.run.checkpoint_every,
+            setup: setup(&args.run)?,
         },
         args.run.quiet,
         false,
     )
+}
+
+/// The body, agent and schedule of `--robot` and `--config`.
+fn setup(args: &RunArgs) -> Result<Setup> {
+    let mut s = Setup::default();
+    if let Some(p) = &args.robot {
+        let text = std::fs::read_to_string(p)
+            .with_context(|| format!("reading body file {}", p.display()))?;
+        s.body = BodyDescription::from_toml(&text)
+            .with_context(|| format!("invalid body file {}", p.display()))?;
+    }
+    if let Some(p) = &args.config {
+        let text = std::fs::read_to_string(p)
+            .with_context(|| format!("reading config {}", p.display()))?;
+        let c = RunConfig::from_toml(&text)
+            .with_context(|| format!("invalid config {}", p.display()))?;
+        s.agent = c.agent;
+        s.schedule_toml = c.schedule_toml;
+    }
+    Ok(s)
 }
 
 /// Runs `autoreach reproduce`.
@@ -116,6 +148,7 @@ pub fn reproduce(args: ReproduceArgs) -> Result<()> {
             seeds: (1..=args.seeds).collect(),
             quick: args.run.quick,
             checkpoint_every: args.run.checkpoint_every,
+            setup: setup(&args.run)?,
         },
         args.run.quiet,
         false,
@@ -156,7 +189,7 @@ fn go(opts: Options, quiet: bool, resume: bool) -> Result<()> {
     } else {
         reproduce::reproduce(&opts, &on_progress)
     }
-    .with_context(|| format!("writing {}", opts.out.display()))?;
+    .with_context(|| format!("experiments into {}", opts.out.display()))?;
     for (k, v) in &outcome.metrics {
         println!("{k} = {v:.4}");
     }

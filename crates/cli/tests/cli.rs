@@ -400,3 +400,71 @@ fn reproduce_killed_twice_and_resumed_matches_an_uninterrupted_run() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn a_config_schedule_perturbs_run_and_experiment_and_bad_entries_are_named() {
+    let dir = temp_dir("schedule");
+    let cfg = dir.join("rotate.toml");
+    std::fs::write(
+        &cfg,
+        "[[perturbations]]\ntrial = 20\nkind = \"visual_rotation\"\nangle_deg = 30.0\n",
+    )
+    .expect("config");
+    let cfg_s = cfg.to_str().expect("utf-8 path");
+    // the reaching experiment records the user's perturbation, not the paper's
+    let out = dir.join("exp");
+    let o = autoreach(&[
+        "experiment",
+        "reaching",
+        "--quick",
+        "--quiet",
+        "--config",
+        cfg_s,
+        "--out",
+        out.to_str().expect("utf-8 path"),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let report = std::fs::read_to_string(out.join("report.html")).expect("report");
+    assert!(
+        report.contains("visual rotation") && !report.contains(">marker shift<"),
+        "the figures mark the scheduled perturbation, not the paper's"
+    );
+    // a bad entry is refused before anything runs, naming the entry and field
+    let bad = dir.join("bad.toml");
+    std::fs::write(
+        &bad,
+        "[[perturbations]]\ntrial = 20\nkind = \"recalibration\"\nsigma_deg = -1.0\n",
+    )
+    .expect("config");
+    let o = autoreach(&[
+        "run",
+        "--trials",
+        "5",
+        "--quiet",
+        "--config",
+        bad.to_str().expect("utf-8 path"),
+        "--out",
+        dir.join("run").to_str().expect("utf-8 path"),
+    ]);
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains(
+            "perturbations[0] (trial 20, recalibration): sigma_deg must be in [0, 10] deg, got -1"
+        ),
+        "{err}"
+    );
+    // and an experiment without trials refuses a schedule rather than ignoring it
+    let o = autoreach(&[
+        "experiment",
+        "init-map",
+        "--quiet",
+        "--config",
+        cfg_s,
+        "--out",
+        dir.join("im").to_str().expect("utf-8 path"),
+    ]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("init-map runs no trials"));
+    let _ = std::fs::remove_dir_all(&dir);
+}

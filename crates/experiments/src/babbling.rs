@@ -21,7 +21,9 @@
 //! stages) / `budget`; a lower bound `babble_factor` when babbling never
 //! gets there.
 
-use autoreach_behavior::{Agent, AgentConfig};
+use autoreach_behavior::Agent;
+
+use crate::setup::Setup;
 use autoreach_learn::OnlineRegressor;
 use autoreach_robot::{Body, SimHumanoid};
 use nalgebra::Vector4;
@@ -40,8 +42,10 @@ pub struct BabblingSettings {
     pub budget: u64,
     /// Babbling runs up to this many times the budget.
     pub babble_factor: u64,
-    /// The agent.
-    pub agent: AgentConfig,
+    /// Body and agent (a schedule is refused: babbling has no trial
+    /// sequence to apply it to).
+    #[serde(default)]
+    pub setup: Setup,
 }
 
 impl Default for BabblingSettings {
@@ -51,7 +55,7 @@ impl Default for BabblingSettings {
         Self {
             budget: 500,
             babble_factor: 8,
-            agent: AgentConfig::default(),
+            setup: Setup::default(),
         }
     }
 }
@@ -177,8 +181,14 @@ pub fn stages(max: u64) -> Vec<u64> {
 }
 
 fn fresh(settings: &BabblingSettings, seed: u64) -> Result<(SimHumanoid, Agent), BabblingError> {
-    let sim = SimHumanoid::james(seed);
-    let agent = Agent::new(settings.agent.clone(), &sim.info(), seed)
+    if settings.setup.schedule(seed)?.is_some() {
+        return Err(RunError::Schedule(
+            "babbling compares learning curves on an unperturbed body; a perturbation schedule does not apply".into(),
+        )
+        .into());
+    }
+    let sim = SimHumanoid::new(settings.setup.body.clone(), seed);
+    let agent = Agent::new(settings.setup.agent.clone(), &sim.info(), seed)
         .map_err(|e| BabblingError::Agent(e.to_string()))?;
     Ok((sim, agent))
 }

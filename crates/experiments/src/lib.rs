@@ -17,6 +17,7 @@
 //! - [`job`]: experiments as resumable state machines, checkpointed.
 //! - [`reachable_space`]: the reachable-space map experiment (Figs. 9-10).
 //! - [`babbling`]: motor babbling against goal-directed learning.
+//! - [`setup`]: the body, agent and schedule an experiment runs with.
 
 pub mod babbling;
 pub mod figures;
@@ -28,3 +29,4 @@ pub mod reachable_space;
 pub mod reaching;
 pub mod report;
 pub mod reproduce;
+pub mod setup;

@@ -14,7 +14,7 @@ use nalgebra::{Vector3, Vector4};
 use serde::{Deserialize, Serialize};
 
 use crate::probes::{servo_to, ProbeMovement};
-use crate::reaching::fresh;
+use crate::setup::Setup;
 use autoreach_runtime::RunError;
 
 /// Settings of `init-map`.
@@ -24,6 +24,9 @@ pub struct InitMapSettings {
     pub displacement_deg: [f64; 4],
     /// Time limit of each movement (body s).
     pub max_s: f64,
+    /// Body and agent (a schedule is refused: there are no trials).
+    #[serde(default)]
+    pub setup: Setup,
 }
 
 impl Default for InitMapSettings {
@@ -31,6 +34,7 @@ impl Default for InitMapSettings {
         Self {
             displacement_deg: [0.0, -10.0, 0.0, 0.0],
             max_s: 6.0,
+            setup: Setup::default(),
         }
     }
 }
@@ -52,7 +56,12 @@ pub struct InitMapRecords {
 
 /// Runs `init-map` for `seed`.
 pub fn run_init_map(settings: &InitMapSettings, seed: u64) -> Result<InitMapRecords, RunError> {
-    let (mut sim, agent) = fresh(seed)?;
+    if settings.setup.schedule(seed)?.is_some() {
+        return Err(RunError::Schedule(
+            "init-map runs no trials, so a perturbation schedule has nothing to apply to".into(),
+        ));
+    }
+    let (mut sim, agent) = settings.setup.fresh(None, false, seed)?;
     let q_head = table1()[2];
     let reach = {
         let r = Reacher::new(

@@ -13,9 +13,10 @@ use autoreach_behavior::Agent;
 use autoreach_robot::{Body, Perturbation, SimHumanoid};
 use serde::{Deserialize, Serialize};
 
-use crate::job::{self, Job};
+use crate::job::Job;
 use crate::probes::{closed_loop_probe, median, ProbeMovement};
-use crate::reaching::{fresh, target_seed};
+use crate::reaching::target_seed;
+use crate::setup::Setup;
 use autoreach_runtime::lifelong::{self as run, RunError, RunProgress, RunSettings, Targets};
 
 /// Settings of the `rotation` experiment.
@@ -31,6 +32,9 @@ pub struct RotationSettings {
     /// Recovered: median straightness at most this factor times the one
     /// before the rotation.
     pub recover_factor: f64,
+    /// Body, agent and, optionally, a schedule for the training trials.
+    #[serde(default)]
+    pub setup: Setup,
 }
 
 impl RotationSettings {
@@ -42,6 +46,7 @@ impl RotationSettings {
             angle_deg: 45.0,
             iterations: 12,
             recover_factor: 1.1,
+            setup: Setup::default(),
         }
     }
 
@@ -111,17 +116,6 @@ impl RotationRecords {
     }
 }
 
-/// Runs the `rotation` experiment for `seed`; `progress(units done)`, one
-/// unit per training trial and per iteration.
-pub fn run_rotation(
-    settings: &RotationSettings,
-    seed: u64,
-    progress: &(dyn Fn(u64) + Sync),
-) -> Result<RotationRecords, RunError> {
-    let job = RotationJob::new(settings, seed)?;
-    Ok(job::drive(job, None, &|done, _| progress(done))?.records())
-}
-
 /// The `rotation` experiment as a resumable [`Job`]: one unit per training
 /// trial, then one per test-movement iteration.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -136,11 +130,12 @@ pub struct RotationJob {
 impl RotationJob {
     /// A fresh body and agent for `seed`.
     pub fn new(settings: &RotationSettings, seed: u64) -> Result<Self, RunError> {
-        let (sim, agent) = fresh(seed)?;
+        let (sim, agent) = settings.setup.fresh(None, false, seed)?;
         let train = RunSettings {
             trials: settings.train_trials,
             seed: target_seed(seed),
             targets: Targets::Reaching,
+            perturbations: settings.setup.schedule(seed)?.unwrap_or_default(),
             ..RunSettings::default()
         };
         Ok(Self {

@@ -30,7 +30,7 @@
 use std::path::{Path, PathBuf};
 
 use autoreach_behavior::reachable::ReachableMap;
-use autoreach_behavior::{Agent, AgentConfig};
+use autoreach_behavior::Agent;
 use autoreach_robot::ground_truth::{reachable_space_box, ReachOptions, Reacher};
 use autoreach_robot::{Body, SimHumanoid};
 use nalgebra::Vector3;
@@ -40,6 +40,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::job::{self, Job};
 use autoreach_robot::ground_truth::REACH_TOLERANCE_M;
+
+use crate::setup::Setup;
 use autoreach_runtime::checkpoint::{CheckpointError, Checkpointer};
 use autoreach_runtime::lifelong::{
     self as run, RunError, RunProgress, RunSettings, Targets, TrialRow,
@@ -65,8 +67,9 @@ pub struct ReachableSpaceSettings {
     /// Metrics are also split at this yaw (deg): at and above it the gaze
     /// is known to fail to fixate some targets.
     pub fixation_band_yaw_deg: f64,
-    /// The agent.
-    pub agent: AgentConfig,
+    /// Body, agent and, optionally, a schedule for the learning trials.
+    #[serde(default)]
+    pub setup: Setup,
 }
 
 impl Default for ReachableSpaceSettings {
@@ -82,7 +85,7 @@ impl Default for ReachableSpaceSettings {
             yaw_slice_deg: 90.0,
             pitch_slices_deg: vec![-30.0, -15.0, 0.0, 15.0, 30.0],
             fixation_band_yaw_deg: 80.0,
-            agent: AgentConfig::default(),
+            setup: Setup::default(),
         }
     }
 }
@@ -353,13 +356,14 @@ impl ReachableSpaceJob {
     /// A newborn agent on a fresh body for `seed`.
     pub fn new(settings: &ReachableSpaceSettings, seed: u64) -> Result<Self, ReachableSpaceError> {
         validate(settings)?;
-        let sim = SimHumanoid::james(seed);
-        let agent = Agent::new(settings.agent.clone(), &sim.info(), seed)
+        let sim = SimHumanoid::new(settings.setup.body.clone(), seed);
+        let agent = Agent::new(settings.setup.agent.clone(), &sim.info(), seed)
             .map_err(|e| ReachableSpaceError::Agent(e.to_string()))?;
         let rs = RunSettings {
             trials: settings.trials,
             seed: target_seed(seed),
             targets: Targets::ReachableSpace,
+            perturbations: settings.setup.schedule(seed)?.unwrap_or_default(),
             ..RunSettings::default()
         };
         Ok(Self {
@@ -602,7 +606,7 @@ fn clean_label_scores(
     trials: &[TrialRow],
     holdout: &[HoldoutPoint],
 ) -> Scores {
-    let Ok(mut map) = ReachableMap::new(&settings.agent.maps.reachable) else {
+    let Ok(mut map) = ReachableMap::new(&settings.setup.agent.maps.reachable) else {
         return scores(&[], settings.threshold);
     };
     let deg = |a: f64, b: f64, c: f64| Vector3::new(a.to_radians(), b.to_radians(), c.to_radians());

@@ -10,17 +10,18 @@
 //! trials) and an optional per-tick trajectory capture.
 
 use autoreach_behavior::agent::Phase;
-use autoreach_behavior::analytic::NominalModel;
-use autoreach_behavior::{Agent, AgentConfig, TrialOutcome};
+use autoreach_behavior::{Agent, TrialOutcome};
 use autoreach_learn::LearnerKind;
-use autoreach_robot::{Body, Perturbation, SimHumanoid};
-use nalgebra::Vector3;
+use autoreach_robot::{Body, SimHumanoid};
 use serde::{Deserialize, Serialize};
 
-use crate::job::{self, Job};
+use crate::job::Job;
 use crate::probes::{ballistic_probe, closed_loop_stage, BallisticProbe, ClosedLoopStage};
 use autoreach_robot::World;
 use autoreach_runtime::lifelong::{self as run, RunError, TargetSampler, Targets, TrialRow};
+use autoreach_runtime::{schedule, ScheduledPerturbation};
+
+use crate::setup::Setup;
 
 /// Settings of the `reaching` experiment.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -61,9 +62,11 @@ pub struct ReachingSettings {
     /// body file's nominal model and learns nothing (experiment `analytic`).
     #[serde(default)]
     pub analytic: bool,
-    /// The agent.
+    /// Body, agent and, optionally, a schedule of the user's that replaces
+    /// the one above (then `shift_at` is the first scheduled trial, so the
+    /// pre- and post-perturbation metrics refer to that perturbation).
     #[serde(default)]
-    pub agent: AgentConfig,
+    pub setup: Setup,
 }
 
 impl ReachingSettings {
@@ -87,7 +90,7 @@ impl ReachingSettings {
             max_trial_s: 60.0,
             learner: None,
             analytic: false,
-            agent: AgentConfig::default(),
+            setup: Setup::default(),
         }
     }
 
@@ -138,7 +141,7 @@ pub struct TrajectoryPoint {
 pub struct PerturbationEvent {
     /// Applied before this trial.
     pub trial: u64,
-    /// `marker_shift` or `recalibration`.
+    /// The perturbation's kind (`marker_shift`, `recalibration`, ...).
     pub kind: String,
 }
 
@@ -164,43 +167,6 @@ pub struct ReachingRecords {
 /// The seed of the target stream of seed `seed` (as `autoreach run`).
 pub fn target_seed(seed: u64) -> u64 {
     seed ^ 0x7461_7267_6574
-}
-
-/// A fresh default body and agent for `seed`.
-pub fn fresh(seed: u64) -> Result<(SimHumanoid, Agent), RunError> {
-    fresh_with(seed, LearnerKind::Rfwr)
-}
-
-/// A fresh default body and an agent with `learner` for all maps.
-pub fn fresh_with(seed: u64, learner: LearnerKind) -> Result<(SimHumanoid, Agent), RunError> {
-    fresh_for(AgentConfig::default(), Some(learner), false, seed)
-}
-
-/// A fresh default body and an agent of `config` with learned maps (all of
-/// `learner` if given), or the analytic baseline built from the body's
-/// nominal description when `analytic`.
-pub fn fresh_for(
-    config: AgentConfig,
-    learner: Option<LearnerKind>,
-    analytic: bool,
-    seed: u64,
-) -> Result<(SimHumanoid, Agent), RunError> {
-    let sim = SimHumanoid::james(seed);
-    let config = match learner {
-        Some(l) => config.with_learner(l),
-        None => config,
-    };
-    let agent = if analytic {
-        let model = NominalModel::new(sim.nominal().clone());
-        Agent::analytic(config, &sim.info(), model, seed)
-    } else {
-        Agent::new(config, &sim.info(), seed)
-    }
-    .map_err(|e| RunError::Io {
-        path: "agent".into(),
-        reason: e.to_string(),
-    })?;
-    Ok((sim, agent))
 }
 
 /// One trial, like [`run::run_trial`], capturing the hand's (x1, x2) each
@@ -244,17 +210,6 @@ pub fn trial_capturing(
     }
 }
 
-/// Runs the `reaching` experiment for `seed`; `progress(trials done)`
-/// after each trial.
-pub fn run_reaching(
-    settings: &ReachingSettings,
-    seed: u64,
-    progress: &(dyn Fn(u64) + Sync),
-) -> Result<ReachingRecords, RunError> {
-    let job = ReachingJob::new(settings, seed)?;
-    Ok(job::drive(job, None, &|done, _| progress(done))?.records())
-}
-
 /// The `reaching` experiment as a resumable [`Job`]: one unit per trial,
 /// with the perturbations due before it and the probes due after it.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -262,26 +217,39 @@ pub struct ReachingJob {
     sim: SimHumanoid,
     agent: Agent,
     sampler: TargetSampler,
+    schedule: Vec<ScheduledPerturbation>,
     rec: ReachingRecords,
 }
 
 impl ReachingJob {
     /// A fresh body and agent for `seed`, probed at stage 0.
     pub fn new(settings: &ReachingSettings, seed: u64) -> Result<Self, RunError> {
-        let (sim, agent) = fresh_for(
-            settings.agent.clone(),
-            settings.learner,
-            settings.analytic,
-            seed,
-        )?;
+        let mut settings = settings.clone();
+        let (sim, agent) = settings
+            .setup
+            .fresh(settings.learner, settings.analytic, seed)?;
+        let schedule = match settings.setup.schedule(seed)? {
+            Some(s) => {
+                settings.shift_at = s.first().map_or(settings.trials, |p| p.before_trial);
+                s
+            }
+            None => schedule::paper(
+                settings.shift_at,
+                settings.shift_m,
+                &settings.recalibrations,
+                settings.recalibration_sigma_deg,
+                seed,
+            ),
+        };
         let mut job = Self {
             sim,
             agent,
             sampler: TargetSampler::new(Targets::Reaching, target_seed(seed)),
+            schedule,
             rec: ReachingRecords {
                 seed,
-                settings: settings.clone(),
                 trials: Vec::with_capacity(settings.trials as usize),
+                settings,
                 events: Vec::new(),
                 ballistic: Vec::new(),
                 closed_loop: Vec::new(),
@@ -327,35 +295,16 @@ impl Job for ReachingJob {
         let t = self.done();
         // what this trial's schedule asks for (copied: self is mutated below)
         let s = &self.rec.settings;
-        let shift = (t == s.shift_at).then_some(s.shift_m);
-        let recalibration = s
-            .recalibrations
-            .contains(&t)
-            .then_some(s.recalibration_sigma_deg);
         let probe_after = s.ballistic_stages.contains(&t);
         let capture = s.capture_trials.contains(&t);
         let max_trial_s = s.max_trial_s;
+        run::apply_scheduled(&mut self.sim, &self.schedule, t)?;
+        let due = self.schedule.iter().filter(|p| p.before_trial == t);
         let mut perturbed = false;
-        if let Some([a, b, c]) = shift {
-            apply(
-                &mut self.sim,
-                Perturbation::MarkerShift(Vector3::new(a, b, c)),
-            )?;
+        for p in due {
             self.rec.events.push(PerturbationEvent {
                 trial: t,
-                kind: "marker_shift".into(),
-            });
-            perturbed = true;
-        }
-        if let Some(sigma_deg) = recalibration {
-            let p = Perturbation::Recalibration {
-                seed: self.rec.seed.wrapping_mul(1_000_003).wrapping_add(t),
-                sigma: sigma_deg.to_radians(),
-            };
-            apply(&mut self.sim, p)?;
-            self.rec.events.push(PerturbationEvent {
-                trial: t,
-                kind: "recalibration".into(),
+                kind: p.perturbation.kind().into(),
             });
             perturbed = true;
         }
@@ -378,13 +327,6 @@ impl Job for ReachingJob {
         self.probe(t + 1);
         Ok(())
     }
-}
-
-fn apply(sim: &mut SimHumanoid, p: Perturbation) -> Result<(), RunError> {
-    sim.apply(p).map_err(|e| RunError::Io {
-        path: "perturbation".into(),
-        reason: e.to_string(),
-    })
 }
 
 impl ReachingRecords {

@@ -70,6 +70,17 @@ pub struct PerturbationError {
 }
 
 impl Perturbation {
+    /// The kind's name as schedules write it (`marker_shift`, ...).
+    pub fn kind(&self) -> &'static str {
+        match self {
+            Perturbation::MarkerShift(_) => "marker_shift",
+            Perturbation::VisualRotation(_) => "visual_rotation",
+            Perturbation::Recalibration { .. } => "recalibration",
+            Perturbation::LinkLength { .. } => "link_length",
+            Perturbation::CameraOffset { .. } => "camera_offset",
+        }
+    }
+
     /// Check the parameters (finite; lengths in (0, 1] m; sigma in [0, 0.2] rad).
     pub fn validate(&self) -> Result<(), PerturbationError> {
         let err = |field, requirement, value: String| {

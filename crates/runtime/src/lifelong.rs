@@ -113,6 +113,9 @@ pub enum RunError {
         /// The body's reason.
         reason: String,
     },
+    /// A perturbation schedule that cannot be used here.
+    #[error("perturbation schedule: {0}")]
+    Schedule(String),
     /// Writing or reading a checkpoint failed.
     #[error(transparent)]
     Checkpoint(#[from] CheckpointError),

@@ -29,6 +29,8 @@ use crate::report;
 use autoreach_runtime::checkpoint::{self, CheckpointError, Checkpointer};
 use autoreach_runtime::RunError;
 
+use crate::setup::Setup;
+
 mod other_out;
 mod probes_out;
 mod reaching_out;
@@ -179,6 +181,9 @@ pub struct Options {
     /// folder is removed once every output is written.
     #[serde(default)]
     pub checkpoint_every: u64,
+    /// Body, agent and perturbation schedule of every experiment.
+    #[serde(default)]
+    pub setup: Setup,
 }
 
 /// The total work units of `e` (for progress bars).
@@ -215,16 +220,6 @@ fn reaching_settings(quick: bool) -> ReachingSettings {
     } else {
         ReachingSettings::paper()
     }
-}
-
-/// Runs experiment `e` for `seed` from scratch, without checkpoints.
-pub fn run_experiment(
-    e: ExperimentName,
-    quick: bool,
-    seed: u64,
-    progress: &(dyn Fn(Progress) + Sync),
-) -> Result<Records, ExperimentError> {
-    run_job(e, quick, seed, None, progress)
 }
 
 /// Where the checkpoints of one (experiment, seed) job live and how often
@@ -280,6 +275,7 @@ fn drive_job<J: Job>(
 fn run_job(
     e: ExperimentName,
     quick: bool,
+    setup: &Setup,
     seed: u64,
     ckpt: Option<&JobCheckpoints>,
     progress: &(dyn Fn(Progress) + Sync),
@@ -310,6 +306,7 @@ fn run_job(
     let records = match e {
         ExperimentName::Reaching | ExperimentName::ReachingLwpr | ExperimentName::Analytic => {
             let mut s = reaching_settings(quick);
+            s.setup = setup.clone();
             if e == ExperimentName::ReachingLwpr {
                 s.learner = Some(LearnerKind::Lwpr);
             }
@@ -322,26 +319,39 @@ fn run_job(
             }
         }
         ExperimentName::Rotation => {
-            let s = rotation_settings(quick);
+            let s = RotationSettings {
+                setup: setup.clone(),
+                ..rotation_settings(quick)
+            };
             let r = drive_job(|| RotationJob::new(&s, seed), state, &report)?.records();
             Records::Rotation(r)
         }
         ExperimentName::ReachableSpace => {
-            let s = reachable_settings(quick);
+            let s = ReachableSpaceSettings {
+                setup: setup.clone(),
+                ..reachable_settings(quick)
+            };
             let job = drive_job(|| ReachableSpaceJob::new(&s, seed), state, &report)?;
             Records::ReachableSpace(Box::new(job.evaluate()?))
         }
         // single units of a few seconds: checkpointed only once done
         ExperimentName::InitMap => {
-            let r = run_init_map(&InitMapSettings::default(), seed)?;
+            let s = InitMapSettings {
+                setup: setup.clone(),
+                ..InitMapSettings::default()
+            };
+            let r = run_init_map(&s, seed)?;
             report(1, 1);
             Records::InitMap(r)
         }
         ExperimentName::Babbling => {
-            let s = if quick {
-                BabblingSettings::quick()
-            } else {
-                BabblingSettings::default()
+            let s = BabblingSettings {
+                setup: setup.clone(),
+                ..if quick {
+                    BabblingSettings::quick()
+                } else {
+                    BabblingSettings::default()
+                }
             };
             let r = babbling(&s, seed)?;
             report(1, 1);
@@ -458,7 +468,7 @@ fn run_all(
     }
     let results: Vec<Records> = jobs
         .par_iter()
-        .map(|&(e, s)| run_job(e, opts.quick, s, ckpt.as_ref(), progress))
+        .map(|&(e, s)| run_job(e, opts.quick, &opts.setup, s, ckpt.as_ref(), progress))
         .collect::<Result<_, _>>()?;
     let mut metrics = BTreeMap::new();
     let mut sections = Vec::new();

@@ -9,7 +9,7 @@ use super::probes_out::path_text;
 use super::{fmt_ms, put, write_csv, ExperimentError};
 use crate::figures::{mean_sd, Figure, Panel, Series, Style};
 use crate::probes::table1_points;
-use crate::reaching::{fresh, ReachingRecords};
+use crate::reaching::ReachingRecords;
 use crate::report::{Comparison, Section};
 #[derive(Serialize)]
 struct ProbeCsvRow {
@@ -174,7 +174,10 @@ pub(super) fn reaching_outputs(
         v.dedup();
         v
     };
-    let half = fresh(first.seed)
+    let half = first
+        .settings
+        .setup
+        .fresh(None, false, first.seed)
         .map(|(_, a)| a.config().closed_loop.central_half_width_px)
         .unwrap_or(60.0);
     let panels = tr
@@ -266,12 +269,12 @@ pub(super) fn reaching_outputs(
     } else {
         format!("RMSE, mean +- s.d. over {k} seeds")
     };
-    let mut markers = vec![(set.shift_at as f64, "marker shift".to_string())];
-    markers.extend(
-        set.recalibrations
-            .iter()
-            .map(|&t| (t as f64, "recalibration".to_string())),
-    );
+    // the perturbations as applied (the paper's, or a schedule of the user's)
+    let markers: Vec<(f64, String)> = first
+        .events
+        .iter()
+        .map(|e| (e.trial as f64, e.kind.replace('_', " ")))
+        .collect();
     let fig5 = Figure::single(
         "fig5_ballistic_rmse",
         Panel {
@@ -317,7 +320,7 @@ pub(super) fn reaching_outputs(
     });
 
     // Table 1
-    let (sim, _) = fresh(first.seed)?;
+    let (sim, _) = first.settings.setup.fresh(None, false, first.seed)?;
     let t1 = table1_points(&sim);
     write_csv(
         &data.join("table1.csv"),

@@ -1,0 +1,74 @@
+//! [`Setup`]: the world an experiment runs in — the simulated body, the
+//! agent's configuration and, optionally, a perturbation schedule of the
+//! user's in place of the experiment's own (`experiment NAME --robot FILE
+//! --config FILE`).
+
+use autoreach_behavior::analytic::NominalModel;
+use autoreach_behavior::{Agent, AgentConfig};
+use autoreach_learn::LearnerKind;
+use autoreach_robot::{Body, BodyDescription, SimHumanoid};
+use autoreach_runtime::{schedule, RunError, ScheduledPerturbation};
+use serde::{Deserialize, Serialize};
+
+/// Body, agent and schedule of an experiment.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Setup {
+    /// The simulated body. Default: the embedded `james`.
+    pub body: BodyDescription,
+    /// The agent's configuration. Default: the paper's values.
+    pub agent: AgentConfig,
+    /// A `[[perturbations]]` schedule as TOML text that replaces the
+    /// experiment's own (empty: the experiment's own, e.g. the paper's
+    /// marker shift and recalibrations in `reaching`). Text, because
+    /// recalibrations without a seed draw theirs from each run's seed.
+    pub schedule_toml: String,
+}
+
+impl Default for Setup {
+    fn default() -> Self {
+        Self {
+            body: BodyDescription::james(),
+            agent: AgentConfig::default(),
+            schedule_toml: String::new(),
+        }
+    }
+}
+
+impl Setup {
+    /// The user's schedule for a run seeded `seed`, if one was given.
+    pub fn schedule(&self, seed: u64) -> Result<Option<Vec<ScheduledPerturbation>>, RunError> {
+        if self.schedule_toml.trim().is_empty() {
+            return Ok(None);
+        }
+        schedule::from_toml(&self.schedule_toml, seed)
+            .map(Some)
+            .map_err(|e| RunError::Schedule(e.to_string()))
+    }
+
+    /// A fresh simulated body and agent for `seed`: learned maps (all of
+    /// `learner` if given), or the analytic baseline built from the body's
+    /// nominal description when `analytic`.
+    pub fn fresh(
+        &self,
+        learner: Option<LearnerKind>,
+        analytic: bool,
+        seed: u64,
+    ) -> Result<(SimHumanoid, Agent), RunError> {
+        let sim = SimHumanoid::new(self.body.clone(), seed);
+        let config = match learner {
+            Some(l) => self.agent.clone().with_learner(l),
+            None => self.agent.clone(),
+        };
+        let agent = if analytic {
+            let model = NominalModel::new(sim.nominal().clone());
+            Agent::analytic(config, &sim.info(), model, seed)
+        } else {
+            Agent::new(config, &sim.info(), seed)
+        }
+        .map_err(|e| RunError::Io {
+            path: "agent".into(),
+            reason: e.to_string(),
+        })?;
+        Ok((sim, agent))
+    }
+}
