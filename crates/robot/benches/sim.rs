@@ -1,4 +1,4 @@
-//! Speed of the simulator (issue 3 targets): an oracle-mode control tick
+//! Speed of the simulator against its targets: an oracle-mode control tick
 //! including a vision frame (<= 5 us) and a render-mode stereo frame pair
 //! plus segmentation (<= 2 ms).
 

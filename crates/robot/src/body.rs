@@ -1,5 +1,5 @@
 //! The `Body` trait: the hardware interface a lab implements for its robot
-//! (DESIGN.md sections 1-2). The simulator [`crate::SimHumanoid`] is one
+//! (docs/design.md, sections 1-2). The simulator [`crate::SimHumanoid`] is one
 //! implementation. Everything crossing it is in the robot's *encoder* frame
 //! (radians, rad/s) and in pixels relative to each camera's principal point
 //! (u right, v down).
@@ -19,7 +19,7 @@ pub struct StereoPoint {
 
 impl StereoPoint {
     /// The visual state `x = [uL - uR, (uL + uR)/2, (vL + vR)/2]` (paper eq. 2,
-    /// matrix form; DESIGN.md section 2) when both images see the point.
+    /// matrix form; docs/design.md, section Units and frames) when both images see the point.
     pub fn visual_state(&self) -> Option<Vector3<f64>> {
         let (l, r) = (self.left?, self.right?);
         Some(Vector3::new(

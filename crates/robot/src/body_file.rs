@@ -25,7 +25,7 @@ use crate::range::Range;
 use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
 use serde::Deserialize;
 
-/// The default body `james` (DESIGN.md section 3), shipped in the crate and, for users to copy, as `bodies/james.toml` at the workspace root (a test keeps the two identical).
+/// The default body `james` (docs/design.md, section The simulated robot), shipped in the crate and, for users to copy, as `bodies/james.toml` at the workspace root (a test keeps the two identical).
 pub const JAMES_TOML: &str = include_str!("../bodies/james.toml");
 
 /// A body file that cannot be used, naming the field and the value.
@@ -192,7 +192,7 @@ struct RawVision {
 
 // ---- validated description, SI units ----
 
-/// How the simulator produces detections (DESIGN.md section 3.4).
+/// How the simulator produces detections (docs/design.md, section Cameras and vision).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum VisionMode {
@@ -218,17 +218,17 @@ pub struct JointLimits {
 pub struct BodyDescription {
     /// Body name.
     pub name: String,
-    /// Control period (s), DESIGN.md section 2.
+    /// Control period (s); docs/design.md, section Units and frames.
     pub control_dt: f64,
-    /// Arm kinematic chain (DESIGN.md 3.1).
+    /// Arm kinematic chain (docs/design.md, section Arm).
     pub arm: ArmChain,
     /// Arm joint limits in the encoder frame, [pitch, roll, yaw, elbow].
     pub arm_limits: [JointLimits; 4],
-    /// Head closed-form geometry (DESIGN.md 3.2).
+    /// Head closed-form geometry (docs/design.md, section Head).
     pub head: HeadGeometry,
     /// Head joint limits in the encoder frame, [vergence, yaw, pitch].
     pub head_limits: [JointLimits; 3],
-    /// Arm encoder maps (DESIGN.md 3.3).
+    /// Arm encoder maps (docs/design.md, section Encodings).
     pub arm_encoders: [EncoderMap; 4],
     /// Head encoder maps, [vergence, yaw, pitch] (the James encoding).
     pub head_encoders: [EncoderMap; 3],
@@ -240,7 +240,7 @@ pub struct BodyDescription {
     pub marker_radius: f64,
     /// Target ball radius (m).
     pub target_radius: f64,
-    /// Tendon elasticity amplitude (rad), None = rigid (DESIGN.md 3.5).
+    /// Tendon elasticity amplitude (rad), None = rigid (docs/design.md, section Elasticity).
     pub elasticity: Option<f64>,
     /// Vision frame rate (Hz).
     pub vision_rate_hz: f64,
@@ -562,7 +562,8 @@ fn to_array(v: Vec<JointLimits>) -> Result<[JointLimits; 4], BodyFileError> {
 }
 
 /// Joint-space helpers: encoders, mechanical ranges and the true arm
-/// kinematics including tendon elasticity (DESIGN.md 3.3, 3.5).
+/// kinematics including tendon elasticity (docs/design.md, sections Encodings
+/// and Elasticity).
 impl BodyDescription {
     /// Mechanical arm ranges (physical motor angles, rad).
     pub fn arm_physical_ranges(&self) -> [Range; 4] {

@@ -1,4 +1,5 @@
-//! Pinhole cameras with optional radial distortion (DESIGN.md section 3.4).
+//! Pinhole cameras with optional radial distortion (docs/design.md, section
+//! Cameras and vision).
 
 use nalgebra::{Vector2, Vector3};
 

@@ -1,5 +1,5 @@
-//! Ground truth for tests and metrics (DESIGN.md section 3.7; the agent
-//! never sees it): reachability of points and head configurations by bounded
+//! Ground truth for tests and metrics (docs/design.md, section Ground truth;
+//! the agent never sees it): reachability of points and head configurations by bounded
 //! position-only IK, reachable fractions of head-space boxes, the paper's
 //! Table 1 configurations, and the fixation round trip.
 
@@ -227,7 +227,7 @@ pub fn reachable_space_box() -> (Vector3<f64>, Vector3<f64>) {
 }
 
 /// The eight head configurations of the paper's Table 1 ([vergence, yaw,
-/// pitch] encoders, rad); configuration 1's pitch is unreadable: 0 (DESIGN.md 6).
+/// pitch] encoders, rad); configuration 1's pitch is unreadable in the paper: 0.
 pub fn table1() -> [Vector3<f64>; 8] {
     [
         deg([-1.0, 25.0, 0.0]),

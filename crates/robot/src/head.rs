@@ -1,5 +1,6 @@
-//! The head: closed-form fixation geometry (DESIGN.md section 3.2), the eye
-//! camera frames, and the encoder maps of the James encoding (section 3.3).
+//! The head: closed-form fixation geometry (docs/design.md, section Head), the
+//! eye camera frames, and the encoder maps of the James encoding (section
+//! Encodings).
 
 use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
 
@@ -39,7 +40,7 @@ pub enum FixationError {
     NonFinite,
 }
 
-/// Closed-form head constants (DESIGN.md section 3.2; `P0, e_f, h_c, e_c, b`).
+/// Closed-form head constants (docs/design.md, section Head; `P0, e_f, h_c, e_c, b`).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct HeadGeometry {
     /// Point on the neck pitch axis `P0` (the axis is parallel to y), m.
@@ -92,7 +93,7 @@ impl HeadGeometry {
         Ok(0.5 * self.baseline / (0.5 * vergence).tan())
     }
 
-    /// The 3D point fixated by head angles `h` (DESIGN.md 3.2, forward).
+    /// The 3D point fixated by head angles `h` (docs/design.md, section Head: forward).
     pub fn fixation_point(&self, h: &HeadAngles) -> Result<Vector3<f64>, FixationError> {
         Ok(self.frames(h)?.fixation)
     }
@@ -135,7 +136,7 @@ impl HeadGeometry {
         })
     }
 
-    /// Head angles that fixate point `p` (DESIGN.md 3.2, inverse; exact).
+    /// Head angles that fixate point `p` (docs/design.md, section Head: inverse; exact).
     pub fn fixate(&self, p: &Vector3<f64>) -> Result<HeadAngles, FixationError> {
         if !(p.x.is_finite() && p.y.is_finite() && p.z.is_finite()) {
             return Err(FixationError::NonFinite);
@@ -165,7 +166,7 @@ impl HeadGeometry {
     }
 }
 
-/// Encoder map of one joint: `encoder = sign * angle + offset` (DESIGN.md 3.3).
+/// Encoder map of one joint: `encoder = sign * angle + offset` (docs/design.md, section Encodings).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct EncoderMap {
     /// +1 or -1.

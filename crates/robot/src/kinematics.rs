@@ -1,5 +1,5 @@
 //! Denavit-Hartenberg chains and the arm's forward kinematics
-//! (DESIGN.md section 3.1, iKin standard DH convention).
+//! (docs/design.md, section Arm; iKin's standard DH convention).
 
 use nalgebra::{Isometry3, Matrix3, Matrix3x4, Translation3, UnitQuaternion, Vector3, Vector4};
 
@@ -166,7 +166,7 @@ mod tests {
 
     #[test]
     fn matches_published_icub_v1_positions() {
-        // Reference section 1.7: shoulder centre (-0.0108, 0.1101, 0.1753),
+        // iCub v1 values from iKin's chains: shoulder centre (-0.0108, 0.1101, 0.1753),
         // wrist at q = 0 (-0.0108, 0.1101, -0.1143), at q = (-90,0,0,0) deg
         // (-0.29, 0.035, 0.175); published to 0.1 mm / 5 mm.
         let arm = icub_right();

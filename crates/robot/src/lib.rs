@@ -1,7 +1,7 @@
 //! # autoreach-robot
 //!
-//! The body the learning runs on (Jamone et al. 2012, section 4; DESIGN.md
-//! sections 2-3):
+//! The body the learning runs on (Jamone et al. 2012, section 4;
+//! docs/design.md, sections 2-4):
 //!
 //! - [`body_file`]: the TOML body description and its validation;
 //! - [`kinematics`], [`head`], [`camera`]: arm DH chain, closed-form head

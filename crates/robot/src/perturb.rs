@@ -1,4 +1,4 @@
-//! The paper's perturbations (section 6; DESIGN.md section 3.6), switched on
+//! The paper's perturbations (section 6; docs/design.md, section Perturbations), switched on
 //! by an experiment at a trial number. Each changes what it names and
 //! nothing else.
 

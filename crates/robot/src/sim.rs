@@ -1,6 +1,6 @@
 //! `SimHumanoid`: the simulated James-like humanoid, one implementation of
 //! [`Body`]. It owns the true state, the world (one target ball), the clock
-//! and a seeded RNG (DESIGN.md section 3).
+//! and a seeded RNG (docs/design.md, section The simulated robot).
 
 use crate::body::{Body, BodyError, BodyInfo, Command, Observation, StereoPoint, VisionFrame};
 use crate::body_file::{BodyDescription, VisionMode};
@@ -135,7 +135,7 @@ impl SimHumanoid {
         };
     }
 
-    /// Apply a perturbation (DESIGN.md 3.6).
+    /// Apply a perturbation (docs/design.md, section Perturbations).
     pub fn apply(&mut self, p: Perturbation) -> Result<(), PerturbationError> {
         p.validate()?;
         match p {

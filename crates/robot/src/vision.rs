@@ -1,7 +1,7 @@
 //! Vision: projection of the balls into both cameras (oracle mode) and a
 //! tiny renderer plus colour segmentation (render mode: the paper's
 //! attention system finds the green hand ball and the red target by colour
-//! and centroid). DESIGN.md section 3.4.
+//! and centroid). docs/design.md, section Cameras and vision.
 
 use crate::body::StereoPoint;
 use crate::camera::Camera;
@@ -45,8 +45,8 @@ pub fn perceive(
     }
 }
 
-/// Rotate the visual state's (x1, x2) by `angle` (DESIGN.md 3.6, a true
-/// rotation) keeping the disparity x0 and the vertical disparity: both
+/// Rotate the visual state's (x1, x2) by `angle` (docs/design.md, section
+/// Perturbations: a true rotation) keeping the disparity x0 and the vertical disparity: both
 /// images are shifted by the same vector. A point seen by one eye only is
 /// rotated about the principal point.
 pub fn rotate_visual(s: &StereoPoint, angle: f64) -> StereoPoint {

@@ -1,4 +1,5 @@
-//! Each perturbation changes what it says and nothing else (DESIGN.md 3.6).
+//! Each perturbation changes what it says and nothing else (docs/design.md,
+//! section Perturbations).
 
 use super::common::{noiseless, scene};
 use autoreach_robot::{Body, Command, Link, Observation, Perturbation, SimHumanoid, VisionMode};
