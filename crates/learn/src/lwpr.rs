@@ -14,7 +14,7 @@
 //!
 //! The update order, the PLS statistics, the add-projection and add-field
 //! rules, pruning, the null output and the confidence bound follow the LWPR
-//! library (`reference/learners.md` section 1), except:
+//! library (docs/learners.md, section LWPR), except:
 //! - `update` returns the prediction made *before* the update (the library
 //!   averages the fields' post-update predictions);
 //! - pruning removes the narrower field (larger trace D), as the Matlab code

@@ -1,7 +1,8 @@
 //! Learner parameters: one plain struct for both learners, with the reference
 //! defaults of Schaal's `rfwr.m` ([`Params::rfwr`]) and of the LWPR library
-//! ([`Params::lwpr`]) (DESIGN.md section 5). A model validates its parameters
-//! once, when it is built, and keeps the checked copy.
+//! ([`Params::lwpr`]) (docs/learners.md, section Parameters and defaults). A
+//! model validates its parameters once, when it is built, and keeps the
+//! checked copy.
 
 use serde::{Deserialize, Serialize};
 

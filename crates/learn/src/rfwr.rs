@@ -5,7 +5,7 @@
 //! Each receptive field holds a linear model over *all* outputs, fitted by
 //! recursive weighted least squares with an annealed forgetting factor, and a
 //! distance metric adapted on its penalised leave-one-out error. Follows
-//! Schaal's `rfwr.m` (see `reference/learners.md` section 2) except: the first
+//! Schaal's `rfwr.m` (see docs/learners.md, section RFWR) except: the first
 //! field's offset honours `norm_out` (a latent bug of the reference), and the
 //! distance metric of a field adapts only once it has an effective sample
 //! count above 0.1 / (1 - lambda), the guard of the LWPR library.

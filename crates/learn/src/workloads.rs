@@ -1,6 +1,7 @@
-//! Benchmark workloads with an exact, documented data stream (DESIGN.md
-//! section 7), so that any implementation, the reference LWPR library
-//! included, can be run on the same samples in the same order.
+//! Benchmark workloads with an exact, documented data stream
+//! (docs/learners.md, section Benchmark workloads), so that any
+//! implementation, the reference LWPR library included, can be run on the
+//! same samples in the same order.
 //!
 //! - [`SplitMix64`]: the generator; uniform = (next >> 11) 2^-53; normal by
 //!   Box-Muller with u1 drawn first; shuffles by Fisher-Yates from the top.
