@@ -1,9 +1,9 @@
 //! [`AgentConfig`]: every choice of the behaviour as a parameter, the paper's
 //! value as default (section 5), loadable from TOML with validation.
 //!
-//! Units at this edge follow DESIGN.md section 2: degrees and degrees per
-//! second in the file, pixels for image quantities, seconds for times;
-//! radians inside the agent.
+//! Units at this edge follow docs/design.md, section Units and frames:
+//! degrees and degrees per second in the file, pixels for image quantities,
+//! seconds for times; radians inside the agent.
 
 use autoreach_learn::{LearnerKind, Params};
 use serde::{Deserialize, Serialize};

@@ -104,8 +104,8 @@ pub struct Inversion {
 /// Jacobian; warm-started by damped least squares with a null-space pull
 /// towards `q_C`. Infeasible targets: the closest-point problem
 /// `min |fwd(q) - q_head|^2` first, then eps relaxed to that distance
-/// (DESIGN.md section 4). Solve effort is bounded by iteration counts (no
-/// wall-clock limit, so results are deterministic).
+/// (docs/design.md, section Open loop). Solve effort is bounded by
+/// iteration counts (no wall-clock limit, so results are deterministic).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Inverter {
     /// eps of eq. 5 (rad).
@@ -551,7 +551,7 @@ mod tests {
     #[test]
     fn alpha_follows_eq_6() {
         let a = |n: f64| alpha(n, 0.5, 8.0);
-        // the values DESIGN.md section 4 quotes
+        // the values docs/design.md, section Open loop, quotes
         assert!((a(0.0) - 0.9714).abs() < 1e-3, "{}", a(0.0));
         assert!((a(64.0) - 0.5).abs() < 1e-12);
         assert!((a(128.0) - 0.0286).abs() < 1e-3, "{}", a(128.0));

@@ -149,7 +149,7 @@ fn same_seed_same_outcomes_and_checkpoints_resume_exactly() {
     let o2 = run_trials(&mut s2, &mut a2, 12);
     assert_eq!(o1, o2);
 
-    // checkpoint mid-life (postcard, as the next issue will), resume both
+    // checkpoint mid-life (postcard, as the experiments' checkpoints do), resume both
     let bytes = postcard::to_allocvec(&a1).expect("serialise agent");
     let mut restored: Agent = postcard::from_bytes(&bytes).expect("deserialise agent");
     let json = serde_json::to_string(&a1).expect("json");
