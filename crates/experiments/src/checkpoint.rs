@@ -1,6 +1,7 @@
-//! Checkpoints of long runs (issue 5, "resumable lifelong runs"): any
-//! serde state written atomically as one self-checking file, and read back
-//! as exactly that state or a typed error naming the file.
+//! Checkpoints of long runs (docs/design.md, section Determinism and
+//! checkpoints): any serde state written atomically as one self-checking
+//! file, and read back as exactly that state or a typed error naming the
+//! file.
 //!
 //! File layout (all integers little-endian):
 //!

@@ -1,7 +1,7 @@
 //! Figures of the paper's section 6 (Figs. 3-8), drawn from records, never
-//! from live state (DESIGN.md section 1), with plotters and an embedded
-//! font: DejaVu Sans is registered as "sans-serif", so plots render on a
-//! machine without system fonts.
+//! from live state (docs/design.md, section Architecture and data flow),
+//! with plotters and an embedded font: DejaVu Sans is registered as
+//! "sans-serif", so plots render on a machine without system fonts.
 //!
 //! A [`Figure`] is a grid of [`Panel`]s; [`Figure::write`] writes
 //! `DIR/figures/NAME.png` and `NAME.svg` and returns the SVG text (the

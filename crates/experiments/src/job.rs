@@ -1,4 +1,4 @@
-//! Resumable experiments (issue 5): an experiment for one seed is a plain
+//! Resumable experiments: an experiment for one seed is a plain
 //! state machine ([`Job`]) that advances one unit (a trial, a probe
 //! iteration) per [`Job::step`]; [`drive`] steps it to the end and, with a
 //! [`Checkpointer`], writes the whole state after every N units. The state

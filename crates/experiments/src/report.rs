@@ -1,4 +1,4 @@
-//! `DIR/report.html` of `autoreach reproduce` (issue 5): one self-contained
+//! `DIR/report.html` of `autoreach reproduce`: one self-contained
 //! page, the figures inlined as SVG, each beside the paper's reported value
 //! (Jamone et al. 2012, section 6), with the run's parameters.
 
@@ -47,7 +47,7 @@ pub struct Page<'a> {
     pub metrics: &'a BTreeMap<String, f64>,
     /// Metric keys not measured.
     pub not_measured: &'a [String],
-    /// The metric keys shown first (issue 5's list), the rest at the end.
+    /// The metric keys shown first (the headline metrics), the rest at the end.
     pub headline: &'a [&'a str],
 }
 

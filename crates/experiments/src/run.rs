@@ -1,7 +1,8 @@
 //! The lifelong run behind `autoreach run` (paper section 6, the 1200-trial
 //! experiment without its perturbations): the experiment layer owns the loop
-//! `Body::sense -> Agent::step -> Body::act` (DESIGN.md section 1), draws the
-//! targets, places them, and records one row per trial.
+//! `Body::sense -> Agent::step -> Body::act` (docs/design.md, section
+//! Architecture and data flow), draws the targets, places them, and records
+//! one row per trial.
 //!
 //! Targets: uniform in the paper's head-space reaching box, rejected until
 //! the fixated point is reachable (ground truth) for the *current* body; or
@@ -57,12 +58,14 @@ pub struct RunSettings {
     pub seed: u64,
     /// Target distribution.
     pub targets: Targets,
-    /// Trials per block of the summary (50 in the issue).
+    /// Trials per block of the summary. Default 50: the default 300-trial
+    /// run gives 6 blocks, enough to show the learning curve, each block's
+    /// success rate in steps of 0.02.
     pub block: usize,
     /// A trial longer than this (body clock, s) aborts the run: the agent's
     /// own timeouts should end every trial far sooner.
     pub max_trial_s: f64,
-    /// Perturbation schedule (DESIGN.md 3.6), applied in order.
+    /// Perturbation schedule (docs/design.md, section Perturbations), applied in order.
     #[serde(default)]
     pub perturbations: Vec<ScheduledPerturbation>,
 }

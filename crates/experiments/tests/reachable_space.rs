@@ -61,11 +61,11 @@ fn quick_reachable_space_map_matches_ground_truth_and_writes_outputs() {
     );
     assert_eq!(rec.slices.len(), 1 + settings.pitch_slices_deg.len());
     // The held-out grid is mixed (about 85% of the box is reachable,
-    // DESIGN.md 3.3), so always answering "reachable" scores about 0.85
+    // docs/design.md, section Encodings), so always answering "reachable" scores about 0.85
     // and a constant map has AUC 0.5. After 400 trials the map must beat
     // the base rate and rank clearly better than chance (seed 1 measured
-    // accuracy 0.90, AUC 0.98 on this coarse grid). The 0.95 / 0.97
-    // are for the full protocol (see `full_protocol_metrics`).
+    // accuracy 0.90, AUC 0.98 on this coarse grid). The full protocol's
+    // scores are read with `full_protocol_metrics` (seed 1: 0.91, 0.97).
     let frac = m.holdout.reachable_fraction;
     assert!((0.6..0.95).contains(&frac), "reachable fraction {frac}");
     assert!(

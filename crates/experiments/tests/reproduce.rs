@@ -1,4 +1,4 @@
-//! Evidence for `autoreach reproduce` (issue 5) on the quick protocol: the
+//! Evidence for `autoreach reproduce` on the quick protocol: the
 //! outputs are complete, the same seed gives byte-identical data files,
 //! and the quick reaching run shows the paper's shape (learning, then a
 //! jump of the ballistic error at the marker shift).
@@ -50,8 +50,8 @@ fn quick_reproduce_is_complete_deterministic_and_learns() {
     mb.remove("wall_s");
     assert_eq!(ma, mb);
 
-    // Every figure as PNG and SVG; the report inlines SVG; every metric key
-    // of issue 5 is measured.
+    // Every figure as PNG and SVG; the report inlines SVG; every headline
+    // metric is measured.
     for f in [
         "fig3_init_map",
         "fig4_trajectories",

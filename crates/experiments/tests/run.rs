@@ -1,4 +1,4 @@
-//! Evidence for the behaviour issue on the simulated body, seeded: the
+//! Evidence for the reaching behaviour on the simulated body, seeded: the
 //! lifelong run learns to reach, is reproducible byte for byte, and the
 //! closed loop re-adapts after a 45 degree visual rotation.
 
@@ -34,8 +34,9 @@ fn a_300_trial_run_learns_to_reach_and_is_reproducible() {
     let (mut sim, mut agent) = fresh(1);
     let (rows, summary) = run::run(&mut sim, &mut agent, &settings(300), |_, _| {}).expect("run");
     assert_eq!(rows.len(), 300);
-    // The issue's bar: success >= 0.95 over trials 100-300 (the paper saw
-    // failures only among the first 25 trials; seeds 1-3 measured 0.98-1.0).
+    // The bar: success >= 0.95 over trials 100-300. The paper saw failures
+    // only among the first 25 trials, so by trial 100 nearly every reach must
+    // succeed; 0.95 allows a few failures (seeds 1-3 measured 0.98-1.0).
     let late = &rows[100..];
     let rate = late.iter().filter(|r| r.success).count() as f64 / late.len() as f64;
     assert!(rate >= 0.95, "success over trials 100-300: {rate}");

@@ -1,4 +1,4 @@
-//! `autoreach reproduce` and `autoreach experiment NAME` (issue 5): the
+//! `autoreach reproduce` and `autoreach experiment NAME`: the
 //! registry of the paper's experiments (section 6), run for one or more
 //! seeds in parallel (rayon), written as `DIR/data/*.csv`,
 //! `DIR/figures/*.png|svg`, `DIR/metrics.json` and `DIR/report.html`.
@@ -73,9 +73,9 @@ pub enum ExperimentError {
 
 /// The experiments of the registry; `reaching-lwpr` and `analytic` rerun
 /// the reaching protocol with another learner or no learning, for the
-/// comparisons the paper lacked. A metric key of issue 5 whose experiment
-/// did not run is listed in the report as not yet measured, never given a
-/// value.
+/// comparisons the paper lacked. A headline metric ([`METRIC_KEYS`]) whose
+/// experiment did not run is listed in the report as not yet measured,
+/// never given a value.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum ExperimentName {
     /// E1 with its ballistic (Fig. 5) and closed-loop (Fig. 7) probes.
@@ -361,15 +361,17 @@ fn run_job(
 /// What a run produced.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Outcome {
-    /// The metrics (the keys of issue 5 that were measured).
+    /// The metrics that were measured (`metrics.json`).
     pub metrics: BTreeMap<String, f64>,
-    /// Keys of issue 5 not measured by this run.
+    /// Headline keys ([`METRIC_KEYS`]) not measured by this run.
     pub not_measured: Vec<String>,
     /// Wall time (s).
     pub wall_s: f64,
 }
 
-/// Every metric key of issue 5, with the experiment that measures it.
+/// The headline metrics, each with the experiment that measures it: one per
+/// quantitative claim of the paper's section 6, the babbling ratio and the
+/// wall time (docs/design.md, section Experiments).
 pub const METRIC_KEYS: [(&str, &str); 10] = [
     ("reaching.success_rate_after_25", "reaching"),
     ("ballistic.rmse_px_at_500", "reaching"),

@@ -358,7 +358,7 @@ pub(super) fn reaching_outputs(
             "<table><tr><th>#</th><th>vergence (deg)</th><th>yaw (deg)</th><th>pitch (deg)</th><th>fixated 3D point (m, body root frame)</th><th>error at {} (px)</th><th>error at {} (px)</th></tr>\n{rows}</table>",
             set.shift_at, set.trials
         ),
-        text: "James encoding (DESIGN.md section 3.2); configuration 1's pitch is unreadable in the source: 0 deg.".into(),
+        text: "James encoding (docs/design.md, section Encodings); configuration 1's pitch is unreadable in the source: 0 deg.".into(),
         comparisons: vec![],
     });
 
