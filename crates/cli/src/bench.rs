@@ -1,7 +1,7 @@
 //! `autoreach bench learners`: accuracy, speed and memory of the online
-//! learners on the exact workloads of DESIGN.md section 7 (`cross2d_m`,
-//! `cross2d_c`) and the prequential 10-input robot stream (`robot10x4`), or on
-//! a user's CSV data (custom mode).
+//! learners on the exact workloads of docs/learners.md, section Benchmark
+//! workloads (`cross2d_m`, `cross2d_c`, and the prequential 10-input robot
+//! stream `robot10x4`), or on a user's CSV data (custom mode).
 //!
 //! Scoring: nMSE = MSE / population variance of the scored targets, per
 //! output, averaged over outputs; a null prediction (`None`) counts as 0, as
@@ -36,7 +36,7 @@ pub enum BenchTarget {
 /// Arguments of `autoreach bench learners`.
 #[derive(Debug, Args)]
 pub struct LearnersArgs {
-    /// Built-in workload (DESIGN.md section 7).
+    /// Built-in workload (docs/learners.md, section Benchmark workloads).
     #[arg(long, value_enum, default_value_t = WorkloadChoice::All, conflicts_with = "train")]
     workload: WorkloadChoice,
     /// Learner to run.

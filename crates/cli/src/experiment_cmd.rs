@@ -1,4 +1,4 @@
-//! `autoreach experiment NAME` and `autoreach reproduce` (issue 5): parse,
+//! `autoreach experiment NAME` and `autoreach reproduce`: parse,
 //! set up progress bars, dispatch to `autoreach_experiments::reproduce`.
 
 use std::collections::HashMap;

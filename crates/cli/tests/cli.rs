@@ -61,7 +61,7 @@ fn bench_learners_cross2d_c_rfwr_json() {
     assert!(r["n_rfs"].as_u64().is_some_and(|n| n > 0), "{r}");
     assert!(r["bytes_per_rf"].as_u64().is_some_and(|n| n > 0), "{r}");
     // The reference LWPR library reaches nMSE 0.023 on this exact stream
-    // (DESIGN.md section 7); 0.05 leaves room for RFWR's different updates
+    // (docs/learners.md, section Results); 0.05 leaves room for RFWR's different updates
     // while still failing on a broken learner or scoring (predicting the
     // mean scores 1.0).
     let nmse = r["nmse"].as_f64().unwrap_or(f64::NAN);
@@ -169,7 +169,7 @@ fn bench_learners_custom_csv() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-// ---- resumable runs (issue 5) ----
+// ---- resumable runs ----
 
 /// `trials.csv` and `summary.json` of `dir`, the summary without its
 /// wall-clock fields (wall_s, tick_us_p50, tick_us_p99).
