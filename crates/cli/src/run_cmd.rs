@@ -12,11 +12,13 @@ use autoreach_behavior::{Agent, AgentConfig};
 use autoreach_learn::LearnerKind;
 use autoreach_robot::{Body, BodyDescription, SimHumanoid, JAMES_TOML};
 use autoreach_runtime::checkpoint::Checkpointer;
-use autoreach_runtime::lifelong::{self as run, RunCheckpoint, RunProgress, RunSettings, Targets};
+use autoreach_runtime::lifelong::{RunCheckpoint, RunProgress, RunSettings, Targets};
+use autoreach_runtime::session::{self, Ending};
 use autoreach_runtime::RunConfig;
 use clap::{Args, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::{Deserialize, Serialize};
+use std::io::Write;
 use std::path::PathBuf;
 
 /// Target distribution on the command line.
@@ -34,14 +36,16 @@ pub struct RunArgs {
     /// Body file (TOML); default: the embedded `james` body.
     #[arg(long)]
     robot: Option<PathBuf>,
-    /// Agent configuration (TOML); default: the paper's values.
+    /// Configuration file (TOML): the agent's tables (default: the paper's
+    /// values) and, optionally, a `[[perturbations]]` schedule.
     #[arg(long)]
     config: Option<PathBuf>,
-    /// Learner for every map (overrides the config's choice).
-    #[arg(long)]
+    /// Learner for every map, overriding the config's choice: rfwr (the
+    /// paper's) or lwpr.
+    #[arg(long, value_name = "rfwr|lwpr")]
     learner: Option<LearnerKind>,
-    /// Number of reaching trials.
-    #[arg(long, default_value_t = 300)]
+    /// Number of reaching trials (at least 1).
+    #[arg(long, default_value_t = 300, value_parser = clap::value_parser!(u64).range(1..))]
     trials: u64,
     /// Seed of the body, the agent and the targets.
     #[arg(long, default_value_t = 1)]
@@ -103,8 +107,7 @@ fn fresh(args: &RunArgs) -> Result<(SimHumanoid, Agent, RunProgress)> {
     let agent = Agent::new(config, &sim.info(), args.seed).context("building the agent")?;
     let settings = RunSettings {
         trials: args.trials,
-        // a stream of its own, apart from the body's and the agent's
-        seed: args.seed ^ 0x7461_7267_6574,
+        seed: args.seed,
         targets: match args.targets {
             TargetArg::Reaching => Targets::Reaching,
             TargetArg::ReachableSpace => Targets::ReachableSpace,
@@ -112,7 +115,7 @@ fn fresh(args: &RunArgs) -> Result<(SimHumanoid, Agent, RunProgress)> {
         perturbations,
         ..RunSettings::default()
     };
-    let mut progress = RunProgress::new(settings, sim.time());
+    let mut progress = RunProgress::streaming(settings, sim.time());
     progress.meta = serde_json::to_string(&Meta {
         seed: args.seed,
         checkpoint_every: args.checkpoint_every.unwrap_or(0),
@@ -122,6 +125,7 @@ fn fresh(args: &RunArgs) -> Result<(SimHumanoid, Agent, RunProgress)> {
 
 /// Run `autoreach run`.
 pub fn run(args: RunArgs) -> Result<()> {
+    let resume = args.resume.is_some();
     let (out, mut sim, mut agent, mut progress, meta) = match &args.resume {
         None => {
             let (sim, agent, progress) = fresh(&args)?;
@@ -143,11 +147,6 @@ pub fn run(args: RunArgs) -> Result<()> {
         }
     };
     let every = args.checkpoint_every.unwrap_or(meta.checkpoint_every);
-    let ckpt = Checkpointer::in_dir(&out, every);
-    if every > 0 {
-        std::fs::create_dir_all(&out)
-            .with_context(|| format!("creating output folder {}", out.display()))?;
-    }
     let trials = progress.settings.trials;
     let bar = if args.quiet {
         ProgressBar::hidden()
@@ -159,34 +158,56 @@ pub fn run(args: RunArgs) -> Result<()> {
         ProgressStyle::with_template("{bar:40} {pos}/{len} trials {msg} [{elapsed_precise}]")
             .context("progress template")?,
     );
-    let mut summary = run::run_resumable(
+    let ending = session::run_in_dir(
         &mut sim,
         &mut agent,
         &mut progress,
-        (every > 0).then_some(&ckpt),
-        |_, rows| {
-            let ok = rows.iter().filter(|r| r.success).count();
-            bar.set_message(format!("success {:.3}", ok as f64 / rows.len() as f64));
+        &out,
+        resume,
+        every,
+        None,
+        |_, totals| {
+            bar.set_message(format!("success {:.3}", totals.success_rate()));
             bar.inc(1);
         },
     )?;
     bar.finish();
-    summary.seed = meta.seed;
-    run::write_outputs(&out, &progress.rows, &summary)?;
-    println!(
-        "{} trials, success {:.3}, by block {:?}; ballistic error px by block {:?}; wall {:.1} s, tick p50 {:.1} us p99 {:.1} us; wrote {}",
+    let Ending::Finished(summary) = ending else {
+        anyhow::bail!(
+            "the run stopped before its last trial; resume it with --resume {}",
+            out.display()
+        );
+    };
+    let blocks = |v: &[Option<f64>]| {
+        v.iter()
+            .map(|x| x.map_or("-".to_string(), |x| format!("{x:.1}")))
+            .collect::<Vec<_>>()
+            .join(" ")
+    };
+    let line = format!(
+        "{} trials, success {:.3}; success by block of {}: {}; ballistic error px by block: {}; wall {:.1} s, tick p50 {:.1} us p99 {:.1} us; wrote {}",
         summary.trials,
         summary.success_rate,
-        summary.success_rate_by_block,
+        summary.block,
         summary
-            .ballistic_error_px_by_block
+            .success_rate_by_block
             .iter()
-            .map(|v| v.map(|x| (x * 10.0).round() / 10.0))
-            .collect::<Vec<_>>(),
+            .map(|x| format!("{x:.2}"))
+            .collect::<Vec<_>>()
+            .join(" "),
+        blocks(&summary.ballistic_error_px_by_block),
         summary.wall_s,
         summary.tick_us_p50,
         summary.tick_us_p99,
         out.display()
     );
+    // a closed stdout (`| head -0`) is not an error of the run
+    let _ = writeln!(std::io::stdout(), "{line}");
+    if summary.success_rate == 0.0 {
+        anyhow::bail!(
+            "no trial of {} reached its target: check the body file with `autoreach robot check` (reachable box, gaze and encoder signs) and the config",
+            summary.trials
+        );
+    }
     Ok(())
 }

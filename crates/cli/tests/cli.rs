@@ -252,7 +252,9 @@ fn run_killed_twice_and_resumed_matches_an_uninterrupted_run() {
     let mut args = common.to_vec();
     args.extend(["--out", &b_s, "--checkpoint-every", "10"]);
     let resume = ["run", "--resume", &b_s, "--quiet"];
-    kill_twice_then_resume(&args, &resume, &ckpt, &b.join("trials.csv"));
+    // summary.json is written last: until then the run is not complete
+    kill_twice_then_resume(&args, &resume, &ckpt, &b.join("summary.json"));
+    assert!(!ckpt.exists(), "a finished run leaves no checkpoint behind");
 
     let (csv_a, sum_a) = run_outputs(&a);
     let (csv_b, sum_b) = run_outputs(&b);
@@ -268,23 +270,22 @@ fn resuming_from_a_damaged_checkpoint_is_an_error_naming_the_file() {
     let dir = temp_dir("damaged");
     let d = dir.join("r");
     let d_s = d.to_string_lossy().into_owned();
-    let out = autoreach(&[
-        "run",
-        "--trials",
-        "6",
-        "--quiet",
-        "--out",
-        &d_s,
-        "--checkpoint-every",
-        "3",
-    ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    // a finished run removes its checkpoint: take one from a killed run
     let ckpt = d.join("checkpoint.bin");
-    let good = std::fs::read(&ckpt).expect("checkpoint written");
+    let good = kill_after_checkpoint(
+        &[
+            "run",
+            "--trials",
+            "400",
+            "--quiet",
+            "--out",
+            &d_s,
+            "--checkpoint-every",
+            "3",
+        ],
+        &ckpt,
+        &[],
+    );
     let resume = ["run", "--resume", &d_s, "--quiet"];
     let mut flipped = good.clone();
     let mid = flipped.len() / 2;

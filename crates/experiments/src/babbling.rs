@@ -248,7 +248,7 @@ pub fn babbling(settings: &BabblingSettings, seed: u64) -> Result<BabblingRecord
         RunProgress::new(
             RunSettings {
                 trials: 0,
-                seed: seed ^ 0x7461_7267_6574,
+                seed,
                 targets: Targets::Reaching,
                 ..RunSettings::default()
             },

@@ -15,7 +15,6 @@ use serde::{Deserialize, Serialize};
 
 use crate::job::Job;
 use crate::probes::{closed_loop_probe, median, ProbeMovement};
-use crate::reaching::target_seed;
 use crate::setup::Setup;
 use autoreach_runtime::lifelong::{self as run, RunError, RunProgress, RunSettings, Targets};
 
@@ -133,7 +132,7 @@ impl RotationJob {
         let (sim, agent) = settings.setup.fresh(None, false, seed)?;
         let train = RunSettings {
             trials: settings.train_trials,
-            seed: target_seed(seed),
+            seed,
             targets: Targets::Reaching,
             perturbations: settings.setup.schedule(seed)?.unwrap_or_default(),
             ..RunSettings::default()
@@ -186,7 +185,7 @@ impl Job for RotationJob {
                 &mut self.sim,
                 &mut self.agent,
                 &mut self.train,
-                &mut Vec::new(),
+                &mut Default::default(),
             )?;
             self.done += 1;
             return Ok(());
@@ -210,7 +209,12 @@ impl Job for RotationJob {
                     reason: e.to_string(),
                 })?;
         }
-        run::run_trial(&mut self.sim, &mut self.agent, 60.0, &mut Vec::new())?;
+        run::run_trial(
+            &mut self.sim,
+            &mut self.agent,
+            60.0,
+            &mut Default::default(),
+        )?;
         self.probe(phase, iteration);
         self.done += 1;
         Ok(())

@@ -310,12 +310,6 @@ pub struct ReachableSpaceRecords {
     pub metrics: ReachableMetrics,
 }
 
-/// Seed of the target stream, apart from the body's and the agent's (the
-/// same derivation as `autoreach run`).
-fn target_seed(seed: u64) -> u64 {
-    seed ^ 0x7461_7267_6574
-}
-
 /// Runs the experiment from scratch, without checkpoints.
 pub fn reachable_space(
     settings: &ReachableSpaceSettings,
@@ -361,7 +355,7 @@ impl ReachableSpaceJob {
             .map_err(|e| ReachableSpaceError::Agent(e.to_string()))?;
         let rs = RunSettings {
             trials: settings.trials,
-            seed: target_seed(seed),
+            seed,
             targets: Targets::ReachableSpace,
             perturbations: settings.setup.schedule(seed)?.unwrap_or_default(),
             ..RunSettings::default()
@@ -405,7 +399,7 @@ impl Job for ReachableSpaceJob {
             &mut self.sim,
             &mut self.agent,
             &mut self.progress,
-            &mut Vec::new(),
+            &mut Default::default(),
         )?;
         Ok(())
     }

@@ -164,11 +164,6 @@ pub struct ReachingRecords {
     pub trajectories: Vec<TrajectoryPoint>,
 }
 
-/// The seed of the target stream of seed `seed` (as `autoreach run`).
-pub fn target_seed(seed: u64) -> u64 {
-    seed ^ 0x7461_7267_6574
-}
-
 /// One trial, like [`run::run_trial`], capturing the hand's (x1, x2) each
 /// tick of the open and closed loops into `out` when `capture`.
 pub fn trial_capturing(
@@ -179,7 +174,7 @@ pub fn trial_capturing(
     out: &mut Vec<TrajectoryPoint>,
 ) -> Result<TrialOutcome, RunError> {
     if !capture {
-        return run::run_trial(body, agent, max_s, &mut Vec::new());
+        return run::run_trial(body, agent, max_s, &mut Default::default());
     }
     let start = body.time();
     let trial = agent.trials_done();
@@ -244,7 +239,7 @@ impl ReachingJob {
         let mut job = Self {
             sim,
             agent,
-            sampler: TargetSampler::new(Targets::Reaching, target_seed(seed)),
+            sampler: TargetSampler::new(Targets::Reaching, run::target_stream(seed)),
             schedule,
             rec: ReachingRecords {
                 seed,

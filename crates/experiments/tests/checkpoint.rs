@@ -27,7 +27,7 @@ fn temp_dir(name: &str) -> PathBuf {
 fn settings() -> RunSettings {
     RunSettings {
         trials: 40,
-        seed: 5,
+        seed: run::target_stream(5),
         targets: Targets::Reaching,
         perturbations: vec![
             // one before the checkpoint at 20 (restored with the body) and
@@ -62,7 +62,7 @@ fn a_run_resumed_from_a_mid_run_checkpoint_equals_the_uninterrupted_run() {
         &mut progress,
         Some(&ckpt),
         |_, rows| {
-            if rows.len() == 30 {
+            if rows.trials() == 30 {
                 std::fs::copy(ckpt.path(), &copy).expect("copy checkpoint");
             }
         },

@@ -16,7 +16,9 @@ fn fresh(seed: u64) -> (SimHumanoid, Agent) {
 fn settings(trials: u64) -> RunSettings {
     RunSettings {
         trials,
-        seed: 11,
+        // the target stream these thresholds were measured on (the xor
+        // is an involution: the stream of this seed is 11)
+        seed: run::target_stream(11),
         targets: Targets::Reaching,
         ..RunSettings::default()
     }
@@ -92,14 +94,14 @@ fn rotation_case(seed: u64) {
         // each iteration starts from the hand at the fixation point: one
         // reaching trial to the target still in place (it brings the hand
         // back if the previous iteration lost it, and learns as usual)
-        run::run_trial(&mut sim, &mut agent, 60.0, &mut Vec::new()).expect("re-reach");
+        run::run_trial(&mut sim, &mut agent, 60.0, &mut Default::default()).expect("re-reach");
         let it = closed_loop_probe(&mut sim, &mut agent, true).expect("probe after");
         s.push(mean_straightness(&it));
     }
     // Closed-loop reaching still succeeds: 100 more reaching trials with
     // the rotation on (the paper: the perturbed robot goes on reaching).
     let rotated = RunSettings {
-        seed: 100 + seed,
+        seed: run::target_stream(100 + seed),
         ..settings(100)
     };
     let (rows, _) = run::run(&mut sim, &mut agent, &rotated, |_, _| {}).expect("rotated run");

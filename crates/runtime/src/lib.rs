@@ -9,6 +9,8 @@
 //! - [`lifelong`]: trial sequencing, outcomes, one [`lifelong::TrialRow`]
 //!   per trial, the [`lifelong::RunSummary`], `trials.csv` and
 //!   `summary.json`, checkpoint and resume.
+//! - [`session`]: a run written to a folder as it goes (streamed rows,
+//!   small checkpoints, an atomic summary that marks it complete).
 //! - [`schedule`]: perturbations scheduled by trial number, read from TOML.
 //! - [`config`]: a run's configuration file (agent + schedule).
 //! - [`checkpoint`]: atomic, versioned, self-checking checkpoint files.
@@ -23,6 +25,7 @@ pub mod checkpoint;
 pub mod config;
 pub mod lifelong;
 pub mod schedule;
+pub mod session;
 
 pub use config::{ConfigError, RunConfig};
 pub use lifelong::{

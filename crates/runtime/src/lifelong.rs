@@ -20,7 +20,6 @@
 //! progress) every N trials; resuming from it gives the same rows and the
 //! same deterministic summary fields as the uninterrupted run.
 
-use std::path::Path;
 use std::time::Instant;
 
 use autoreach_behavior::{Agent, TrialOutcome};
@@ -58,7 +57,9 @@ impl Targets {
 pub struct RunSettings {
     /// Number of trials.
     pub trials: u64,
-    /// Seed of the target draw (the agent and body have their own).
+    /// The run's seed as the user gave it (also the body's and the
+    /// agent's); targets come from a stream of their own,
+    /// [`target_stream`] of it.
     pub seed: u64,
     /// Target distribution.
     pub targets: Targets,
@@ -133,7 +134,7 @@ pub enum RunError {
 }
 
 /// One row of `trials.csv`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct TrialRow {
     /// Trial index, from 0.
     pub index: u64,
@@ -193,7 +194,7 @@ pub struct TrialRow {
 pub struct RunSummary {
     /// Trials run.
     pub trials: u64,
-    /// Target seed.
+    /// The run's seed.
     pub seed: u64,
     /// Target distribution.
     pub targets: Targets,
@@ -212,8 +213,9 @@ pub struct RunSummary {
     pub wall_s: f64,
     /// Control ticks stepped.
     pub control_ticks: u64,
-    /// Median wall time of one tick, agent.step + body.act (us); of the
-    /// last segment only in a resumed run (not deterministic).
+    /// Median wall time of one tick, agent.step + body.act (us, to within
+    /// 9%: a histogram bucket); of the last segment only in a resumed run
+    /// (not deterministic).
     pub tick_us_p50: f64,
     /// 99th percentile of the tick wall time (us); like `tick_us_p50`.
     pub tick_us_p99: f64,
@@ -226,6 +228,13 @@ pub struct RunSummary {
 pub struct TargetSampler {
     rng: ChaCha8Rng,
     targets: Targets,
+}
+
+/// The seed of the target stream of a run seeded `seed`: apart from the
+/// body's and the agent's streams, which take `seed` itself (the xor is
+/// the bytes of "target").
+pub fn target_stream(seed: u64) -> u64 {
+    seed ^ 0x7461_7267_6574
 }
 
 /// Draws tried before giving up on a reachable target.
@@ -255,12 +264,12 @@ impl TargetSampler {
     }
 }
 
-/// Runs one trial to its outcome, timing each tick into `ticks_ns`.
+/// Runs one trial to its outcome, timing each tick into `ticks`.
 pub fn run_trial<B: Body + ?Sized>(
     body: &mut B,
     agent: &mut Agent,
     max_s: f64,
-    ticks_ns: &mut Vec<u32>,
+    ticks: &mut TickHistogram,
 ) -> Result<TrialOutcome, RunError> {
     let start = body.time();
     loop {
@@ -269,7 +278,7 @@ pub fn run_trial<B: Body + ?Sized>(
         let cmd = agent.step(&obs);
         // a refused command holds the body still; the agent goes on
         let _ = body.act(&cmd);
-        ticks_ns.push(u32::try_from(t0.elapsed().as_nanos()).unwrap_or(u32::MAX));
+        ticks.add(u32::try_from(t0.elapsed().as_nanos()).unwrap_or(u32::MAX));
         if let Some(o) = agent.take_outcome() {
             return Ok(o);
         }
@@ -322,42 +331,141 @@ pub fn row<B: Body + ?Sized>(
     }
 }
 
-fn mean(v: impl Iterator<Item = f64>) -> Option<f64> {
-    let (s, n) = v.fold((0.0, 0usize), |(s, n), x| (s + x, n + 1));
-    (n > 0).then(|| s / n as f64)
+/// Running sums of one block of trials.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+struct BlockSums {
+    trials: u64,
+    successes: u64,
+    ballistic: (f64, u64),
+    fwd: (f64, u64),
 }
 
-/// Percentile `p` in [0, 1] of tick times (us).
-fn percentile_us(ns: &mut [u32], p: f64) -> f64 {
-    if ns.is_empty() {
-        return 0.0;
-    }
-    let k = ((ns.len() - 1) as f64 * p).round() as usize;
-    let (_, v, _) = ns.select_nth_unstable(k);
-    f64::from(*v) / 1000.0
-}
-
-/// Per-block means of `f` over `rows`.
-pub fn by_block<T>(
-    rows: &[TrialRow],
+/// What the summary needs of the trials so far, in memory bounded by the
+/// number of blocks (not of trials): counts and per-block sums, added in
+/// trial order so the means are those of the rows themselves.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Totals {
     block: usize,
-    f: impl Fn(&TrialRow) -> Option<f64>,
-) -> Vec<Option<T>>
-where
-    T: From<f64>,
-{
-    rows.chunks(block.max(1))
-        .map(|c| mean(c.iter().filter_map(&f)).map(T::from))
-        .collect()
+    trials: u64,
+    successes: u64,
+    blocks: Vec<BlockSums>,
+}
+
+impl Totals {
+    /// No trials yet, blocks of `block` trials (at least 1).
+    pub fn new(block: usize) -> Self {
+        Self {
+            block: block.max(1),
+            trials: 0,
+            successes: 0,
+            blocks: Vec::new(),
+        }
+    }
+
+    /// Adds one trial's row.
+    pub fn add(&mut self, r: &TrialRow) {
+        if self.trials.is_multiple_of(self.block as u64) {
+            self.blocks.push(BlockSums::default());
+        }
+        self.trials += 1;
+        self.successes += u64::from(r.success);
+        if let Some(b) = self.blocks.last_mut() {
+            b.trials += 1;
+            b.successes += u64::from(r.success);
+            if let Some(x) = r.ballistic_error_px {
+                b.ballistic.0 += x;
+                b.ballistic.1 += 1;
+            }
+            if let Some(x) = r.fwd_error_before_update_deg {
+                b.fwd.0 += x;
+                b.fwd.1 += 1;
+            }
+        }
+    }
+
+    /// Trials counted.
+    pub fn trials(&self) -> u64 {
+        self.trials
+    }
+
+    /// Success rate so far (0 before any trial).
+    pub fn success_rate(&self) -> f64 {
+        if self.trials == 0 {
+            0.0
+        } else {
+            self.successes as f64 / self.trials as f64
+        }
+    }
+
+    fn per_block(&self, f: impl Fn(&BlockSums) -> (f64, u64)) -> Vec<Option<f64>> {
+        self.blocks
+            .iter()
+            .map(|b| {
+                let (sum, n) = f(b);
+                (n > 0).then(|| sum / n as f64)
+            })
+            .collect()
+    }
+}
+
+/// Wall time per control tick as a fixed-size histogram: 8 log-spaced
+/// buckets per octave from 1 ns to 4 s, so a run of any length costs 2 KB
+/// and a percentile is known to within 9% (one bucket).
+#[derive(Debug, Clone)]
+pub struct TickHistogram {
+    counts: Vec<u64>,
+    total: u64,
+}
+
+const BUCKETS_PER_OCTAVE: f64 = 8.0;
+
+impl Default for TickHistogram {
+    fn default() -> Self {
+        Self {
+            counts: vec![0; 32 * BUCKETS_PER_OCTAVE as usize],
+            total: 0,
+        }
+    }
+}
+
+impl TickHistogram {
+    /// Counts one tick of `ns` nanoseconds.
+    pub fn add(&mut self, ns: u32) {
+        let k = (f64::from(ns.max(1)).log2() * BUCKETS_PER_OCTAVE) as usize;
+        let last = self.counts.len() - 1;
+        self.counts[k.min(last)] += 1;
+        self.total += 1;
+    }
+
+    /// Ticks counted.
+    pub fn total(&self) -> u64 {
+        self.total
+    }
+
+    /// Percentile `p` in [0, 1] (us): the geometric centre of its bucket.
+    pub fn percentile_us(&self, p: f64) -> f64 {
+        if self.total == 0 {
+            return 0.0;
+        }
+        let rank = ((self.total - 1) as f64 * p).round() as u64;
+        let mut seen = 0;
+        for (k, &c) in self.counts.iter().enumerate() {
+            seen += c;
+            if seen > rank {
+                return 2f64.powf((k as f64 + 0.5) / BUCKETS_PER_OCTAVE) / 1000.0;
+            }
+        }
+        0.0
+    }
 }
 
 /// The lifelong run: `settings.trials` trials, `on_trial` called after each
-/// with the row and all rows so far. Returns the rows and the summary.
+/// with the row and the totals so far. Returns the rows and the summary.
 pub fn run<B: Body + ?Sized>(
     body: &mut B,
     agent: &mut Agent,
     settings: &RunSettings,
-    on_trial: impl FnMut(&TrialRow, &[TrialRow]),
+    on_trial: impl FnMut(&TrialRow, &Totals),
 ) -> Result<(Vec<TrialRow>, RunSummary), RunError> {
     let mut progress = RunProgress::new(settings.clone(), body.time());
     let summary = run_resumable(body, agent, &mut progress, None, on_trial)?;
@@ -372,41 +480,70 @@ pub struct RunProgress {
     pub settings: RunSettings,
     /// The target sampler, RNG state included.
     sampler: TargetSampler,
-    /// Rows of the trials done; their count is the next trial's position.
+    /// Counts and per-block sums of the trials done.
+    pub totals: Totals,
+    /// Rows of the trials done, when kept ([`RunProgress::new`]); empty
+    /// when the rows stream to a file instead ([`RunProgress::streaming`]).
     pub rows: Vec<TrialRow>,
+    keep_rows: bool,
     /// Control ticks stepped so far.
     pub control_ticks: u64,
     /// Body clock when the run started (s).
     pub body_time_start: f64,
     /// Wall time of the segments before the current one (s).
     pub wall_s_before: f64,
+    /// Bytes of `trials.csv` that hold the rows done (a run written to a
+    /// folder; 0 otherwise).
+    pub csv_len: u64,
     /// Free text the caller keeps with the run (the CLI stores its
     /// arguments as JSON), unread by the loop.
     pub meta: String,
 }
 
 impl RunProgress {
-    /// A run that has not started, on a body whose clock reads `body_time`.
+    /// A run that has not started, on a body whose clock reads
+    /// `body_time`, keeping every row in memory.
     pub fn new(settings: RunSettings, body_time: f64) -> Self {
         Self {
-            sampler: TargetSampler::new(settings.targets, settings.seed),
+            sampler: TargetSampler::new(settings.targets, target_stream(settings.seed)),
+            totals: Totals::new(settings.block),
             settings,
             rows: Vec::new(),
+            keep_rows: true,
             control_ticks: 0,
             body_time_start: body_time,
             wall_s_before: 0.0,
+            csv_len: 0,
             meta: String::new(),
+        }
+    }
+
+    /// Like [`RunProgress::new`], but keeping no rows: for runs whose rows
+    /// go to a file as they come (memory and checkpoints stay small
+    /// however long the run).
+    pub fn streaming(settings: RunSettings, body_time: f64) -> Self {
+        Self {
+            keep_rows: false,
+            ..Self::new(settings, body_time)
         }
     }
 
     /// Trials done.
     pub fn trials_done(&self) -> u64 {
-        self.rows.len() as u64
+        self.totals.trials()
     }
 
     /// Whether every trial is done.
     pub fn finished(&self) -> bool {
         self.trials_done() >= self.settings.trials
+    }
+
+    /// Records a finished trial.
+    fn record(&mut self, r: TrialRow) {
+        self.totals.add(&r);
+        if self.keep_rows {
+            self.rows.push(r);
+        }
     }
 }
 
@@ -469,21 +606,19 @@ pub fn save_checkpoint<B: Body + ?Sized>(
 /// The lifelong run from wherever `progress` stands to its last trial,
 /// checkpointing with `ckpt` when one is due (after every `every` trials).
 /// Scheduled perturbations are applied just before their trial. Returns
-/// the summary of all rows (`progress.rows`).
+/// the summary of all trials.
 pub fn run_resumable<B: Body + ?Sized>(
     body: &mut B,
     agent: &mut Agent,
     progress: &mut RunProgress,
     ckpt: Option<&Checkpointer>,
-    mut on_trial: impl FnMut(&TrialRow, &[TrialRow]),
+    mut on_trial: impl FnMut(&TrialRow, &Totals),
 ) -> Result<RunSummary, RunError> {
-    let mut ticks_ns = Vec::new();
+    let mut ticks = TickHistogram::default();
     let wall = Instant::now();
     while !progress.finished() {
-        next_trial(body, agent, progress, &mut ticks_ns)?;
-        if let Some(r) = progress.rows.last() {
-            on_trial(r, &progress.rows);
-        }
+        let row = next_trial(body, agent, progress, &mut ticks)?;
+        on_trial(&row, &progress.totals);
         if let Some(c) = ckpt {
             if c.due(progress.trials_done()) {
                 let mut p = progress.clone();
@@ -493,15 +628,7 @@ pub fn run_resumable<B: Body + ?Sized>(
         }
     }
     let wall_s = progress.wall_s_before + wall.elapsed().as_secs_f64();
-    let mut summary = summarise(
-        &progress.rows,
-        &progress.settings,
-        wall_s,
-        &mut ticks_ns,
-        body.time() - progress.body_time_start,
-    );
-    summary.control_ticks = progress.control_ticks;
-    Ok(summary)
+    Ok(summarise(progress, wall_s, &ticks, body.time()))
 }
 
 /// Applies the perturbations scheduled before trial `index` (a body
@@ -527,14 +654,14 @@ pub fn apply_scheduled<B: Body + ?Sized>(
 }
 
 /// One trial of the run loop: the perturbations scheduled before it, a
-/// target from the sampler (with a [`World`]), the trial, its row appended
-/// to `progress.rows`; each control tick's wall time (ns) goes to `ticks_ns`.
+/// target from the sampler (with a [`World`]), the trial, its row recorded
+/// in `progress` and returned; each control tick's wall time goes to `ticks`.
 pub fn next_trial<B: Body + ?Sized>(
     body: &mut B,
     agent: &mut Agent,
     progress: &mut RunProgress,
-    ticks_ns: &mut Vec<u32>,
-) -> Result<(), RunError> {
+    ticks: &mut TickHistogram,
+) -> Result<TrialRow, RunError> {
     let index = progress.trials_done();
     apply_scheduled(body, &progress.settings.perturbations, index)?;
     let target = match body.world_mut() {
@@ -545,58 +672,39 @@ pub fn next_trial<B: Body + ?Sized>(
         }
         None => None,
     };
-    let before = ticks_ns.len();
-    let o = run_trial(body, agent, progress.settings.max_trial_s, ticks_ns)?;
-    progress.control_ticks += (ticks_ns.len() - before) as u64;
-    progress.rows.push(row(body, &o, target));
-    Ok(())
+    let before = ticks.total();
+    let o = run_trial(body, agent, progress.settings.max_trial_s, ticks)?;
+    progress.control_ticks += ticks.total() - before;
+    let r = row(body, &o, target);
+    progress.record(r.clone());
+    Ok(r)
 }
 
-/// The summary of a run's rows and tick times.
+/// The summary of a run from its totals, tick times and the body clock now.
 pub fn summarise(
-    rows: &[TrialRow],
-    settings: &RunSettings,
+    progress: &RunProgress,
     wall_s: f64,
-    ticks_ns: &mut [u32],
-    body_time_s: f64,
+    ticks: &TickHistogram,
+    body_time_now: f64,
 ) -> RunSummary {
-    let b = settings.block.max(1);
-    let ok = |r: &TrialRow| Some(if r.success { 1.0 } else { 0.0 });
+    let t = &progress.totals;
     RunSummary {
-        trials: rows.len() as u64,
-        seed: settings.seed,
-        targets: settings.targets,
-        block: b,
-        success_rate: mean(rows.iter().filter_map(ok)).unwrap_or(0.0),
-        success_rate_by_block: by_block::<f64>(rows, b, ok)
+        trials: t.trials,
+        seed: progress.settings.seed,
+        targets: progress.settings.targets,
+        block: t.block,
+        success_rate: t.success_rate(),
+        success_rate_by_block: t
+            .per_block(|b| (b.successes as f64, b.trials))
             .into_iter()
             .map(|v| v.unwrap_or(0.0))
             .collect(),
-        ballistic_error_px_by_block: by_block(rows, b, |r| r.ballistic_error_px),
-        fwd_error_deg_by_block: by_block(rows, b, |r| r.fwd_error_before_update_deg),
+        ballistic_error_px_by_block: t.per_block(|b| b.ballistic),
+        fwd_error_deg_by_block: t.per_block(|b| b.fwd),
         wall_s,
-        control_ticks: ticks_ns.len() as u64,
-        tick_us_p50: percentile_us(ticks_ns, 0.5),
-        tick_us_p99: percentile_us(ticks_ns, 0.99),
-        body_time_s,
+        control_ticks: progress.control_ticks,
+        tick_us_p50: ticks.percentile_us(0.5),
+        tick_us_p99: ticks.percentile_us(0.99),
+        body_time_s: body_time_now - progress.body_time_start,
     }
-}
-
-/// Writes `dir/trials.csv` and `dir/summary.json` (creating `dir`).
-pub fn write_outputs(dir: &Path, rows: &[TrialRow], summary: &RunSummary) -> Result<(), RunError> {
-    let io = |p: &Path, e: &dyn std::fmt::Display| RunError::Io {
-        path: p.display().to_string(),
-        reason: e.to_string(),
-    };
-    std::fs::create_dir_all(dir).map_err(|e| io(dir, &e))?;
-    let csv_path = dir.join("trials.csv");
-    let mut w = csv::Writer::from_path(&csv_path).map_err(|e| io(&csv_path, &e))?;
-    for r in rows {
-        w.serialize(r).map_err(|e| io(&csv_path, &e))?;
-    }
-    w.flush().map_err(|e| io(&csv_path, &e))?;
-    let json_path = dir.join("summary.json");
-    let text = serde_json::to_string_pretty(summary).map_err(|e| io(&json_path, &e))?;
-    std::fs::write(&json_path, text + "\n").map_err(|e| io(&json_path, &e))?;
-    Ok(())
 }

@@ -117,7 +117,7 @@ fn a_scheduled_perturbation_applies_exactly_before_its_trial() {
     };
     let mut progress = run::RunProgress::new(settings, body.time());
     let mut seen = Vec::new();
-    let mut ticks = Vec::new();
+    let mut ticks = run::TickHistogram::default();
     while !progress.finished() {
         run::next_trial(&mut body, &mut agent, &mut progress, &mut ticks).expect("trial");
         seen.push(body.clone());
@@ -211,4 +211,130 @@ fn a_config_file_carries_the_agent_and_the_schedule() {
         .expect_err("not an array")
         .to_string();
     assert!(e.contains("perturbation schedule"), "{e}");
+}
+
+mod session_files {
+    use super::*;
+    use autoreach_runtime::session::{self, Ending};
+    use std::path::PathBuf;
+    use std::sync::atomic::AtomicBool;
+
+    fn temp(name: &str) -> PathBuf {
+        let d = std::env::temp_dir().join(format!("autoreach-rt-{}-{name}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        d
+    }
+
+    fn settings(trials: u64) -> RunSettings {
+        RunSettings {
+            trials,
+            seed: 8,
+            ..RunSettings::default()
+        }
+    }
+
+    /// A fresh toy run of `trials` into `dir`, stopped after `stop_after`.
+    fn run_to(dir: &std::path::Path, trials: u64, stop_after: Option<u64>) -> Ending {
+        let mut body = ToyBody::new(8, true);
+        let mut agent = toy_agent(&body, 8);
+        let mut p = run::RunProgress::streaming(settings(trials), body.time());
+        let stop = AtomicBool::new(false);
+        session::run_in_dir(
+            &mut body,
+            &mut agent,
+            &mut p,
+            dir,
+            false,
+            0,
+            Some(&stop),
+            |_, t| {
+                if Some(t.trials()) == stop_after {
+                    stop.store(true, std::sync::atomic::Ordering::Relaxed);
+                }
+            },
+        )
+        .expect("run")
+    }
+
+    #[test]
+    fn a_stopped_run_killed_mid_row_resumes_to_the_same_files() {
+        let (a, b) = (temp("whole"), temp("stopped"));
+        assert!(matches!(run_to(&a, 40, None), Ending::Finished(_)));
+        assert_eq!(run_to(&b, 40, Some(15)), Ending::Stopped { trials: 15 });
+        assert!(
+            !b.join("summary.json").exists(),
+            "no summary before the end"
+        );
+        // a kill while writing leaves a cut row after what the checkpoint covers
+        let csv = b.join("trials.csv");
+        let mut bytes = std::fs::read(&csv).expect("csv");
+        bytes.extend_from_slice(b"15,1.2,20.5,-3");
+        std::fs::write(&csv, bytes).expect("cut row");
+        let mut body = ToyBody::new(0, true);
+        let (mut agent, mut p) = session::load_checkpoint(&b, &mut body).expect("checkpoint");
+        // the checkpoint holds no rows, however long the run
+        assert!(p.rows.is_empty());
+        let end = session::run_in_dir(&mut body, &mut agent, &mut p, &b, true, 0, None, |_, _| {})
+            .expect("resume");
+        assert!(matches!(end, Ending::Finished(_)));
+        let whole = std::fs::read_to_string(a.join("trials.csv")).expect("csv");
+        let resumed = std::fs::read_to_string(&csv).expect("csv");
+        let first_diff = whole.lines().zip(resumed.lines()).position(|(x, y)| x != y);
+        assert!(
+            whole == resumed,
+            "trials.csv differs after stop, cut row and resume: {} vs {} lines, first differing line {first_diff:?}",
+            whole.lines().count(),
+            resumed.lines().count()
+        );
+        let strip = |d: &std::path::Path| {
+            let v: serde_json::Value =
+                serde_json::from_slice(&std::fs::read(d.join("summary.json")).expect("summary"))
+                    .expect("json");
+            let mut v = v;
+            for k in ["wall_s", "tick_us_p50", "tick_us_p99"] {
+                v[k] = serde_json::Value::Null;
+            }
+            v
+        };
+        assert_eq!(strip(&a), strip(&b));
+        assert!(
+            !b.join("checkpoint.bin").exists(),
+            "a finished run removes its checkpoint"
+        );
+        let _ = std::fs::remove_dir_all(&a);
+        let _ = std::fs::remove_dir_all(&b);
+    }
+
+    #[test]
+    fn a_new_run_removes_a_stale_summary_and_an_unwritable_folder_fails_before_any_trial() {
+        let d = temp("stale");
+        std::fs::create_dir_all(&d).expect("dir");
+        std::fs::write(d.join("summary.json"), "{}").expect("stale summary");
+        assert_eq!(run_to(&d, 5, Some(2)), Ending::Stopped { trials: 2 });
+        assert!(
+            !d.join("summary.json").exists(),
+            "the stale summary must go first"
+        );
+        // a folder that cannot be created (its parent is a file)
+        let file = d.join("not-a-dir");
+        std::fs::write(&file, "x").expect("file");
+        let mut body = ToyBody::new(1, true);
+        let mut agent = toy_agent(&body, 1);
+        let mut p = run::RunProgress::streaming(settings(1000), body.time());
+        let mut trials = 0;
+        let err = session::run_in_dir(
+            &mut body,
+            &mut agent,
+            &mut p,
+            &file.join("out"),
+            false,
+            0,
+            None,
+            |_, _| trials += 1,
+        )
+        .expect_err("unwritable");
+        assert_eq!(trials, 0, "failed only after {trials} trials");
+        assert!(err.to_string().contains("not-a-dir"), "{err}");
+        let _ = std::fs::remove_dir_all(&d);
+    }
 }

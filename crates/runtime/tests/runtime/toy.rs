@@ -36,7 +36,7 @@ fn dir(az: f64, el: f64) -> Vector3<f64> {
 }
 
 /// The toy robot.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct ToyBody {
     arm: Vector4<f64>,
     head: Vector3<f64>,
@@ -249,6 +249,15 @@ impl Body for ToyBody {
 
     fn world(&self) -> Option<&dyn World> {
         self.with_world.then_some(self as &dyn World)
+    }
+
+    fn save_state(&self) -> Option<Vec<u8>> {
+        postcard::to_allocvec(self).ok()
+    }
+
+    fn load_state(&mut self, state: &[u8]) -> Result<(), BodyError> {
+        *self = postcard::from_bytes(state).map_err(|e| BodyError::State(e.to_string()))?;
+        Ok(())
     }
 
     fn world_mut(&mut self) -> Option<&mut dyn World> {
