@@ -9,7 +9,7 @@ use std::time::Instant;
 
 use autoreach_behavior::open_loop::Inverter;
 use autoreach_behavior::{Agent, AgentConfig};
-use autoreach_robot::ground_truth::{reaching_box, ReachOptions, Reacher};
+use autoreach_robot::ground_truth::{ReachOptions, Reacher};
 use autoreach_robot::{Body, SimHumanoid};
 use nalgebra::{Vector3, Vector4};
 use rand::{Rng, SeedableRng};
@@ -27,7 +27,8 @@ fn main() {
     let mut sim = SimHumanoid::james(1);
     let mut agent = Agent::new(AgentConfig::default(), &sim.info(), 1).expect("agent");
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
-    let (lo, hi) = reaching_box();
+    let b = sim.description().task.reaching_box;
+    let (lo, hi) = (b.min, b.max);
     let desc = sim.description().clone();
     let reacher = Reacher::new(&desc, ReachOptions::default());
     let draw = |rng: &mut rand_chacha::ChaCha8Rng| loop {

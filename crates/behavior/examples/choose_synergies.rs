@@ -3,10 +3,12 @@
 //! of the reaching box (vergence 0, yaw 30 / 50 deg, pitch -10 / 10 deg) take
 //! the ground-truth IK posture, rounded to whole degrees, and check that with
 //! the head at every corner of that quadrant the hand is in both images.
+//! A body file without synergies gets them the same way
+//! (`autoreach_robot::task::derive_synergies`).
 //!
 //! `cargo run --release -p autoreach-behavior --example choose_synergies`
 
-use autoreach_robot::ground_truth::{reaching_box, ReachOptions, Reacher};
+use autoreach_robot::ground_truth::{ReachOptions, Reacher};
 use autoreach_robot::{Body, SimHumanoid};
 use nalgebra::{Vector3, Vector4};
 
@@ -14,7 +16,8 @@ fn main() {
     let sim = SimHumanoid::james(0);
     let body = sim.description().clone();
     let reacher = Reacher::new(&body, ReachOptions::default());
-    let (lo, hi) = reaching_box();
+    let b = body.task.reaching_box;
+    let (lo, hi) = (b.min, b.max);
     for (yaw, pitch) in [(30.0, -10.0), (50.0, -10.0), (30.0, 10.0), (50.0, 10.0)] {
         let key = Vector3::new(0.0f64, f64::to_radians(yaw), f64::to_radians(pitch));
         let r = reacher.reach_head(&key);

@@ -1,7 +1,7 @@
 //! A short seeded run printing each trial: `cargo run --release -p autoreach-behavior --example quick_run -- 50`.
 
 use autoreach_behavior::{Agent, AgentConfig};
-use autoreach_robot::ground_truth::{reaching_box, ReachOptions, Reacher};
+use autoreach_robot::ground_truth::{ReachOptions, Reacher};
 use autoreach_robot::{Body, SimHumanoid};
 use nalgebra::Vector3;
 use rand::{Rng, SeedableRng};
@@ -18,7 +18,8 @@ fn main() {
     let mut sim = SimHumanoid::james(seed);
     let mut agent = Agent::new(AgentConfig::default(), &sim.info(), seed).expect("agent");
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed + 6);
-    let (lo, hi) = reaching_box();
+    let b = sim.description().task.reaching_box;
+    let (lo, hi) = (b.min, b.max);
     let mut ok = 0;
     for _ in 0..n {
         let q = loop {

@@ -314,11 +314,8 @@ impl Agent {
             }
         })?;
         Ok(Self {
-            gaze: GazeController::with_ranges(
-                &config.gaze,
-                std::array::from_fn(|i| (body.head_ranges[i].min(), body.head_ranges[i].max())),
-            ),
-            synergies: Synergies::new(&config.open_loop),
+            gaze: GazeController::for_body(&config.gaze, body),
+            synergies: Synergies::new(&config.open_loop, body),
             inverter: Inverter::new(&config.open_loop),
             closed: ClosedLoopController::new(&config.closed_loop),
             forward,

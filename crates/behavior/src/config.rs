@@ -43,10 +43,11 @@ pub struct GazeConfig {
     /// iCub cameras' 257 px. Only the order of magnitude matters.
     pub focal_px: f64,
     /// Sign of the diagonal of `-G` per [vergence, yaw, pitch]: the motor
-    /// direction that reduces [x0, x1, x2] for the James encoding (nearer
-    /// target -> positive disparity -> vergence up; target right -> yaw up;
-    /// target below -> pitch down). Default [1, 1, -1].
-    pub sign: [f64; 3],
+    /// direction that reduces [x0, x1, x2]. Default none: the body's
+    /// (`BodyInfo::gaze_sign`, from its head encoder signs; [1, 1, -1] for
+    /// james: nearer target -> positive disparity -> vergence up; target
+    /// right -> yaw up; target below -> pitch down). A value here overrides.
+    pub sign: Option<[f64; 3]>,
     /// Fixation test: |x| below this (px) on consecutive frames. Default 2 (about twice the noise of |x| at 0.5 px per detection).
     pub fixation_tol_px: f64,
     /// Consecutive frames under the tolerance to call it fixated. Default 2.
@@ -55,8 +56,11 @@ pub struct GazeConfig {
     /// search pattern to sweep the reachable-space box.
     pub timeout_s: f64,
     /// Search pattern: neck (yaw, pitch) way-points in encoder degrees,
-    /// visited in turn while the object is not seen (section 5.1).
-    pub search_points_deg: Vec<[f64; 2]>,
+    /// visited in turn while the object is not seen (section 5.1). Default
+    /// none: the body's (`BodyInfo::search_points`; for james a snake over
+    /// the reachable-space box, yaw 10-90, pitch -30-30 deg, in steps the
+    /// 62 x 50 deg field of view overlaps). A value here overrides.
+    pub search_points_deg: Option<Vec<[f64; 2]>>,
     /// Search speed (deg/s). Default 80 (the neck allows 100).
     pub search_speed_deg_s: f64,
     /// Vergence the search returns to (encoder deg). Default 0.
@@ -80,23 +84,11 @@ impl Default for GazeConfig {
         Self {
             bandwidth: [4.0, 4.0, 4.0],
             focal_px: 257.34,
-            sign: [1.0, 1.0, -1.0],
+            sign: None,
             fixation_tol_px: 2.0,
             fixation_frames: 2,
             timeout_s: 8.0,
-            // a snake over the reachable-space box (yaw 10-90, pitch
-            // -30-30 deg) in steps the 62 x 50 deg field of view overlaps
-            search_points_deg: vec![
-                [40.0, 0.0],
-                [25.0, -20.0],
-                [55.0, -20.0],
-                [80.0, -20.0],
-                [80.0, 0.0],
-                [80.0, 20.0],
-                [55.0, 20.0],
-                [25.0, 20.0],
-                [10.0, 0.0],
-            ],
+            search_points_deg: None,
             search_speed_deg_s: 80.0,
             search_vergence_deg: 0.0,
             law: GazeLaw::Diagonal,
@@ -120,11 +112,12 @@ pub struct Synergy {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct OpenLoopConfig {
-    /// The four motor synergies, the only a-priori knowledge. Defaults: the
-    /// ground-truth postures of the default body for the centres of the four
-    /// quadrants of the reaching box (yaw 30 / 50, pitch -10 / 10 deg),
-    /// rounded to degrees (`examples/choose_synergies.rs`).
-    pub synergies: Vec<Synergy>,
+    /// The motor synergies, the only a-priori knowledge. Default none: the
+    /// body's (`BodyInfo::synergies`; for james the ground-truth postures
+    /// for the centres of the four quadrants of the reaching box, yaw 30 /
+    /// 50, pitch -10 / 10 deg, rounded to degrees,
+    /// `examples/choose_synergies.rs`). A value here overrides.
+    pub synergies: Option<Vec<Synergy>>,
     /// Standard deviation of the white Gaussian noise added to `q_arm^S`
     /// (deg per joint). Default 3.
     pub noise_deg: f64,
@@ -148,14 +141,8 @@ pub struct OpenLoopConfig {
 
 impl Default for OpenLoopConfig {
     fn default() -> Self {
-        let s = |head_deg, arm_deg| Synergy { head_deg, arm_deg };
         Self {
-            synergies: vec![
-                s([0.0, 30.0, -10.0], [-53.0, 42.0, 40.0, 84.0]),
-                s([0.0, 50.0, -10.0], [-40.0, 68.0, 25.0, 98.0]),
-                s([0.0, 30.0, 10.0], [-78.0, 35.0, 38.0, 71.0]),
-                s([0.0, 50.0, 10.0], [-72.0, 58.0, 28.0, 89.0]),
-            ],
+            synergies: None,
             noise_deg: 3.0,
             alpha_a: 0.5,
             alpha_b: 8.0,
@@ -482,7 +469,7 @@ impl AgentConfig {
             )?;
         }
         positive("gaze.focal_px", g.focal_px)?;
-        for (i, s) in g.sign.iter().enumerate() {
+        for (i, s) in g.sign.iter().flatten().enumerate() {
             if *s != 1.0 && *s != -1.0 {
                 return Err(range_err(format!("gaze.sign[{i}]"), "1 or -1", *s));
             }
@@ -492,14 +479,15 @@ impl AgentConfig {
             return Err(range_err("gaze.fixation_frames", ">= 1", 0.0));
         }
         positive("gaze.timeout_s", g.timeout_s)?;
-        if g.search_points_deg.is_empty() {
+        let search = g.search_points_deg.as_deref().unwrap_or(&[[0.0; 2]]);
+        if search.is_empty() {
             return Err(BehaviorError::Length {
                 name: "gaze.search_points_deg".into(),
                 expected: 1,
                 got: 0,
             });
         }
-        for (i, p) in g.search_points_deg.iter().enumerate() {
+        for (i, p) in search.iter().enumerate() {
             for (k, v) in p.iter().enumerate() {
                 within(
                     &format!("gaze.search_points_deg[{i}][{k}]"),
@@ -534,14 +522,15 @@ impl AgentConfig {
         )?;
 
         let o = &self.open_loop;
-        if o.synergies.is_empty() {
+        let synergies = o.synergies.as_deref().unwrap_or(&[]);
+        if o.synergies.is_some() && synergies.is_empty() {
             return Err(BehaviorError::Length {
                 name: "open_loop.synergies".into(),
                 expected: 4,
                 got: 0,
             });
         }
-        for (i, s) in o.synergies.iter().enumerate() {
+        for (i, s) in synergies.iter().enumerate() {
             for (k, v) in s.head_deg.iter().chain(&s.arm_deg).enumerate() {
                 within(
                     &format!("open_loop.synergies[{i}] value {k}"),

@@ -21,7 +21,7 @@
 //! per-axis bandwidths), leaving out a joint held at its range limit so that
 //! the others finish the fixation. With `J = J0` this is eq. 1 exactly.
 
-use autoreach_robot::StereoPoint;
+use autoreach_robot::{BodyInfo, StereoPoint};
 use nalgebra::{Matrix3, Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 
@@ -88,16 +88,34 @@ pub struct GazeController {
 }
 
 impl GazeController {
-    /// From the configuration (degrees converted to radians), for a head
-    /// with unbounded joints.
-    pub fn new(c: &GazeConfig) -> Self {
-        Self::with_ranges(c, [(f64::NEG_INFINITY, f64::INFINITY); 3])
+    /// From the configuration (degrees converted to radians) for `body`:
+    /// its head ranges, and its gaze signs and search pattern where the
+    /// configuration leaves them out.
+    pub fn for_body(c: &GazeConfig, body: &BodyInfo) -> Self {
+        Self::with_ranges(
+            c,
+            body,
+            std::array::from_fn(|i| (body.head_ranges[i].min(), body.head_ranges[i].max())),
+        )
     }
 
-    /// From the configuration, for a head with joint `ranges` [vergence, yaw,
+    /// As [`Self::for_body`], for a head with unbounded joints.
+    pub fn new(c: &GazeConfig, body: &BodyInfo) -> Self {
+        Self::with_ranges(c, body, [(f64::NEG_INFINITY, f64::INFINITY); 3])
+    }
+
+    /// As [`Self::for_body`], for a head with joint `ranges` [vergence, yaw,
     /// pitch] (encoder rad, (min, max)).
-    pub fn with_ranges(c: &GazeConfig, ranges: [(f64, f64); 3]) -> Self {
-        let j0 = Matrix3::from_diagonal(&Vector3::from_fn(|i, _| -c.sign[i] * c.focal_px));
+    pub fn with_ranges(c: &GazeConfig, body: &BodyInfo, ranges: [(f64, f64); 3]) -> Self {
+        let sign = c.sign.map(Vector3::from).unwrap_or(body.gaze_sign);
+        let search = match &c.search_points_deg {
+            Some(v) => v
+                .iter()
+                .map(|p| Vector2::new(p[0].to_radians(), p[1].to_radians()))
+                .collect(),
+            None => body.search_points.clone(),
+        };
+        let j0 = Matrix3::from_diagonal(&Vector3::from_fn(|i, _| -sign[i] * c.focal_px));
         Self {
             law: c.law,
             j0,
@@ -106,14 +124,10 @@ impl GazeController {
             damping_px: c.broyden_damping_px,
             ranges,
             anchor: None,
-            gain: Vector3::from_fn(|i, _| c.sign[i] * c.bandwidth[i] / c.focal_px),
+            gain: Vector3::from_fn(|i, _| sign[i] * c.bandwidth[i] / c.focal_px),
             tol: c.fixation_tol_px,
             frames: c.fixation_frames,
-            search: c
-                .search_points_deg
-                .iter()
-                .map(|p| Vector2::new(p[0].to_radians(), p[1].to_radians()))
-                .collect(),
+            search,
             search_speed: c.search_speed_deg_s.to_radians(),
             search_vergence: c.search_vergence_deg.to_radians(),
             next_point: 0,
@@ -274,11 +288,16 @@ impl GazeController {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use autoreach_robot::{Body, SimHumanoid};
     use nalgebra::Matrix3;
+
+    fn james() -> BodyInfo {
+        SimHumanoid::james(0).info()
+    }
 
     #[test]
     fn gain_signs_follow_the_james_encoding() {
-        let g = GazeController::new(&GazeConfig::default());
+        let g = GazeController::new(&GazeConfig::default(), &james());
         // nearer target: positive disparity -> vergence up
         assert!(g.velocity(&Vector3::new(10.0, 0.0, 0.0))[0] > 0.0);
         // target right of centre -> encoder yaw up
@@ -287,20 +306,37 @@ mod tests {
         assert!(g.velocity(&Vector3::new(0.0, 0.0, 10.0))[2] < 0.0);
     }
 
+    #[test]
+    fn signs_are_the_body_s_unless_the_config_gives_them() {
+        let x = Vector3::new(10.0, 10.0, 10.0);
+        // a body whose yaw encoder runs the other way
+        let mut flipped = james();
+        flipped.gaze_sign[1] = -1.0;
+        let v = GazeController::new(&GazeConfig::default(), &flipped).velocity(&x);
+        assert!(v[0] > 0.0 && v[1] < 0.0 && v[2] < 0.0, "{v}");
+        // an explicit sign wins over the body's
+        let c = GazeConfig {
+            sign: Some([-1.0, 1.0, 1.0]),
+            ..GazeConfig::default()
+        };
+        let v = GazeController::new(&c, &flipped).velocity(&x);
+        assert!(v[0] < 0.0 && v[1] > 0.0 && v[2] > 0.0, "{v}");
+    }
+
     fn broyden() -> GazeController {
         let c = GazeConfig {
             law: GazeLaw::Broyden,
             ..GazeConfig::default()
         };
         let r = 90f64.to_radians();
-        GazeController::with_ranges(&c, [(-r, r), (-r, r), (-r, r)])
+        GazeController::with_ranges(&c, &james(), [(-r, r), (-r, r), (-r, r)])
     }
 
     #[test]
     fn broyden_law_is_eq1_until_it_sees_otherwise() {
         let g = broyden();
         let x = Vector3::new(6.0, -20.0, 12.0);
-        let d = GazeController::new(&GazeConfig::default()).velocity(&x);
+        let d = GazeController::new(&GazeConfig::default(), &james()).velocity(&x);
         let b = g
             .command(&Sight::Stereo(x), &Vector3::zeros())
             .expect("seen");
@@ -319,7 +355,7 @@ mod tests {
         let q_star = Vector3::new(0.0, 0.3, 0.2);
         let mut q = Vector3::zeros();
         let x_of = |q: &Vector3<f64>| truth * (q - q_star);
-        let diagonal = GazeController::new(&GazeConfig::default());
+        let diagonal = GazeController::new(&GazeConfig::default(), &james());
         // eq. 1's diagonal law drives the pitch away from the target here
         let mut qd = q;
         for _ in 0..150 {
@@ -360,7 +396,7 @@ mod tests {
 
     #[test]
     fn fixation_needs_consecutive_frames() {
-        let mut g = GazeController::new(&GazeConfig::default());
+        let mut g = GazeController::new(&GazeConfig::default(), &james());
         let near = Sight::Stereo(Vector3::new(0.5, 0.5, 0.5));
         let far = Sight::Stereo(Vector3::new(5.0, 0.0, 0.0));
         assert!(!g.fixated(&near));

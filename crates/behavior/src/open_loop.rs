@@ -4,6 +4,7 @@
 //! motion to the blended posture (eq. 3).
 
 use autoreach_learn::OnlineRegressor;
+use autoreach_robot::BodyInfo;
 use std::cell::RefCell;
 
 use nalgebra::{Matrix3, Matrix3x4, Matrix4, Vector3, Vector4};
@@ -39,19 +40,24 @@ pub struct Synergies {
 }
 
 impl Synergies {
-    /// From the configuration (degrees -> radians).
-    pub fn new(c: &OpenLoopConfig) -> Self {
+    /// From the configuration (degrees -> radians); `body`'s synergies
+    /// where the configuration leaves them out.
+    pub fn new(c: &OpenLoopConfig, body: &BodyInfo) -> Self {
+        let (keys, postures) = match &c.synergies {
+            Some(v) => v
+                .iter()
+                .map(|s| {
+                    (
+                        Vector3::from_fn(|i, _| s.head_deg[i].to_radians()),
+                        Vector4::from_fn(|i, _| s.arm_deg[i].to_radians()),
+                    )
+                })
+                .unzip(),
+            None => body.synergies.iter().map(|s| (s.q_head, s.q_arm)).unzip(),
+        };
         Self {
-            keys: c
-                .synergies
-                .iter()
-                .map(|s| Vector3::from_fn(|i, _| s.head_deg[i].to_radians()))
-                .collect(),
-            postures: c
-                .synergies
-                .iter()
-                .map(|s| Vector4::from_fn(|i, _| s.arm_deg[i].to_radians()))
-                .collect(),
+            keys,
+            postures,
             noise: c.noise_deg.to_radians(),
         }
     }
@@ -547,6 +553,25 @@ impl MinJerk {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use autoreach_robot::{Body, SimHumanoid};
+
+    #[test]
+    fn synergies_are_the_body_s_unless_the_config_gives_them() {
+        let info = SimHumanoid::james(0).info();
+        let q_head = info.synergies[1].q_head;
+        let from_body = Synergies::new(&OpenLoopConfig::default(), &info);
+        assert_eq!(from_body.nearest(&q_head), info.synergies[1].q_arm);
+        let c = OpenLoopConfig {
+            synergies: Some(vec![crate::config::Synergy {
+                head_deg: [0.0, 0.0, 0.0],
+                arm_deg: [-10.0, 20.0, 30.0, 40.0],
+            }]),
+            ..OpenLoopConfig::default()
+        };
+        let own = Synergies::new(&c, &info).nearest(&q_head);
+        let want = Vector4::new(-10.0f64, 20.0, 30.0, 40.0).map(f64::to_radians);
+        assert_eq!(own, want);
+    }
 
     #[test]
     fn alpha_follows_eq_6() {

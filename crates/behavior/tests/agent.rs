@@ -3,9 +3,17 @@
 use autoreach_behavior::config::GazeConfig;
 use autoreach_behavior::gaze::{GazeController, Sight};
 use autoreach_behavior::{Agent, AgentConfig, Phase, TrialOutcome};
-use autoreach_robot::ground_truth::table1;
 use autoreach_robot::{Body, SimHumanoid};
 use nalgebra::Vector3;
+
+/// James's ballistic probe configurations (the paper's Table 1).
+fn table1() -> Vec<Vector3<f64>> {
+    SimHumanoid::james(0)
+        .description()
+        .task
+        .ballistic_probes
+        .clone()
+}
 
 fn place(sim: &mut SimHumanoid, q_head: &Vector3<f64>) {
     let d = sim.description().clone();
@@ -25,7 +33,7 @@ fn target_x(sim: &mut SimHumanoid) -> Vector3<f64> {
 
 #[test]
 fn gaze_signs_reduce_each_component_of_x_on_the_simulator() {
-    let g = GazeController::new(&GazeConfig::default());
+    let g = GazeController::new(&GazeConfig::default(), &SimHumanoid::james(0).info());
     let target = table1()[2];
     // displace the head by 3 deg along one axis at a time: the command on
     // that axis must point back towards the target configuration

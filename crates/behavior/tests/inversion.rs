@@ -4,7 +4,7 @@
 use autoreach_behavior::config::OpenLoopConfig;
 use autoreach_behavior::open_loop::{InversionStatus, Inverter, Synergies};
 use autoreach_learn::{OnlineRegressor, Result as LearnResult};
-use autoreach_robot::ground_truth::{table1, ReachOptions, Reacher};
+use autoreach_robot::ground_truth::{ReachOptions, Reacher};
 use autoreach_robot::{Body, BodyDescription, SimHumanoid};
 use nalgebra::{DMatrix, Vector3, Vector4};
 
@@ -101,8 +101,9 @@ fn perfect_map_inversion_hits_the_table1_targets_within_eps() {
     let (map, inv, q_c, lo, hi) = setup();
     let body = map.body.clone();
     let reacher = Reacher::new(&body, ReachOptions::default());
-    let synergies = Synergies::new(&OpenLoopConfig::default());
-    for (k, target) in table1().iter().enumerate() {
+    let info = SimHumanoid::james(0).info();
+    let synergies = Synergies::new(&OpenLoopConfig::default(), &info);
+    for (k, target) in body.task.ballistic_probes.iter().enumerate() {
         // as the agent does: the nearest synergy is a second warm start
         let seed = synergies.nearest(target);
         let r = inv

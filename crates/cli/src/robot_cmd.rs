@@ -73,14 +73,72 @@ struct CheckJson {
     head_joints: Vec<JointJson>,
     reaching_box_reachable_fraction: f64,
     reachable_space_box_reachable_fraction: f64,
-    table1_reachable: Vec<bool>,
-    table1_residual_m: Vec<f64>,
+    ballistic_probes_reachable: Vec<bool>,
+    ballistic_probes_residual_m: Vec<f64>,
+    task: TaskJson,
     fixation_roundtrip_max_error: f64,
     camera_triangulation_max_error_m: f64,
     reach_tolerance_m: f64,
     grid_reaching_box: [usize; 3],
     grid_reachable_space_box: [usize; 3],
 }
+
+/// The body's task geometry in encoder degrees.
+#[derive(Serialize)]
+struct TaskJson {
+    reaching_box_min_deg: [f64; 3],
+    reaching_box_max_deg: [f64; 3],
+    reachable_space_box_min_deg: [f64; 3],
+    reachable_space_box_max_deg: [f64; 3],
+    ballistic_probes_deg: Vec<[f64; 3]>,
+    synergies: Vec<SynergyJson>,
+    search_points_deg: Vec<[f64; 2]>,
+}
+
+#[derive(Serialize)]
+struct SynergyJson {
+    head_deg: [f64; 3],
+    arm_deg: [f64; 4],
+}
+
+fn deg<const N: usize>(v: &[f64]) -> [f64; N] {
+    std::array::from_fn(|i| round9(v[i].to_degrees()))
+}
+
+fn task_json(t: &autoreach_robot::TaskGeometry) -> TaskJson {
+    TaskJson {
+        reaching_box_min_deg: deg(t.reaching_box.min.as_slice()),
+        reaching_box_max_deg: deg(t.reaching_box.max.as_slice()),
+        reachable_space_box_min_deg: deg(t.reachable_space_box.min.as_slice()),
+        reachable_space_box_max_deg: deg(t.reachable_space_box.max.as_slice()),
+        ballistic_probes_deg: t
+            .ballistic_probes
+            .iter()
+            .map(|q| deg(q.as_slice()))
+            .collect(),
+        synergies: t
+            .synergies
+            .iter()
+            .map(|s| SynergyJson {
+                head_deg: deg(s.q_head.as_slice()),
+                arm_deg: deg(s.q_arm.as_slice()),
+            })
+            .collect(),
+        search_points_deg: t.search_points.iter().map(|p| deg(p.as_slice())).collect(),
+    }
+}
+
+/// `robot check` fails when less than this fraction of the reaching box is
+/// reachable: then most reaching targets are unreachable, the run's target
+/// draw mostly rejects them and a reach experiment measures the task
+/// geometry, not the learning (james: 0.997).
+pub const MIN_REACHING_FRACTION: f64 = 0.5;
+
+/// `robot check` fails when the fixation round trip (head angles -> point
+/// -> head angles) is off by more than this (rad): the gaze would then
+/// report a different configuration than the one it fixates (james: about
+/// 1e-15).
+pub const MAX_ROUNDTRIP_ERROR_RAD: f64 = 1e-6;
 
 /// Grids (vergence, yaw, pitch points): 0.5 / 1 deg in vergence (its span is
 /// small), 2 deg in yaw and pitch.
@@ -108,9 +166,11 @@ fn check(path: Option<&Path>, json: bool) -> Result<()> {
     let body = load(path)?;
     let opts = ReachOptions::default();
     let reacher = Reacher::new(&body, opts);
-    let (rmin, rmax) = ground_truth::reaching_box();
-    let (smin, smax) = ground_truth::reachable_space_box();
-    let table: Vec<_> = ground_truth::table1()
+    let t = &body.task;
+    let (rmin, rmax) = (t.reaching_box.min, t.reaching_box.max);
+    let (smin, smax) = (t.reachable_space_box.min, t.reachable_space_box.max);
+    let table: Vec<_> = t
+        .ballistic_probes
         .iter()
         .map(|q| reacher.reach_head(q))
         .collect();
@@ -120,8 +180,9 @@ fn check(path: Option<&Path>, json: bool) -> Result<()> {
         head_joints: joints(&body.head_limits),
         reaching_box_reachable_fraction: reacher.box_fraction(&rmin, &rmax, REACHING_GRID),
         reachable_space_box_reachable_fraction: reacher.box_fraction(&smin, &smax, SPACE_GRID),
-        table1_reachable: table.iter().map(|r| r.reachable).collect(),
-        table1_residual_m: table.iter().map(|r| r.residual).collect(),
+        ballistic_probes_reachable: table.iter().map(|r| r.reachable).collect(),
+        ballistic_probes_residual_m: table.iter().map(|r| r.residual).collect(),
+        task: task_json(t),
         fixation_roundtrip_max_error: ground_truth::fixation_roundtrip_max_error(&body, 15),
         camera_triangulation_max_error_m: ground_truth::camera_triangulation_max_error(&body, 15),
         reach_tolerance_m: opts.tolerance,
@@ -129,7 +190,8 @@ fn check(path: Option<&Path>, json: bool) -> Result<()> {
         grid_reachable_space_box: SPACE_GRID,
     };
     if json {
-        return emit(&(serde_json::to_string_pretty(&out)? + "\n"));
+        emit(&(serde_json::to_string_pretty(&out)? + "\n"))?;
+        return verdict(&out);
     }
     let mut text = String::new();
     let _ = writeln!(text, "body {}", out.name);
@@ -178,7 +240,29 @@ fn check(path: Option<&Path>, json: bool) -> Result<()> {
         "reachable-space box reachable fraction: {:.4}",
         out.reachable_space_box_reachable_fraction
     );
-    let _ = writeln!(text, "table 1 reachable: {:?}", out.table1_reachable);
+    let tj = &out.task;
+    let _ = writeln!(
+        text,
+        "task (encoder deg): reaching box {:?}..{:?}, reachable-space box {:?}..{:?}",
+        tj.reaching_box_min_deg,
+        tj.reaching_box_max_deg,
+        tj.reachable_space_box_min_deg,
+        tj.reachable_space_box_max_deg
+    );
+    let _ = writeln!(text, "  ballistic probes {:?}", tj.ballistic_probes_deg);
+    for s in &tj.synergies {
+        let _ = writeln!(
+            text,
+            "  synergy head {:?} -> arm {:?}",
+            s.head_deg, s.arm_deg
+        );
+    }
+    let _ = writeln!(text, "  search points {:?}", tj.search_points_deg);
+    let _ = writeln!(
+        text,
+        "ballistic probes reachable: {:?}",
+        out.ballistic_probes_reachable
+    );
     let _ = writeln!(
         text,
         "fixation round-trip max error: {:.3e} rad",
@@ -189,7 +273,29 @@ fn check(path: Option<&Path>, json: bool) -> Result<()> {
         "camera triangulation max error: {:.3e} m",
         out.camera_triangulation_max_error_m
     );
-    emit(&text)
+    emit(&text)?;
+    verdict(&out)
+}
+
+/// The body cannot run the task: exit non-zero with the reason.
+fn verdict(out: &CheckJson) -> Result<()> {
+    let f = out.reaching_box_reachable_fraction;
+    if f < MIN_REACHING_FRACTION {
+        anyhow::bail!(
+            "body {}: only {f:.3} of the reaching box is reachable (needs >= {MIN_REACHING_FRACTION}); \
+             move the box ([task] reaching_box_min_deg/max_deg) to where the arm reaches, or leave [task] out to derive it",
+            out.name
+        );
+    }
+    let e = out.fixation_roundtrip_max_error;
+    if e.is_nan() || e > MAX_ROUNDTRIP_ERROR_RAD {
+        anyhow::bail!(
+            "body {}: the fixation round trip is off by {e:.3e} rad (must be <= {MAX_ROUNDTRIP_ERROR_RAD}); \
+             check the head geometry and the head ranges",
+            out.name
+        );
+    }
+    Ok(())
 }
 
 fn render(out: &Path, path: Option<&Path>) -> Result<()> {
@@ -197,7 +303,8 @@ fn render(out: &Path, path: Option<&Path>) -> Result<()> {
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     // Scene: the arm reaching the point of Table 1 configuration 3, the head
     // fixating it, the target 8 deg of yaw further to the robot's right.
-    let q_head = ground_truth::table1()[2];
+    let probes = &body.task.ballistic_probes;
+    let q_head = probes[2.min(probes.len() - 1)];
     let (q_arm, target) = {
         let reacher = Reacher::new(&body, ReachOptions::default());
         let r = reacher.reach_head(&q_head);

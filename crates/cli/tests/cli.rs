@@ -400,3 +400,46 @@ fn reproduce_killed_twice_and_resumed_matches_an_uninterrupted_run() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn robot_check_passes_james_and_its_left_mirror_and_fails_an_unreachable_task() {
+    let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../../bodies/");
+    for body in ["james.toml", "james-left.toml"] {
+        let out = autoreach(&[
+            "robot",
+            "check",
+            "--robot",
+            &format!("{root}{body}"),
+            "--json",
+        ]);
+        assert!(
+            out.status.success(),
+            "{body}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let j: serde_json::Value = serde_json::from_slice(&out.stdout).expect("json");
+        // james 0.997, the derived left-arm box 0.964
+        let f = j["reaching_box_reachable_fraction"]
+            .as_f64()
+            .expect("fraction");
+        assert!(f > 0.95, "{body}: {f}");
+    }
+    // the reaching box moved to the robot's left, away from james's right arm
+    let dir = temp_dir("robot-check-unreachable");
+    let text = std::fs::read_to_string(format!("{root}james.toml"))
+        .expect("james.toml")
+        .replacen(
+            "reaching_box_min_deg = [-2.0, 20.0, -20.0]\nreaching_box_max_deg = [2.0, 60.0, 20.0]",
+            "reaching_box_min_deg = [-2.0, -55.0, -20.0]\nreaching_box_max_deg = [2.0, -35.0, 20.0]",
+            1,
+        );
+    let file = dir.join("left-box.toml");
+    std::fs::write(&file, text).expect("write");
+    let out = autoreach(&["robot", "check", "--robot", file.to_str().expect("utf-8")]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("of the reaching box is reachable (needs >= 0.5)"),
+        "{err}"
+    );
+}

@@ -12,7 +12,7 @@
 //!   still, to the 8 goals at +-50 px and back) with learning frozen.
 
 use autoreach_behavior::Agent;
-use autoreach_robot::ground_truth::{reaching_box, table1, ReachOptions, Reacher};
+use autoreach_robot::ground_truth::{ReachOptions, Reacher};
 use autoreach_robot::{Body, SimHumanoid};
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
@@ -81,11 +81,17 @@ pub fn ballistic_probe(
             ..ReachOptions::default()
         },
     );
-    let reachable = table1()
+    let reachable = body
+        .description()
+        .task
+        .ballistic_probes
         .iter()
         .map(|q| reacher.reach_head(q).reachable)
         .collect();
-    let errors_px = table1()
+    let errors_px = body
+        .description()
+        .task
+        .ballistic_probes
         .iter()
         .map(|q_head| {
             let (q, _, _) = agent.open_loop_posture(q_head, &q_c);
@@ -104,7 +110,8 @@ pub fn ballistic_probe(
 /// body's root frame): rows (index from 1, q_head in encoder deg, point).
 pub fn table1_points(body: &SimHumanoid) -> Vec<(usize, [f64; 3], Option<[f64; 3]>)> {
     let desc = body.description();
-    table1()
+    desc.task
+        .ballistic_probes
         .iter()
         .enumerate()
         .map(|(i, q)| {
@@ -159,8 +166,7 @@ pub fn median(mut v: Vec<f64>) -> Option<f64> {
 /// goal was reachable at all.)
 pub fn closed_loop_stage(body: &SimHumanoid, agent: &Agent, stage: u64) -> ClosedLoopStage {
     let (mut b, mut a) = (body.clone(), agent.clone());
-    let (lo, hi) = reaching_box();
-    let q_head = (lo + hi) / 2.0;
+    let q_head = b.description().task.reaching_box.centre();
     let ik = Reacher::new(b.description(), ReachOptions::default()).reach_head(&q_head);
     b.set_head(&q_head);
     if ik.reachable {

@@ -8,7 +8,7 @@
 //! the arm at the ground-truth posture that reaches its fixation point,
 //! then displaced so that the hand starts about 30-60 px away in view.
 
-use autoreach_robot::ground_truth::{table1, ReachOptions, Reacher};
+use autoreach_robot::ground_truth::{ReachOptions, Reacher};
 use autoreach_robot::{Body, Command};
 use nalgebra::{Vector3, Vector4};
 use serde::{Deserialize, Serialize};
@@ -52,7 +52,8 @@ pub struct InitMapRecords {
 /// Runs `init-map` for `seed`.
 pub fn run_init_map(settings: &InitMapSettings, seed: u64) -> Result<InitMapRecords, RunError> {
     let (mut sim, agent) = fresh(seed)?;
-    let q_head = table1()[2];
+    let probes = &sim.description().task.ballistic_probes;
+    let q_head = probes[2.min(probes.len() - 1)];
     let reach = {
         let r = Reacher::new(
             sim.description(),

@@ -31,7 +31,7 @@ use std::path::{Path, PathBuf};
 
 use autoreach_behavior::reachable::ReachableMap;
 use autoreach_behavior::{Agent, AgentConfig};
-use autoreach_robot::ground_truth::{reachable_space_box, ReachOptions, Reacher};
+use autoreach_robot::ground_truth::{ReachOptions, Reacher};
 use autoreach_robot::{Body, SimHumanoid};
 use nalgebra::Vector3;
 use plotters::coord::Shift;
@@ -446,7 +446,10 @@ pub fn evaluate(
         let q = Vector3::from_fn(|i, _| q_deg[i].to_radians());
         (map.probability(&q), reacher.reach_head(&q).reachable)
     };
-    let (lo, hi) = reachable_space_box();
+    let (lo, hi) = (
+        sim.description().task.reachable_space_box.min,
+        sim.description().task.reachable_space_box.max,
+    );
     let (lo, hi) = (lo.map(f64::to_degrees), hi.map(f64::to_degrees));
     let lin = |j: usize, n: usize| -> Vec<f64> {
         (0..n)

@@ -19,7 +19,7 @@ use std::time::Instant;
 
 use autoreach_behavior::agent::Ending;
 use autoreach_behavior::{Agent, TrialOutcome};
-use autoreach_robot::ground_truth::{reachable_space_box, reaching_box, ReachOptions, Reacher};
+use autoreach_robot::ground_truth::{ReachOptions, Reacher};
 use autoreach_robot::{Body, Perturbation, SimHumanoid};
 use nalgebra::Vector3;
 use rand::{Rng, SeedableRng};
@@ -240,8 +240,11 @@ impl TargetSampler {
             },
         );
         let (lo, hi) = match self.targets {
-            Targets::Reaching => reaching_box(),
-            Targets::ReachableSpace => reachable_space_box(),
+            Targets::Reaching => (desc.task.reaching_box.min, desc.task.reaching_box.max),
+            Targets::ReachableSpace => (
+                desc.task.reachable_space_box.min,
+                desc.task.reachable_space_box.max,
+            ),
         };
         for _ in 0..MAX_DRAWS {
             let q = Vector3::from_fn(|i, _| lo[i] + (hi[i] - lo[i]) * self.rng.random::<f64>());

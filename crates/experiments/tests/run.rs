@@ -147,3 +147,79 @@ fn straightness_is_one_for_a_straight_path_and_above_for_a_detour() {
     assert_eq!(straightness(&[[1.0, 2.0]]), 1.0);
     assert_eq!(straightness(&[]), 1.0);
 }
+
+/// Success over trials 100-300 of a 300-trial run of `body` with the
+/// default agent configuration (no agent file: signs, synergies and search
+/// come from the body).
+fn late_success(body: autoreach_robot::BodyDescription, seed: u64) -> (f64, Vec<String>) {
+    let mut sim = SimHumanoid::new(body, seed);
+    let mut agent = Agent::new(AgentConfig::default(), &sim.info(), seed).expect("agent");
+    let (rows, _) = run::run(&mut sim, &mut agent, &settings(300), |_, _| {}).expect("run");
+    let late = &rows[100..];
+    let failures = late
+        .iter()
+        .filter(|r| !r.success)
+        .map(|r| format!("{} {}", r.index, r.outcome))
+        .collect();
+    let rate = late.iter().filter(|r| r.success).count() as f64 / late.len() as f64;
+    (rate, failures)
+}
+
+#[test]
+fn the_mirrored_left_arm_body_learns_with_no_agent_config() {
+    let text = include_str!("../../../bodies/james-left.toml");
+    let body = autoreach_robot::BodyDescription::from_toml(text).expect("james-left");
+    // james's bar (0.95); 1200-trial runs of seeds 1-3 measured 0.996-1.0
+    // over trials 100-1200
+    let (rate, failed) = late_success(body, 1);
+    assert!(
+        rate >= 0.95,
+        "james-left, success over trials 100-300: {rate}, failed {failed:?}"
+    );
+}
+
+#[test]
+fn james_with_the_yaw_encoder_flipped_learns_with_no_agent_config() {
+    // encoder yaw = +psi instead of -psi, its range mirrored to match
+    let text = autoreach_robot::JAMES_TOML
+        .replacen("head_sign = [1, -1, 1]", "head_sign = [1, 1, 1]", 1)
+        .replacen(
+            "min_deg = -55.0\nmax_deg = 90.0",
+            "min_deg = -90.0\nmax_deg = 55.0",
+            1,
+        );
+    let text = &text[..text.find("\n[task]").expect("james has [task]")];
+    let mut body = autoreach_robot::BodyDescription::from_toml(text).expect("flipped james");
+    // james's task in the new encoder frame (yaw negated), so that only
+    // the encoder differs from james
+    let flip = |q: &nalgebra::Vector3<f64>| nalgebra::Vector3::new(q[0], -q[1], q[2]);
+    let james = autoreach_robot::BodyDescription::james().task;
+    let flip_box = |b: &autoreach_robot::HeadBox| autoreach_robot::HeadBox {
+        min: flip(&b.min).inf(&flip(&b.max)),
+        max: flip(&b.min).sup(&flip(&b.max)),
+    };
+    body.task = autoreach_robot::TaskGeometry {
+        reaching_box: flip_box(&james.reaching_box),
+        reachable_space_box: flip_box(&james.reachable_space_box),
+        ballistic_probes: james.ballistic_probes.iter().map(flip).collect(),
+        synergies: james
+            .synergies
+            .iter()
+            .map(|s| autoreach_robot::Synergy {
+                q_head: flip(&s.q_head),
+                q_arm: s.q_arm,
+            })
+            .collect(),
+        search_points: james
+            .search_points
+            .iter()
+            .map(|p| nalgebra::Vector2::new(-p[0], p[1]))
+            .collect(),
+    };
+    // before the gaze signs came from the body this scored 0 of 1200
+    let (rate, failed) = late_success(body, 1);
+    assert!(
+        rate >= 0.95,
+        "flipped yaw, success over trials 100-300: {rate}, failed {failed:?}"
+    );
+}

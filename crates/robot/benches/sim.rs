@@ -2,7 +2,7 @@
 //! including a vision frame (<= 5 us) and a render-mode stereo frame pair
 //! plus segmentation (<= 2 ms).
 
-use autoreach_robot::ground_truth::{table1, ReachOptions, Reacher};
+use autoreach_robot::ground_truth::{ReachOptions, Reacher};
 use autoreach_robot::{Body, BodyDescription, Command, SimHumanoid, VisionMode};
 use criterion::{criterion_group, criterion_main, Criterion};
 use nalgebra::{Vector3, Vector4};
@@ -15,7 +15,7 @@ fn scene(mode: VisionMode) -> SimHumanoid {
     body.vision_mode = mode;
     // one vision frame per control tick, so each measured tick includes one
     body.vision_rate_hz = 1.0 / body.control_dt;
-    let q_head = table1()[2];
+    let q_head = body.task.ballistic_probes[2];
     let q_arm = Reacher::new(&body, ReachOptions::default())
         .reach_head(&q_head)
         .q_arm;

@@ -84,6 +84,17 @@ pub struct BodyInfo {
     pub head_max_velocity: Vector3<f64>,
     /// Image width and height (px), both cameras.
     pub image_size: (u32, u32),
+    /// Per head joint [vergence, yaw, pitch], the sign of the encoder
+    /// velocity that reduces the matching component of the visual state
+    /// [x0, x1, x2] (eq. 1's diagonal): a nearer target (x0 > 0) needs more
+    /// vergence, a target to the right (x1 > 0) the neck turned right, a
+    /// target below (x2 > 0) the neck pitched down, each in encoder terms.
+    pub gaze_sign: Vector3<f64>,
+    /// The a-priori motor synergies (section 5.2; encoder frame, rad).
+    pub synergies: Vec<crate::task::Synergy>,
+    /// Gaze search way-points, neck [yaw, pitch] (encoder frame, rad),
+    /// visited in turn while the object is not seen (section 5.1).
+    pub search_points: Vec<nalgebra::Vector2<f64>>,
 }
 
 /// A command the body refused; the body then holds still for that tick.

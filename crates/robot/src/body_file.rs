@@ -14,9 +14,13 @@
 //! | `[target]` | `radius` (m) |
 //! | `[elasticity]` (optional) | `amplitude_deg` |
 //! | `[vision]` | `rate_hz`, `pixel_noise` (px s.d.), `mode` (`"oracle"` or `"render"`) |
+//! | `[task]` (optional) | `reaching_box_min_deg/max_deg`, `reachable_space_box_min_deg/max_deg` (head encoder deg), `ballistic_probes_deg` ([vergence, yaw, pitch] list), `search_points_deg` ([yaw, pitch] list), `[[task.synergies]]`: `head_deg`, `arm_deg`; each left out is derived ([`crate::task`]) |
 //!
 //! Joint ranges and velocities are in the encoder frame. Unknown keys,
 //! missing fields and out-of-range values are errors that name the field.
+//! Beyond each field's own range, [`workable`] rejects bodies that parse but
+//! cannot work (principal point outside the image, a folding distortion,
+//! degenerate links, ...).
 
 use crate::camera::Camera;
 use crate::head::{EncoderMap, HeadGeometry};
@@ -73,6 +77,7 @@ struct RawBody {
     target: RawTarget,
     elasticity: Option<RawElasticity>,
     vision: RawVision,
+    task: Option<crate::task::RawTask>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -248,6 +253,9 @@ pub struct BodyDescription {
     pub pixel_noise: f64,
     /// Vision mode.
     pub vision_mode: VisionMode,
+    /// Task geometry: target boxes, ballistic probes, synergies, gaze
+    /// search (from `[task]`, or derived from the body, [`crate::task`]).
+    pub task: crate::task::TaskGeometry,
 }
 
 fn finite(field: &str, x: f64) -> Result<f64, BodyFileError> {
@@ -392,6 +400,14 @@ impl BodyDescription {
             return Err(invalid("name", "non-empty", "\"\""));
         }
         let control_rate = positive("control.rate_hz", raw.control.rate_hz)?;
+        let (lo, hi) = CONTROL_RATE_HZ;
+        if !(lo..=hi).contains(&control_rate) {
+            return Err(invalid(
+                "control.rate_hz",
+                format!("in [{lo}, {hi}] Hz"),
+                control_rate,
+            ));
+        }
         if raw.arm.joints.len() != 4 {
             return Err(invalid(
                 "arm.joints",
@@ -535,7 +551,7 @@ impl BodyDescription {
                 vision_rate_hz,
             ));
         }
-        Ok(Self {
+        let mut body = Self {
             name: raw.name,
             control_dt: 1.0 / control_rate,
             arm,
@@ -552,8 +568,204 @@ impl BodyDescription {
             vision_rate_hz,
             pixel_noise: non_negative("vision.pixel_noise", v.pixel_noise)?,
             vision_mode: v.mode,
-        })
+            task: crate::task::TaskGeometry::placeholder(),
+        };
+        workable(&body)?;
+        body.task = crate::task::TaskGeometry::resolve(raw.task, &body)?;
+        Ok(body)
     }
+}
+
+/// Control rates a run can use (Hz). Below 10 Hz one tick at the neck's
+/// 100 deg/s moves the head 10 deg, several times the field a fixation
+/// settles in, and a 15 Hz camera cannot be sampled; above 2000 Hz (ten
+/// times james's 200 Hz) a run costs ten times the ticks for no change in
+/// behaviour (and at absurd rates such as 1e9 it never ends).
+pub const CONTROL_RATE_HZ: (f64, f64) = (10.0, 2000.0);
+
+/// Smallest usable image (px, width x height): a tenth of james's 320 x 240
+/// per side. Smaller, the 2 cm balls (about 15-30 px across at reaching
+/// distance with james's lens) cover most of the image and the hand and the
+/// target cannot be seen apart.
+pub const MIN_IMAGE_PX: (u32, u32) = (32, 24);
+
+/// Largest detection noise (px s.d.). The visual error |x| then has an rms
+/// noise of sqrt(3) sigma, 35 px at 20 px: above the agent's default 30 px
+/// floor of the abort test and ten times its 3 px success tolerance, so a
+/// noisier body cannot tell a reached target from a missed one.
+pub const MAX_PIXEL_NOISE_PX: f64 = 20.0;
+
+/// Shortest upper arm (shoulder centre to elbow axis) and forearm (elbow
+/// axis to wrist), m: about a fifth of james's 15 / 14 cm. Shorter, the
+/// hand moves by less than a marker diameter (4 cm) over a joint's range.
+pub const MIN_LINK_M: f64 = 0.03;
+
+/// Largest neck yaw |psi| of the closed-form fixation (deg): beyond it the
+/// gaze points backwards and the inverse returns another configuration.
+pub const MAX_HEAD_YAW_DEG: f64 = 90.0;
+
+/// Whether a body that parsed can work at all: principal points inside the
+/// images, images large enough, head yaw inside the fixation's domain,
+/// radial distortion monotonic over the image, bounded pixel noise,
+/// non-degenerate arm links, and a bounded control rate. Each error names
+/// the field, the allowed range and the value.
+pub fn workable(body: &BodyDescription) -> Result<(), BodyFileError> {
+    let rate = 1.0 / body.control_dt;
+    let (lo, hi) = CONTROL_RATE_HZ;
+    // 1e-9: the rate -> period -> rate round trip
+    if !(rate >= lo * (1.0 - 1e-9) && rate <= hi * (1.0 + 1e-9)) {
+        return Err(invalid(
+            "control.rate_hz",
+            format!("in [{lo}, {hi}] Hz"),
+            rate,
+        ));
+    }
+    for (c, side) in body.cameras.iter().zip(["left", "right"]) {
+        let f = format!("cameras.{side}");
+        let (w, h) = MIN_IMAGE_PX;
+        if c.width < w {
+            return Err(invalid(format!("{f}.width"), format!(">= {w} px"), c.width));
+        }
+        if c.height < h {
+            return Err(invalid(
+                format!("{f}.height"),
+                format!(">= {h} px"),
+                c.height,
+            ));
+        }
+        let (wf, hf) = (f64::from(c.width), f64::from(c.height));
+        if !(0.0..=wf).contains(&c.cx) {
+            return Err(invalid(
+                format!("{f}.cx"),
+                format!("in [0, {wf}] px (inside the image)"),
+                c.cx,
+            ));
+        }
+        if !(0.0..=hf).contains(&c.cy) {
+            return Err(invalid(
+                format!("{f}.cy"),
+                format!("in [0, {hf}] px (inside the image)"),
+                c.cy,
+            ));
+        }
+        distortion_monotonic(&f, c)?;
+    }
+    if body.pixel_noise > MAX_PIXEL_NOISE_PX {
+        return Err(invalid(
+            "vision.pixel_noise",
+            format!("in [0, {MAX_PIXEL_NOISE_PX}] px"),
+            body.pixel_noise,
+        ));
+    }
+    let yaw = body.head_physical_ranges()[1];
+    let m = MAX_HEAD_YAW_DEG.to_radians();
+    // 1e-9 rad: the degree -> radian conversion of a 90 deg bound
+    if yaw.min() < -m - 1e-9 || yaw.max() > m + 1e-9 {
+        return Err(invalid(
+            "head.yaw.min_deg/max_deg",
+            format!(
+                "a neck yaw (encoder decoded with encoders.head_sign[1] and head_offset_deg[1]) inside [-{MAX_HEAD_YAW_DEG}, {MAX_HEAD_YAW_DEG}] deg, where the closed-form fixation is unique"
+            ),
+            format!(
+                "[{:.3}, {:.3}] deg",
+                yaw.min().to_degrees(),
+                yaw.max().to_degrees()
+            ),
+        ));
+    }
+    links_non_degenerate(body)
+}
+
+/// `r (1 + k1 r^2 + k2 r^4)` must increase from the image centre until it
+/// reaches the normalised radius of the farthest image corner: otherwise
+/// two directions land on one pixel (the model folds back inside the image).
+fn distortion_monotonic(field: &str, c: &Camera) -> Result<(), BodyFileError> {
+    if c.k1 == 0.0 && c.k2 == 0.0 {
+        return Ok(());
+    }
+    let (wf, hf) = (f64::from(c.width), f64::from(c.height));
+    let corner = [(0.0, 0.0), (wf, 0.0), (0.0, hf), (wf, hf)]
+        .iter()
+        .map(|&(u, v)| ((u - c.cx) / c.fx).hypot((v - c.cy) / c.fy))
+        .fold(0.0, f64::max);
+    let distorted = |r: f64| r * (1.0 + c.k1 * r * r + c.k2 * r.powi(4));
+    let slope = |r: f64| 1.0 + 3.0 * c.k1 * r * r + 5.0 * c.k2 * r.powi(4);
+    // steps of 1/2000 of the corner radius, up to 10 corner radii
+    let dr = corner / 2000.0;
+    for i in 0..=20_000 {
+        let r = dr * f64::from(i);
+        if distorted(r) >= corner {
+            return Ok(());
+        }
+        if slope(r) <= 0.0 {
+            return Err(invalid(
+                format!("{field}.k1/k2"),
+                format!(
+                    "a radial distortion r (1 + k1 r^2 + k2 r^4) increasing up to the image corner's normalised radius {corner:.3}"
+                ),
+                format!(
+                    "k1 = {}, k2 = {}: it turns back at r = {r:.3}, radius {:.3}",
+                    c.k1,
+                    c.k2,
+                    distorted(r)
+                ),
+            ));
+        }
+    }
+    Err(invalid(
+        format!("{field}.k1/k2"),
+        format!("a radial distortion reaching the image corner's normalised radius {corner:.3} within 10 times that radius"),
+        format!("k1 = {}, k2 = {}", c.k1, c.k2),
+    ))
+}
+
+/// Upper arm and forearm at least [`MIN_LINK_M`], and a wrist that gets at
+/// least that far from the shoulder somewhere in the elbow range.
+fn links_non_degenerate(body: &BodyDescription) -> Result<(), BodyFileError> {
+    let arm = &body.arm;
+    let shoulder = arm.shoulder_centre();
+    let mut t = arm.base;
+    for link in &arm.links[..3] {
+        t *= link.transform(0.0);
+    }
+    let elbow = t.translation.vector;
+    let upper = (elbow - shoulder).norm();
+    if upper < MIN_LINK_M {
+        return Err(invalid(
+            "arm.joints[0..2] (a, d)",
+            format!("an upper arm (shoulder centre to elbow axis) >= {MIN_LINK_M} m"),
+            format!("{upper:.4} m"),
+        ));
+    }
+    let forearm = (arm
+        .forearm_frame(&nalgebra::Vector4::zeros())
+        .translation
+        .vector
+        - elbow)
+        .norm();
+    if forearm < MIN_LINK_M {
+        return Err(invalid(
+            "arm.joints[3], arm.wrist (a, d)",
+            format!("a forearm (elbow axis to wrist) >= {MIN_LINK_M} m"),
+            format!("{forearm:.4} m"),
+        ));
+    }
+    let e = body.arm_physical_ranges()[3];
+    let reach = (0..=100)
+        .map(|k| {
+            let q =
+                nalgebra::Vector4::new(0.0, 0.0, 0.0, e.min() + e.span() * f64::from(k) / 100.0);
+            (arm.forearm_frame(&q).translation.vector - shoulder).norm()
+        })
+        .fold(0.0, f64::max);
+    if reach < MIN_LINK_M {
+        return Err(invalid(
+            "arm",
+            format!("a shoulder-wrist distance >= {MIN_LINK_M} m somewhere in the elbow range"),
+            format!("at most {reach:.4} m"),
+        ));
+    }
+    Ok(())
 }
 
 fn to_array(v: Vec<JointLimits>) -> Result<[JointLimits; 4], BodyFileError> {
@@ -570,6 +782,16 @@ impl BodyDescription {
             let e = self.arm_encoders[i];
             self.arm_limits[i].range.affine(e.sign, -e.sign * e.offset)
         })
+    }
+
+    /// Eq. 1's gaze signs in the encoder frame ([`crate::BodyInfo::gaze_sign`]):
+    /// in physical angles ([`crate::HeadAngles`]) more vergence reduces the
+    /// disparity x0, and the yaw (+ left) and pitch (+ up) reduce x1 (+ right)
+    /// and x2 (+ down) when they decrease, whatever the geometry's sizes;
+    /// each encoder sign then maps that onto the encoder.
+    pub fn gaze_sign(&self) -> Vector3<f64> {
+        const PHYSICAL: [f64; 3] = [1.0, -1.0, -1.0];
+        Vector3::from_fn(|i, _| PHYSICAL[i] * self.head_encoders[i].sign)
     }
 
     /// Mechanical head ranges ([vergence, yaw, pitch] physical angles, rad).
@@ -644,5 +866,144 @@ mod tests {
         assert!((b.arm_limits[0].range.min() - (-95.5f64).to_radians()).abs() < 1e-12);
         assert!((b.head_encoders[0].offset - (-20.0f64).to_radians()).abs() < 1e-12);
         assert_eq!(b.vision_mode, VisionMode::Oracle);
+    }
+
+    /// James's file with `from` replaced by `to` (which must occur).
+    fn james_with(from: &str, to: &str) -> Result<BodyDescription, BodyFileError> {
+        assert!(JAMES_TOML.contains(from), "{from:?} not in james.toml");
+        BodyDescription::from_toml(&JAMES_TOML.replacen(from, to, 1))
+    }
+
+    fn rejects(from: &str, to: &str, message: &str) {
+        let e = james_with(from, to).expect_err(to);
+        assert_eq!(e.to_string(), message);
+    }
+
+    #[test]
+    fn principal_point_outside_the_image_is_rejected() {
+        rejects(
+            "cx = 160.0",
+            "cx = 5000.0",
+            "cameras.left.cx must be in [0, 320] px (inside the image), got 5000",
+        );
+    }
+
+    #[test]
+    fn image_too_small_for_the_markers_is_rejected() {
+        rejects(
+            "height = 240",
+            "height = 8",
+            "cameras.left.height must be >= 24 px, got 8",
+        );
+    }
+
+    #[test]
+    fn head_yaw_beyond_the_fixation_domain_is_rejected() {
+        // encoder 100 deg decodes to psi = -100 deg
+        rejects(
+            "min_deg = -55.0\nmax_deg = 90.0",
+            "min_deg = -55.0\nmax_deg = 100.0",
+            "head.yaw.min_deg/max_deg must be a neck yaw (encoder decoded with encoders.head_sign[1] and head_offset_deg[1]) inside [-90, 90] deg, where the closed-form fixation is unique, got [-100.000, 55.000] deg",
+        );
+    }
+
+    #[test]
+    fn distortion_folding_inside_the_image_is_rejected() {
+        rejects(
+            "cy = 120.0\n",
+            "cy = 120.0\nk1 = -2.0\n",
+            "cameras.left.k1/k2 must be a radial distortion r (1 + k1 r^2 + k2 r^4) increasing up to the image corner's normalised radius 0.777, got k1 = -2, k2 = 0: it turns back at r = 0.408, radius 0.272",
+        );
+        // a mild barrel distortion is fine (k1 = -0.38 is not: its radius
+        // peaks at 0.62, inside the 0.78 of the image corner)
+        james_with("cy = 120.0\n", "cy = 120.0\nk1 = -0.1\n").expect("mild barrel");
+    }
+
+    #[test]
+    fn excessive_pixel_noise_is_rejected() {
+        rejects(
+            "pixel_noise = 0.5",
+            "pixel_noise = 1e6",
+            "vision.pixel_noise must be in [0, 20] px, got 1000000",
+        );
+    }
+
+    #[test]
+    fn zero_length_forearm_is_rejected() {
+        rejects(
+            "d = -0.1373",
+            "d = 0.0",
+            "arm.joints[3], arm.wrist (a, d) must be a forearm (elbow axis to wrist) >= 0.03 m, got 0.0150 m",
+        );
+    }
+
+    #[test]
+    fn zero_length_upper_arm_is_rejected() {
+        rejects(
+            "a = -0.015\nd = -0.15228",
+            "a = 0.0\nd = 0.0",
+            "arm.joints[0..2] (a, d) must be an upper arm (shoulder centre to elbow axis) >= 0.03 m, got 0.0000 m",
+        );
+    }
+
+    #[test]
+    fn absurd_control_rates_are_rejected() {
+        rejects(
+            "rate_hz = 200.0",
+            "rate_hz = 1e9",
+            "control.rate_hz must be in [10, 2000] Hz, got 1000000000",
+        );
+        rejects(
+            "rate_hz = 200.0",
+            "rate_hz = 5.0",
+            "control.rate_hz must be in [10, 2000] Hz, got 5",
+        );
+    }
+
+    #[test]
+    fn vision_faster_than_control_is_rejected() {
+        rejects(
+            "rate_hz = 15.0",
+            "rate_hz = 300.0",
+            "vision.rate_hz must be <= control.rate_hz (200), got 300",
+        );
+    }
+
+    #[test]
+    fn task_values_outside_the_head_ranges_are_rejected() {
+        rejects(
+            "reaching_box_max_deg = [2.0, 60.0, 20.0]",
+            "reaching_box_max_deg = [2.0, 95.0, 20.0]",
+            "task.reaching_box_max_deg[1] must be inside the head yaw encoder range [-55, 90] deg, got 95 deg",
+        );
+        rejects(
+            "reaching_box_max_deg = [2.0, 60.0, 20.0]",
+            "reaching_box_max_deg = [2.0, 10.0, 20.0]",
+            "task.reaching_box_min_deg[1] must be < task.reaching_box_max_deg[1], got min 20 >= max 10",
+        );
+        rejects(
+            "arm_deg = [-53.0, 42.0, 40.0, 84.0]",
+            "arm_deg = [-53.0, 42.0, 40.0, 184.0]",
+            "task.synergies[0].arm_deg[3] must be inside the arm joint 3 encoder range [5.5, 106] deg, got 184 deg",
+        );
+    }
+
+    #[test]
+    fn james_task_is_the_paper_s() {
+        let t = BodyDescription::james().task;
+        let deg = |v: Vector3<f64>| v.map(|x| (x.to_degrees() * 1e9).round() / 1e9);
+        assert_eq!(deg(t.reaching_box.min), Vector3::new(-2.0, 20.0, -20.0));
+        assert_eq!(
+            deg(t.reachable_space_box.max),
+            Vector3::new(5.0, 90.0, 30.0)
+        );
+        assert_eq!(t.ballistic_probes.len(), 8);
+        assert_eq!(t.synergies.len(), 4);
+        assert_eq!(t.search_points.len(), 9);
+        // eq. 1's signs for the James encoding
+        assert_eq!(
+            BodyDescription::james().gaze_sign(),
+            Vector3::new(1.0, 1.0, -1.0)
+        );
     }
 }

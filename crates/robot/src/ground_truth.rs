@@ -1,7 +1,8 @@
 //! Ground truth for tests and metrics (DESIGN.md section 3.7; the agent
 //! never sees it): reachability of points and head configurations by bounded
-//! position-only IK, reachable fractions of head-space boxes, the paper's
-//! Table 1 configurations, and the fixation round trip.
+//! position-only IK, reachable fractions of head-space boxes, and the
+//! fixation round trip. The boxes and the Table 1 configurations are the
+//! body's task ([`crate::task`]).
 
 use crate::body_file::BodyDescription;
 use crate::head::HeadAngles;
@@ -209,36 +210,6 @@ impl<'a> Reacher<'a> {
         }
         hit as f64 / total as f64
     }
-}
-
-/// Degrees to a radian vector.
-fn deg(v: [f64; 3]) -> Vector3<f64> {
-    Vector3::new(v[0].to_radians(), v[1].to_radians(), v[2].to_radians())
-}
-
-/// The paper's reaching box in head encoders, [-2, 20, -20]..[2, 60, 20] deg (section 6).
-pub fn reaching_box() -> (Vector3<f64>, Vector3<f64>) {
-    (deg([-2.0, 20.0, -20.0]), deg([2.0, 60.0, 20.0]))
-}
-
-/// The paper's reachable-space box, [-5, 10, -30]..[5, 90, 30] deg (section 6).
-pub fn reachable_space_box() -> (Vector3<f64>, Vector3<f64>) {
-    (deg([-5.0, 10.0, -30.0]), deg([5.0, 90.0, 30.0]))
-}
-
-/// The eight head configurations of the paper's Table 1 ([vergence, yaw,
-/// pitch] encoders, rad); configuration 1's pitch is unreadable: 0 (DESIGN.md 6).
-pub fn table1() -> [Vector3<f64>; 8] {
-    [
-        deg([-1.0, 25.0, 0.0]),
-        deg([-1.0, 30.0, 15.0]),
-        deg([-0.5, 40.0, 0.0]),
-        deg([0.0, 35.0, -10.0]),
-        deg([0.5, 40.0, 10.0]),
-        deg([1.0, 50.0, 0.0]),
-        deg([1.5, 45.0, -5.0]),
-        deg([1.5, 55.0, -15.0]),
-    ]
 }
 
 /// An `n^3` grid (n >= 2) over the body's head ranges, 1e-6 rad inside the

@@ -22,6 +22,7 @@ pub mod kinematics;
 pub mod perturb;
 pub mod range;
 pub mod sim;
+pub mod task;
 pub mod vision;
 
 pub use body::{Body, BodyError, BodyInfo, Command, Observation, StereoPoint, VisionFrame};
@@ -30,3 +31,4 @@ pub use head::{HeadAngles, HeadGeometry};
 pub use perturb::{Link, Perturbation};
 pub use range::Range;
 pub use sim::SimHumanoid;
+pub use task::{HeadBox, Synergy, TaskGeometry};

@@ -326,6 +326,9 @@ impl Body for SimHumanoid {
             head_ranges: std::array::from_fn(|i| b.head_limits[i].range),
             head_max_velocity: Vector3::from_fn(|i, _| b.head_limits[i].max_velocity),
             image_size: (b.cameras[0].width, b.cameras[0].height),
+            gaze_sign: b.gaze_sign(),
+            synergies: b.task.synergies.clone(),
+            search_points: b.task.search_points.clone(),
         }
     }
 

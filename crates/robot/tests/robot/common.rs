@@ -1,6 +1,6 @@
 //! Shared scene set-up.
 
-use autoreach_robot::ground_truth::{table1, ReachOptions, Reacher};
+use autoreach_robot::ground_truth::{ReachOptions, Reacher};
 use autoreach_robot::{BodyDescription, SimHumanoid, VisionMode};
 use nalgebra::Vector3;
 
@@ -15,7 +15,7 @@ pub fn noiseless(mode: VisionMode) -> BodyDescription {
 /// A simulator with the arm reaching Table 1 configuration `k`, the head
 /// fixating `head_delta` (encoder rad) away from it, a target in view.
 pub fn scene(body: BodyDescription, k: usize, head_delta: Vector3<f64>, seed: u64) -> SimHumanoid {
-    let q_head = table1()[k];
+    let q_head = body.task.ballistic_probes[k];
     let r = Reacher::new(&body, ReachOptions::default()).reach_head(&q_head);
     assert!(r.reachable, "Table 1 configuration {k} must be reachable");
     let target = body

@@ -2,8 +2,7 @@
 
 use super::common::{fixate_hand, noiseless, scene};
 use autoreach_robot::ground_truth::{
-    camera_triangulation_max_error, fixation_roundtrip_max_error, reachable_space_box,
-    reaching_box, table1, ReachOptions, Reacher,
+    camera_triangulation_max_error, fixation_roundtrip_max_error, ReachOptions, Reacher,
 };
 use autoreach_robot::{BodyDescription, VisionMode};
 use nalgebra::{Vector3, Vector4};
@@ -47,15 +46,22 @@ fn far_points_are_unreachable() {
 fn paper_boxes_are_mostly_reachable_and_table1_fully() {
     let body = BodyDescription::james();
     let reacher = Reacher::new(&body, ReachOptions::default());
-    let (a, b) = reaching_box();
+    let (a, b) = (body.task.reaching_box.min, body.task.reaching_box.max);
     let f = reacher.box_fraction(&a, &b, [9, 21, 21]);
     // research: ~0.997 (the paper: all targets reachable but a few)
     assert!(f > 0.99, "reaching box {f}");
-    let (a, b) = reachable_space_box();
+    let (a, b) = (
+        body.task.reachable_space_box.min,
+        body.task.reachable_space_box.max,
+    );
     let f = reacher.box_fraction(&a, &b, [11, 41, 31]);
     // research: ~0.85; the experiment needs a real unreachable part
     assert!((0.8..0.9).contains(&f), "reachable-space box {f}");
-    assert!(table1().iter().all(|q| reacher.reach_head(q).reachable));
+    assert!(body
+        .task
+        .ballistic_probes
+        .iter()
+        .all(|q| reacher.reach_head(q).reachable));
 }
 
 #[test]
