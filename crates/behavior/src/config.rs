@@ -479,8 +479,9 @@ impl AgentConfig {
             return Err(range_err("gaze.fixation_frames", ">= 1", 0.0));
         }
         positive("gaze.timeout_s", g.timeout_s)?;
-        let search = g.search_points_deg.as_deref().unwrap_or(&[[0.0; 2]]);
-        if search.is_empty() {
+        // none: the body's pattern, validated with the body
+        let search = g.search_points_deg.as_deref().unwrap_or(&[]);
+        if g.search_points_deg.is_some() && search.is_empty() {
             return Err(BehaviorError::Length {
                 name: "gaze.search_points_deg".into(),
                 expected: 1,
@@ -522,6 +523,7 @@ impl AgentConfig {
         )?;
 
         let o = &self.open_loop;
+        // none: the body's synergies, validated with the body
         let synergies = o.synergies.as_deref().unwrap_or(&[]);
         if o.synergies.is_some() && synergies.is_empty() {
             return Err(BehaviorError::Length {
@@ -658,6 +660,23 @@ mod tests {
         assert_eq!(back, c);
         // an empty file is the defaults
         assert_eq!(AgentConfig::from_toml("").expect("empty"), c);
+        // overrides of the body's signs, search and synergies round-trip
+        let mut o = AgentConfig::default();
+        o.gaze.sign = Some([1.0, -1.0, -1.0]);
+        o.gaze.search_points_deg = Some(vec![[-40.0, 0.0]]);
+        o.open_loop.synergies = Some(vec![Synergy {
+            head_deg: [0.0, -30.0, 0.0],
+            arm_deg: [-50.0, 40.0, 40.0, 80.0],
+        }]);
+        let back = AgentConfig::from_toml(&o.to_toml().expect("serialises")).expect("parses");
+        assert_eq!(back, o);
+        let e = AgentConfig::from_toml("[gaze]\nsign = [1.0, 0.5, -1.0]\n").expect_err("sign 0.5");
+        assert_eq!(e.to_string(), "gaze.sign[1] must be 1 or -1, got 0.5");
+        let e = AgentConfig::from_toml("[open_loop]\nsynergies = []\n").expect_err("empty");
+        assert_eq!(
+            e.to_string(),
+            "open_loop.synergies must have 4 elements, got 0"
+        );
     }
 
     #[test]

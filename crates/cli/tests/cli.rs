@@ -418,7 +418,7 @@ fn robot_check_passes_james_and_its_left_mirror_and_fails_an_unreachable_task() 
             String::from_utf8_lossy(&out.stderr)
         );
         let j: serde_json::Value = serde_json::from_slice(&out.stdout).expect("json");
-        // james 0.997, the derived left-arm box 0.964
+        // james 0.998, the derived left-arm box 1.0
         let f = j["reaching_box_reachable_fraction"]
             .as_f64()
             .expect("fraction");

@@ -7,11 +7,16 @@
 //! head/arm *encoder* frame); what it leaves out is derived from the body
 //! ([`TaskGeometry::derive`]):
 //!
-//! - **boxes**: centred on the head configuration that fixates the arm's
-//!   workspace centre ([`workspace_centre`]: the mean hand position over a
-//!   grid of arm postures the head can fixate), with james's half-widths
+//! - **boxes**: centred on the arm's workspace centre as the head sees it
+//!   ([`workspace_centre`]: the mean head configuration fixating the hand
+//!   over a grid of arm postures), with james's half-widths
 //!   ([`REACHING_HALF_WIDTH_DEG`], [`REACHABLE_SPACE_HALF_WIDTH_DEG`]),
-//!   shifted inside the head ranges;
+//!   shifted inside the head ranges. For james this gives a reaching box
+//!   centred at [-2.6, 47.5, -9.8] deg (the paper's: [0, 40, 0]), 1.0
+//!   reachable, and a reachable-space box 0.81 reachable (the paper's
+//!   0.85). The mean of the hand positions instead, fixated, put the box
+//!   lower (pitch -14.9 deg) and at the arm's edge: 0.96 reachable, and one
+//!   300-trial run of 9 fell to 0.90 success;
 //! - **ballistic probes**: the first eight ground-truth-reachable points of
 //!   a fixed pattern in box-normalised coordinates ([`PROBE_PATTERN`]);
 //! - **synergies**: the ground-truth IK postures for the centres of the four
@@ -74,7 +79,8 @@ pub struct TaskGeometry {
 }
 
 /// Arm postures per joint of the workspace sample (13^4 = 28561 postures, a
-/// few ms; the centre moves by less than 0.1 deg from 13 to 17 per joint).
+/// few ms; from 13 to 17 per joint james's centre moves by 0.4 deg, a
+/// hundredth of the box).
 pub const WORKSPACE_GRID: usize = 13;
 
 /// Half-widths of james's reaching box ([vergence, yaw, pitch], deg).
@@ -347,11 +353,11 @@ impl TaskGeometry {
     }
 }
 
-/// The arm's workspace centre as the head sees it: the mean hand position
-/// over a grid of arm postures ([`WORKSPACE_GRID`] per joint over the
-/// mechanical ranges), counting the postures whose hand the head can fixate
-/// inside its ranges, and the head configuration (encoder frame) fixating
-/// that mean; None if no posture qualifies or the mean cannot be fixated.
+/// The arm's workspace centre as the head sees it: the mean head
+/// configuration (encoder frame) that fixates the hand, over a grid of arm
+/// postures ([`WORKSPACE_GRID`] per joint over the mechanical ranges),
+/// counting the postures whose hand the head can fixate inside its ranges;
+/// None if no posture qualifies.
 pub fn workspace_centre(body: &BodyDescription) -> Option<Vector3<f64>> {
     let arm = body.arm_physical_ranges();
     let head = body.head_limits.clone().map(|l| l.range);
@@ -371,15 +377,14 @@ pub fn workspace_centre(body: &BodyDescription) -> Option<Vector3<f64>> {
         };
         let e = body.encode_head(&h);
         if (0..3).all(|k| head[k].contains(e[k])) {
-            sum += p;
+            sum += e;
             count += 1;
         }
     }
     if count == 0 {
         return None;
     }
-    let h = body.head.fixate(&(sum / count as f64)).ok()?;
-    Some(body.encode_head(&h))
+    Some(sum / count as f64)
 }
 
 /// The box of half-widths `half_deg` centred on [`workspace_centre`] (the
@@ -504,16 +509,15 @@ mod tests {
         let t = &body.task;
         let reacher = Reacher::new(&body, ReachOptions::default());
         let b = t.reaching_box;
-        // the paper's box is 0.997 reachable; the derived one must serve
-        // for reaching (measured 0.964)
+        // the paper's box is 0.998 reachable; the derived one must serve
+        // for reaching (measured 1.0)
         let f = reacher.box_fraction(&b.min, &b.max, [9, 21, 21]);
         assert!(f > 0.9, "derived reaching box {f}");
-        // the workspace centre is where the paper put its box, give or
-        // take a quarter of the box (measured [-1.0, 53.0, -14.9] deg
-        // against [0, 40, 0])
+        // the workspace centre is near where the paper put its box (measured
+        // [-2.6, 47.5, -9.8] deg against [0, 40, 0])
         let c = b.centre().map(f64::to_degrees);
         assert!(
-            (c - Vector3::new(0.0, 40.0, 0.0)).abs() < Vector3::new(2.0, 15.0, 16.0),
+            (c - Vector3::new(0.0, 40.0, 0.0)).abs() < Vector3::new(3.0, 10.0, 12.0),
             "{c}"
         );
         assert_eq!(t.ballistic_probes.len(), PROBE_COUNT);
