@@ -984,7 +984,7 @@ mod tests {
         rejects(
             "arm_deg = [-53.0, 42.0, 40.0, 84.0]",
             "arm_deg = [-53.0, 42.0, 40.0, 184.0]",
-            "task.synergies[0].arm_deg[3] must be inside the arm joint 3 encoder range [5.5, 106] deg, got 184 deg",
+            "task.synergies[0].arm_deg[3] must be inside the elbow encoder range [5.5, 106] deg, got 184 deg",
         );
     }
 

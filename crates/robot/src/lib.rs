@@ -10,6 +10,8 @@
 //! - [`sim`]: [`SimHumanoid`], the simulated James-like humanoid;
 //! - [`vision`]: oracle projection, rendering and colour segmentation;
 //! - [`perturb`]: the paper's perturbations;
+//! - [`task`]: a body's task geometry (target boxes, ballistic probes,
+//!   motor synergies, gaze search), from its file or derived from it;
 //! - [`ground_truth`]: fixation, reachability, box fractions (tests and
 //!   metrics only; the agent never sees them).
 

@@ -179,7 +179,6 @@ fn in_ranges<const N: usize>(
 }
 
 const HEAD_NAMES: [&str; 3] = ["head vergence", "head yaw", "head pitch"];
-const ARM_NAMES: [&str; 4] = ["arm joint 0", "arm joint 1", "arm joint 2", "arm joint 3"];
 
 fn head_box(
     body: &BodyDescription,
@@ -288,6 +287,7 @@ impl TaskGeometry {
             Some(v) => {
                 non_empty("synergies", &v)?;
                 let arm_ranges = body.arm_limits.clone().map(|l| l.range);
+                let arm_names = body.arm_limits.each_ref().map(|l| l.name.as_str());
                 v.iter()
                     .enumerate()
                     .map(|(i, s)| {
@@ -302,7 +302,7 @@ impl TaskGeometry {
                                 &format!("task.synergies[{i}].arm_deg"),
                                 &s.arm_deg,
                                 &arm_ranges,
-                                &ARM_NAMES,
+                                &arm_names,
                             )?),
                         })
                     })
