@@ -12,6 +12,8 @@
 //! - [`perturb`]: the paper's perturbations;
 //! - [`world`]: [`World`], the simulator-only capabilities (targets,
 //!   ground truth, perturbations) the runtime uses when a body has them;
+//! - [`task`]: a body's task geometry (target boxes, ballistic probes,
+//!   motor synergies, gaze search), from its file or derived from it;
 //! - [`ground_truth`]: fixation, reachability, box fractions (tests and
 //!   metrics only; the agent never sees them).
 
@@ -24,6 +26,7 @@ pub mod kinematics;
 pub mod perturb;
 pub mod range;
 pub mod sim;
+pub mod task;
 pub mod vision;
 pub mod world;
 
@@ -33,4 +36,5 @@ pub use head::{HeadAngles, HeadGeometry};
 pub use perturb::{Link, Perturbation, PerturbationError};
 pub use range::Range;
 pub use sim::SimHumanoid;
+pub use task::{HeadBox, Synergy, TaskGeometry};
 pub use world::{TargetRegion, World};

@@ -328,6 +328,9 @@ impl Body for SimHumanoid {
             head_ranges: std::array::from_fn(|i| b.head_limits[i].range),
             head_max_velocity: Vector3::from_fn(|i, _| b.head_limits[i].max_velocity),
             image_size: (b.cameras[0].width, b.cameras[0].height),
+            gaze_sign: b.gaze_sign(),
+            synergies: b.task.synergies.clone(),
+            search_points: b.task.search_points.clone(),
         }
     }
 
@@ -427,10 +430,12 @@ impl SimHumanoid {
 
 impl World for SimHumanoid {
     fn target_region(&self, region: TargetRegion) -> (Vector3<f64>, Vector3<f64>) {
-        match region {
-            TargetRegion::Reaching => ground_truth::reaching_box(),
-            TargetRegion::ReachableSpace => ground_truth::reachable_space_box(),
-        }
+        let t = &self.body.task;
+        let b = match region {
+            TargetRegion::Reaching => &t.reaching_box,
+            TargetRegion::ReachableSpace => &t.reachable_space_box,
+        };
+        (b.min, b.max)
     }
 
     fn reachable(&self, q_head: &Vector3<f64>) -> bool {

@@ -4,38 +4,17 @@
 #[path = "runtime/toy.rs"]
 mod toy;
 
-use autoreach_behavior::config::Synergy;
 use autoreach_behavior::{Agent, AgentConfig};
 use autoreach_robot::{Body, Perturbation};
 use autoreach_runtime::lifelong::{self as run, RunSettings};
 use autoreach_runtime::schedule;
 use autoreach_runtime::{RunConfig, ScheduledPerturbation};
-use nalgebra::Vector3;
 use toy::ToyBody;
 
-/// The agent configured for the toy: its own four synergies (ground-truth
-/// postures for the quadrant centres of its reaching box, the a-priori
-/// knowledge a lab would give its robot) and a search pattern over its box.
+/// The agent for the toy: the paper's defaults; the toy's own synergies,
+/// gaze signs and search pattern come through its `BodyInfo`.
 fn toy_agent(body: &ToyBody, seed: u64) -> Agent {
     let mut c = AgentConfig::default();
-    let (lo, hi) = ToyBody::reaching_box();
-    let mid = (lo + hi) / 2.0;
-    c.open_loop.synergies = [(0.25, 0.25), (0.75, 0.25), (0.25, 0.75), (0.75, 0.75)]
-        .iter()
-        .map(|&(a, b)| {
-            let h = Vector3::new(
-                mid[0],
-                lo[1] + a * (hi[1] - lo[1]),
-                lo[2] + b * (hi[2] - lo[2]),
-            );
-            let (q, _) = body.solve(&ToyBody::fixation(&h));
-            Synergy {
-                head_deg: [h[0].to_degrees(), h[1].to_degrees(), h[2].to_degrees()],
-                arm_deg: [0, 1, 2, 3].map(|i| q[i].to_degrees().round()),
-            }
-        })
-        .collect();
-    c.gaze.search_points_deg = vec![[20.0, -20.0], [10.0, -30.0], [30.0, -10.0]];
     c.gaze.search_vergence_deg = 14.0;
     Agent::new(c, &body.info(), seed).expect("agent for the toy body")
 }

@@ -10,7 +10,7 @@
 
 use autoreach_robot::{
     Body, BodyError, BodyInfo, Command, Observation, Perturbation, PerturbationError, Range,
-    StereoPoint, TargetRegion, VisionFrame, World,
+    StereoPoint, Synergy, TargetRegion, VisionFrame, World,
 };
 use nalgebra::{Vector2, Vector3, Vector4};
 use rand::{Rng, SeedableRng};
@@ -145,6 +145,29 @@ impl ToyBody {
         });
     }
 
+    /// The a-priori knowledge the toy's makers give it: ground-truth
+    /// postures for the quadrant centres of its reaching box, rounded to
+    /// degrees (as a lab would measure four postures on its robot).
+    pub fn synergies(&self) -> Vec<Synergy> {
+        let (lo, hi) = Self::reaching_box();
+        let mid = (lo + hi) / 2.0;
+        [(0.25, 0.25), (0.75, 0.25), (0.25, 0.75), (0.75, 0.75)]
+            .iter()
+            .map(|&(a, b)| {
+                let h = Vector3::new(
+                    mid[0],
+                    lo[1] + a * (hi[1] - lo[1]),
+                    lo[2] + b * (hi[2] - lo[2]),
+                );
+                let (q, _) = self.solve(&Self::fixation(&h));
+                Synergy {
+                    q_head: h,
+                    q_arm: q.map(|x| x.to_degrees().round().to_radians()),
+                }
+            })
+            .collect()
+    }
+
     /// Ground-truth inverse kinematics by damped least squares from a few
     /// starts; the posture and its residual (m).
     pub fn solve(&self, p: &Vector3<f64>) -> (Vector4<f64>, f64) {
@@ -197,6 +220,15 @@ impl Body for ToyBody {
             head_ranges: Self::head_ranges(),
             head_max_velocity: Vector3::repeat(1.7),
             image_size: (320, 240),
+            // yaw right and pitch up are positive, as the gaze law's
+            // diagonal expects for x1 (right) and x2 (down)
+            gaze_sign: Vector3::new(1.0, 1.0, -1.0),
+            synergies: self.synergies(),
+            search_points: vec![
+                Vector2::new(20f64.to_radians(), -20f64.to_radians()),
+                Vector2::new(10f64.to_radians(), -30f64.to_radians()),
+                Vector2::new(30f64.to_radians(), -10f64.to_radians()),
+            ],
         }
     }
 
