@@ -15,6 +15,14 @@
 //! `fwd(q_arm) -> q_head` and the reachable map `(q_head, 1)`; after a
 //! failed reach also `(target q_head, 0)` (optionally only when the reach
 //! showed the target out of reach: [`crate::reachable::shows_unreachable`]).
+//!
+//! Sensing latency: a frame's detections arrive after its exposure, and the
+//! encoders may lag the body clock too. Every use of a frame together with
+//! joint angles (training pairs, the forward-map and reachable-map samples,
+//! the fixated target's head configuration) pairs it with the encoders at
+//! the frame's exposure time, interpolated from a short history of
+//! readings ([`EncoderHistory`]). With current frames and encoders this is
+//! exactly the current reading.
 
 use autoreach_learn::{Learner, OnlineRegressor};
 use autoreach_robot::{BodyInfo, Command, Observation, StereoPoint};
@@ -22,6 +30,7 @@ use nalgebra::{Vector3, Vector4};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
+use std::collections::VecDeque;
 
 use crate::analytic::NominalModel;
 use crate::closed_loop::{ClosedLoopController, InitMap, InverseMap, Source};
@@ -48,17 +57,83 @@ fn null_vector(a: &nalgebra::Matrix3x4<f64>) -> Vector4<f64> {
     })
 }
 
-/// Tracking gain of the ballistic motion around its minimum-jerk reference (1/s).
+/// Tracking gain of the ballistic motion around its minimum-jerk reference
+/// (1/s). With a first-order actuator lag tau the tracking loop has damping
+/// 1 / (2 sqrt(gain tau)): 0.65 for the slowest joint of a realistic arm
+/// (60 ms), so 10/s stands.
 const TRACK_GAIN: f64 = 10.0;
+
+/// Encoder readings kept for pairing frames with (s of body clock): the
+/// longest a detection can be late (a frame period plus processing, about
+/// 0.15 s) with a wide margin.
+const HISTORY_S: f64 = 0.5;
+
+/// One encoder reading with the phase it was taken in.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+struct Reading {
+    /// When the encoders were sampled (s).
+    t: f64,
+    q_arm: Vector4<f64>,
+    q_head: Vector3<f64>,
+    /// The arm was under the open or closed loop.
+    moving: bool,
+}
+
+/// A short history of encoder readings, oldest first, to find the joint
+/// angles at a vision frame's exposure time.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct EncoderHistory {
+    readings: VecDeque<Reading>,
+}
+
+impl EncoderHistory {
+    fn push(&mut self, r: Reading) {
+        // a reading no newer than the last (a repeated sample) replaces it
+        while self.readings.back().is_some_and(|b| b.t >= r.t) {
+            self.readings.pop_back();
+        }
+        self.readings.push_back(r);
+        while self.readings.front().is_some_and(|f| f.t < r.t - HISTORY_S) {
+            self.readings.pop_front();
+        }
+    }
+
+    /// The encoders at time `t`: the reading taken at `t` exactly, else
+    /// linear interpolation between the readings around it (the nearest
+    /// one outside the history's span); `moving` of the reading at or
+    /// before `t`. None when empty.
+    fn at(&self, t: f64) -> Option<Reading> {
+        let r = &self.readings;
+        let k = r.partition_point(|x| x.t < t);
+        match (k.checked_sub(1).and_then(|i| r.get(i)), r.get(k)) {
+            (_, Some(b)) if b.t == t => Some(*b),
+            (Some(a), Some(b)) => {
+                let w = (t - a.t) / (b.t - a.t);
+                Some(Reading {
+                    t,
+                    q_arm: a.q_arm + (b.q_arm - a.q_arm) * w,
+                    q_head: a.q_head + (b.q_head - a.q_head) * w,
+                    moving: a.moving,
+                })
+            }
+            (Some(a), None) => Some(*a),
+            (None, b) => b.copied(),
+        }
+    }
+}
 
 /// Where the agent is within a trial (section 5.4).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub enum Phase {
-    /// Waiting for the first frame newer than `after_seq` (the attention
-    /// system offers a new object).
+    /// Waiting for the first frame newer than `after_seq` and exposed
+    /// after `after_time` (the attention system offers a new object; with
+    /// sensing latency a frame delivered after the trial ended can show
+    /// the scene from before it).
     Attend {
         /// Frame sequence number at which the previous trial ended.
         after_seq: Option<u64>,
+        /// Body time at which it ended (s).
+        after_time: Option<f64>,
     },
     /// Gazing at (or searching for) the target.
     FixateTarget {
@@ -182,7 +257,7 @@ struct Limits {
     head_vmax: Vector3<f64>,
 }
 
-/// The state of the frame before the current one.
+/// The state at the exposure of the frame before the current one.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 struct FrameMemo {
     seq: u64,
@@ -247,6 +322,10 @@ pub struct Agent {
     trials_done: u64,
     last_frame: Option<FrameMemo>,
     last_seq: Option<u64>,
+    /// Encoder readings of the last `HISTORY_S`.
+    history: EncoderHistory,
+    /// The encoders at the exposure of the latest frame.
+    frame_q: Option<(Vector4<f64>, Vector3<f64>)>,
     hand: Sight,
     target: Sight,
     outcome: Option<TrialOutcome>,
@@ -327,11 +406,16 @@ impl Agent {
             reachable: ReachableMap::new(&m.reachable)?,
             nominal: None,
             rng: ChaCha8Rng::seed_from_u64(seed),
-            phase: Phase::Attend { after_seq: None },
+            phase: Phase::Attend {
+                after_seq: None,
+                after_time: None,
+            },
             trial: Trial::new(0.0),
             trials_done: 0,
             last_frame: None,
             last_seq: None,
+            history: EncoderHistory::default(),
+            frame_q: None,
             hand: Sight::Lost,
             target: Sight::Lost,
             outcome: None,
@@ -497,11 +581,17 @@ impl Agent {
         let seq = obs.vision.map(|f| f.seq);
         let mut cmd = Command::default();
         match self.phase {
-            Phase::Attend { after_seq } => {
+            Phase::Attend {
+                after_seq,
+                after_time,
+            } => {
                 let fresh = match (seq, after_seq) {
                     (Some(s), Some(a)) => s > a,
                     (Some(_), None) => true,
                     _ => false,
+                } && match (obs.vision, after_time) {
+                    (Some(f), Some(end)) => f.time > end,
+                    _ => true,
                 };
                 if fresh {
                     self.trial = Trial::new(t);
@@ -514,7 +604,10 @@ impl Agent {
                 return self.step_fixate_target(obs, t, since, new_frame)
             }
             Phase::OpenLoop { trajectory } => {
-                let (q_ref, v_ref) = trajectory.at(t + self.limits.dt);
+                let (_, v_ref) = trajectory.at(t + self.limits.dt);
+                // the position error compares like with like: the reference
+                // at the encoders' sampling time (late encoders)
+                let (q_ref, _) = trajectory.at(obs.encoder_time + self.limits.dt);
                 cmd.qdot_arm = v_ref + (q_ref - obs.q_arm) * TRACK_GAIN;
                 let in_square = self.hand_in_central_square(obs);
                 let over = trajectory.finished(t);
@@ -548,6 +641,12 @@ impl Agent {
     /// `learn`, training the inverse and initialization maps; `moving`: the
     /// arm is under the open or closed loop.
     fn observe(&mut self, obs: &Observation, moving: bool, learn: bool) -> bool {
+        self.history.push(Reading {
+            t: obs.encoder_time,
+            q_arm: obs.q_arm,
+            q_head: obs.q_head,
+            moving,
+        });
         let new_frame = match (&obs.vision, self.last_seq) {
             (Some(f), Some(s)) => f.seq != s,
             (Some(_), None) => true,
@@ -558,8 +657,15 @@ impl Agent {
             if let Some(f) = obs.vision {
                 self.hand = Sight::of(&f.hand);
                 self.target = Sight::of(&f.target);
+                let at = self.history.at(f.time).unwrap_or(Reading {
+                    t: f.time,
+                    q_arm: obs.q_arm,
+                    q_head: obs.q_head,
+                    moving,
+                });
+                self.frame_q = Some((at.q_arm, at.q_head));
                 if learn && self.nominal.is_none() {
-                    self.learn_from_frame(f.seq, obs, &f.hand, moving);
+                    self.learn_from_frame(f.seq, &at, &f.hand);
                 } else {
                     self.last_frame = None;
                 }
@@ -685,7 +791,8 @@ impl Agent {
     ) -> Command {
         let sight = self.target;
         if new_frame && self.gaze.fixated(&sight) {
-            let q_head = obs.q_head;
+            // the head as it was when the fixating frame was exposed
+            let q_head = self.frame_q.map_or(obs.q_head, |(_, h)| h);
             self.trial.target_q_head = Some(q_head);
             let r = &self.config.reachable;
             if r.skip_unreachable && self.reachable.model.n_updates() >= r.min_samples {
@@ -790,17 +897,17 @@ impl Agent {
             (0..4).any(|i| obs.q_arm[i] <= lo[i] + margin || obs.q_arm[i] >= hi[i] - margin);
         if new_frame && self.gaze.fixated(&sight) {
             // Hand fixated: the forward map and the reachable map learn (the
-            // analytic baseline only measures its model's error).
+            // analytic baseline only measures its model's error), with the
+            // joints as they were when the fixating frame was exposed.
+            let (q_arm, q_head) = self.frame_q.unwrap_or((obs.q_arm, obs.q_head));
             let prior = match &self.nominal {
-                Some(m) => Ok(m.head_for_arm(&obs.q_arm).map(|h| h.as_slice().to_vec())),
-                None => self
-                    .forward
-                    .update(obs.q_arm.as_slice(), obs.q_head.as_slice()),
+                Some(m) => Ok(m.head_for_arm(&q_arm).map(|h| h.as_slice().to_vec())),
+                None => self.forward.update(q_arm.as_slice(), q_head.as_slice()),
             };
             let err = match prior {
                 Ok(Some(p)) => Some(
                     p.iter()
-                        .zip(obs.q_head.iter())
+                        .zip(q_head.iter())
                         .map(|(a, b)| (a - b).abs())
                         .sum::<f64>()
                         .to_degrees()
@@ -809,7 +916,7 @@ impl Agent {
                 _ => None,
             };
             if self.nominal.is_none() {
-                let _ = self.reachable.train(&obs.q_head, true);
+                let _ = self.reachable.train(&q_head, true);
             }
             let ending = self.trial.ending.unwrap_or(Ending::Timeout);
             self.finish(ending, t, Some(err));
@@ -861,6 +968,7 @@ impl Agent {
         self.trials_done += 1;
         self.phase = Phase::Attend {
             after_seq: self.last_seq,
+            after_time: Some(t),
         };
     }
 
@@ -872,13 +980,14 @@ impl Agent {
     /// for at most `max_pair_frames`), so that slow closed-loop motion is
     /// not learned from displacements buried in pixel noise (which would
     /// attenuate the learned gains, slowing the next reaches further).
-    fn learn_from_frame(&mut self, seq: u64, obs: &Observation, hand: &StereoPoint, moving: bool) {
+    fn learn_from_frame(&mut self, seq: u64, at: &Reading, hand: &StereoPoint) {
         let x = hand.visual_state();
         let c = &self.config.closed_loop;
+        let moving = at.moving;
         let current = FrameMemo {
             seq,
-            q_arm: obs.q_arm,
-            q_head: obs.q_head,
+            q_arm: at.q_arm,
+            q_head: at.q_head,
             hand: x,
             moving,
         };
@@ -891,12 +1000,12 @@ impl Agent {
             && x.is_some()
             && anchor.hand.is_some()
             && seq > anchor.seq
-            && (obs.q_head - anchor.q_head).amax() <= c.head_still_deg.to_radians();
+            && (at.q_head - anchor.q_head).amax() <= c.head_still_deg.to_radians();
         if !usable {
             self.last_frame = Some(current);
             return;
         }
-        let dq = obs.q_arm - anchor.q_arm;
+        let dq = at.q_arm - anchor.q_arm;
         let frames = seq - anchor.seq;
         if dq.amax() < c.min_pair_dq_deg.to_radians() && frames < c.max_pair_frames {
             // keep the anchor: the pair is still too short

@@ -36,8 +36,9 @@ pub const MAGIC: &[u8; 16] = b"autoreach-ckpt\0\0";
 /// Version of the layout and of the states' encoding. Bump it whenever a
 /// checkpointed type changes shape: postcard is not self-describing, so an
 /// old file would otherwise decode into garbage or fail obscurely.
-/// History: 1, the first; 2, the agent holds the analytic baseline's model.
-pub const FORMAT_VERSION: u32 = 2;
+/// History: 1, the first; 2, the agent holds the analytic baseline's model;
+/// 3, sensing latency and actuator dynamics (body, simulator and agent).
+pub const FORMAT_VERSION: u32 = 3;
 
 /// Header bytes before the kind text.
 const FIXED_HEAD: usize = 16 + 4 + 2;

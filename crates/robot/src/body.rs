@@ -48,11 +48,17 @@ pub struct VisionFrame {
 pub struct Observation {
     /// Body clock (s).
     pub time: f64,
+    /// When the encoder readings below were sampled (s, body clock): `time`
+    /// when they are current, earlier when they arrive late. A vision
+    /// frame's `time` is on the same clock, so a controller can pair a
+    /// frame with the encoders at its exposure.
+    pub encoder_time: f64,
     /// Arm encoders `q_arm` = [shoulder pitch, roll, yaw, elbow] (rad).
     pub q_arm: Vector4<f64>,
     /// Head encoders `q_head` = [vergence, yaw, pitch] (rad).
     pub q_head: Vector3<f64>,
-    /// The latest vision frame, None before the first one.
+    /// The latest vision frame delivered, None before the first one. Its
+    /// detections may be older than the encoders (sensing latency).
     pub vision: Option<VisionFrame>,
 }
 

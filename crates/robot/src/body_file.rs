@@ -14,6 +14,12 @@
 //! | `[target]` | `radius` (m) |
 //! | `[elasticity]` (optional) | `amplitude_deg` |
 //! | `[vision]` | `rate_hz`, `pixel_noise` (px s.d.), `mode` (`"oracle"` or `"render"`) |
+//! | `[sensing]` (optional) | `vision_delay_ms` (exposure to delivery), `vision_jitter_ms` (s.d. of the exposure time), `encoder_delay_ticks` |
+//! | `[actuators]` (optional) | `arm_time_constant_ms` (4), `head_time_constant_ms` (3): first-order velocity response; `velocity_noise` (relative s.d.), `velocity_noise_correlation_ms` |
+//!
+//! An absent `[sensing]` or `[actuators]` section is the ideal world:
+//! detections of the current tick, current encoders, velocities followed
+//! at once and exactly.
 //!
 //! Joint ranges and velocities are in the encoder frame. Unknown keys,
 //! missing fields and out-of-range values are errors that name the field.
@@ -73,6 +79,8 @@ struct RawBody {
     target: RawTarget,
     elasticity: Option<RawElasticity>,
     vision: RawVision,
+    sensing: Option<RawSensing>,
+    actuators: Option<RawActuators>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -190,7 +198,54 @@ struct RawVision {
     mode: VisionMode,
 }
 
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawSensing {
+    vision_delay_ms: f64,
+    vision_jitter_ms: f64,
+    encoder_delay_ticks: u32,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawActuators {
+    arm_time_constant_ms: [f64; 4],
+    head_time_constant_ms: [f64; 3],
+    velocity_noise: f64,
+    velocity_noise_correlation_ms: f64,
+}
+
 // ---- validated description, SI units ----
+
+/// Sensing latency (the optional `[sensing]` section): when detections and
+/// encoder readings reach the controller.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, Deserialize)]
+pub struct Sensing {
+    /// Time from a frame's exposure to its detections reaching the
+    /// controller (s); the frame keeps its exposure time.
+    pub vision_delay: f64,
+    /// Standard deviation of each exposure time around its nominal slot
+    /// `k / vision_rate_hz` (s); draws are clipped to 3 s.d.
+    pub vision_jitter: f64,
+    /// Encoder readings are this many control ticks old.
+    pub encoder_delay_ticks: u32,
+}
+
+/// Actuator dynamics (the optional `[actuators]` section): each joint's
+/// velocity follows the (clamped) command through a first-order lag,
+/// times a slowly varying gain error `1 + velocity_noise * n(t)`, `n` a
+/// unit-variance Ornstein-Uhlenbeck process per joint.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, Deserialize)]
+pub struct Actuators {
+    /// Time constants (s) of [shoulder pitch, roll, yaw, elbow]; 0 = instant.
+    pub arm_time_constant: [f64; 4],
+    /// Time constants (s) of [vergence, yaw, pitch]; 0 = instant.
+    pub head_time_constant: [f64; 3],
+    /// Relative standard deviation of the velocity gain error.
+    pub velocity_noise: f64,
+    /// Correlation time of the gain error (s); 0 = white, new every tick.
+    pub velocity_noise_correlation: f64,
+}
 
 /// How the simulator produces detections (DESIGN.md section 3.4).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, serde::Serialize)]
@@ -248,6 +303,10 @@ pub struct BodyDescription {
     pub pixel_noise: f64,
     /// Vision mode.
     pub vision_mode: VisionMode,
+    /// Sensing latency, None = ideal (current detections and encoders).
+    pub sensing: Option<Sensing>,
+    /// Actuator dynamics, None = ideal (the command is the velocity).
+    pub actuators: Option<Actuators>,
 }
 
 fn finite(field: &str, x: f64) -> Result<f64, BodyFileError> {
@@ -535,6 +594,12 @@ impl BodyDescription {
                 vision_rate_hz,
             ));
         }
+        let sensing = raw
+            .sensing
+            .as_ref()
+            .map(|s| sensing(s, vision_rate_hz))
+            .transpose()?;
+        let actuators = raw.actuators.as_ref().map(actuators).transpose()?;
         Ok(Self {
             name: raw.name,
             control_dt: 1.0 / control_rate,
@@ -552,8 +617,77 @@ impl BodyDescription {
             vision_rate_hz,
             pixel_noise: non_negative("vision.pixel_noise", v.pixel_noise)?,
             vision_mode: v.mode,
+            sensing,
+            actuators,
         })
     }
+}
+
+fn in_range(field: &str, x: f64, lo: f64, hi: f64, unit: &str) -> Result<f64, BodyFileError> {
+    if x.is_finite() && (lo..=hi).contains(&x) {
+        Ok(x)
+    } else {
+        Err(invalid(field, format!("in [{lo}, {hi}] {unit}"), x))
+    }
+}
+
+fn sensing(s: &RawSensing, vision_rate_hz: f64) -> Result<Sensing, BodyFileError> {
+    // a tenth of the frame period keeps the clipped exposure times in order
+    let max_jitter_ms = 100.0 / vision_rate_hz;
+    if s.encoder_delay_ticks > 100 {
+        return Err(invalid(
+            "sensing.encoder_delay_ticks",
+            "in [0, 100]",
+            s.encoder_delay_ticks,
+        ));
+    }
+    Ok(Sensing {
+        vision_delay: in_range(
+            "sensing.vision_delay_ms",
+            s.vision_delay_ms,
+            0.0,
+            1000.0,
+            "ms",
+        )? / 1000.0,
+        vision_jitter: in_range(
+            "sensing.vision_jitter_ms",
+            s.vision_jitter_ms,
+            0.0,
+            max_jitter_ms,
+            "ms (a tenth of the frame period)",
+        )? / 1000.0,
+        encoder_delay_ticks: s.encoder_delay_ticks,
+    })
+}
+
+fn actuators(a: &RawActuators) -> Result<Actuators, BodyFileError> {
+    let tau = |field: String, x: f64| in_range(&field, x, 0.0, 2000.0, "ms").map(|x| x / 1000.0);
+    let mut arm = [0.0; 4];
+    for (i, t) in arm.iter_mut().enumerate() {
+        *t = tau(
+            format!("actuators.arm_time_constant_ms[{i}]"),
+            a.arm_time_constant_ms[i],
+        )?;
+    }
+    let mut head = [0.0; 3];
+    for (i, t) in head.iter_mut().enumerate() {
+        *t = tau(
+            format!("actuators.head_time_constant_ms[{i}]"),
+            a.head_time_constant_ms[i],
+        )?;
+    }
+    Ok(Actuators {
+        arm_time_constant: arm,
+        head_time_constant: head,
+        velocity_noise: in_range("actuators.velocity_noise", a.velocity_noise, 0.0, 0.5, "")?,
+        velocity_noise_correlation: in_range(
+            "actuators.velocity_noise_correlation_ms",
+            a.velocity_noise_correlation_ms,
+            0.0,
+            10_000.0,
+            "ms",
+        )? / 1000.0,
+    })
 }
 
 fn to_array(v: Vec<JointLimits>) -> Result<[JointLimits; 4], BodyFileError> {

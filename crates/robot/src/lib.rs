@@ -25,7 +25,7 @@ pub mod sim;
 pub mod vision;
 
 pub use body::{Body, BodyError, BodyInfo, Command, Observation, StereoPoint, VisionFrame};
-pub use body_file::{BodyDescription, BodyFileError, VisionMode, JAMES_TOML};
+pub use body_file::{Actuators, BodyDescription, BodyFileError, Sensing, VisionMode, JAMES_TOML};
 pub use head::{HeadAngles, HeadGeometry};
 pub use perturb::{Link, Perturbation};
 pub use range::Range;

@@ -1,9 +1,15 @@
 //! `SimHumanoid`: the simulated James-like humanoid, one implementation of
 //! [`Body`]. It owns the true state, the world (one target ball), the clock
 //! and a seeded RNG (DESIGN.md section 3).
+//!
+//! With the body's optional `[actuators]` section each joint's velocity
+//! follows its command through a first-order lag with a slowly varying
+//! gain error; with `[sensing]` each frame is exposed at its (jittered)
+//! slot, its detections reach [`Body::sense`] `vision_delay` later, and the
+//! encoders read a few ticks old. Without them the world is ideal.
 
 use crate::body::{Body, BodyError, BodyInfo, Command, Observation, StereoPoint, VisionFrame};
-use crate::body_file::{BodyDescription, VisionMode};
+use crate::body_file::{BodyDescription, Sensing, VisionMode};
 use crate::head::{HeadAngles, HeadFrames};
 use crate::perturb::{Link, Perturbation, PerturbationError};
 use crate::range::Range;
@@ -12,6 +18,7 @@ use nalgebra::{Vector2, Vector3, Vector4};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
+use std::collections::VecDeque;
 
 /// The simulated humanoid. Same seed and same commands give identical
 /// observations. Serde-serialisable whole (checkpoints); the renderer is a
@@ -33,6 +40,23 @@ pub struct SimHumanoid {
     seq: u64,
     latest: Option<VisionFrame>,
     rng: ChaCha8Rng,
+    /// Actual joint velocities (encoder frame, rad/s), the state of the
+    /// first-order actuator lags; zeros without `[actuators]`.
+    arm_vel: Vector4<f64>,
+    head_vel: Vector3<f64>,
+    /// Unit-variance gain-error processes of the 7 joints.
+    gain_noise: [f64; 7],
+    /// Actuator noise draws (own stream: the pixel noise stays the same).
+    actuator_rng: ChaCha8Rng,
+    /// Exposure-time jitter draws (own stream).
+    sensing_rng: ChaCha8Rng,
+    /// Next exposure time (s) under `[sensing]`.
+    next_exposure: f64,
+    /// Frames exposed but not yet delivered: (delivery time s, frame).
+    pending: VecDeque<(f64, VisionFrame)>,
+    /// Past physical states (arm motors, head), newest last, for the
+    /// delayed encoder readings: at most `encoder_delay_ticks + 1`.
+    past: VecDeque<(Vector4<f64>, HeadAngles)>,
     #[serde(skip)]
     renderer: Option<StereoRenderer>,
 }
@@ -62,6 +86,11 @@ impl SimHumanoid {
         let renderer =
             (body.vision_mode == VisionMode::Render).then(|| StereoRenderer::new(&body.cameras));
         let frame_period = 1.0 / (body.vision_rate_hz * body.control_dt);
+        let stream = |k: u64| {
+            let mut r = ChaCha8Rng::seed_from_u64(seed);
+            r.set_stream(k);
+            r
+        };
         let mut sim = Self {
             nominal: body.clone(),
             body,
@@ -78,9 +107,26 @@ impl SimHumanoid {
             seq: 0,
             latest: None,
             rng: ChaCha8Rng::seed_from_u64(seed),
+            arm_vel: Vector4::zeros(),
+            head_vel: Vector3::zeros(),
+            gain_noise: [0.0; 7],
+            actuator_rng: stream(1),
+            sensing_rng: stream(2),
+            next_exposure: 0.0,
+            pending: VecDeque::new(),
+            past: VecDeque::new(),
             renderer,
         };
-        sim.capture();
+        // the gain errors start from their stationary distribution
+        if sim.body.actuators.is_some() {
+            for n in sim.gain_noise.iter_mut() {
+                *n = sim.actuator_rng.sample(StandardNormal);
+            }
+        }
+        match sim.body.sensing {
+            None => sim.capture(),
+            Some(s) => sim.expose(&s, 0.0, None),
+        }
         sim
     }
 
@@ -123,6 +169,9 @@ impl SimHumanoid {
     pub fn set_arm(&mut self, q_arm: &Vector4<f64>) {
         let m = self.body.decode_arm(q_arm);
         self.arm = Vector4::from_fn(|i, _| self.arm_ranges[i].clamp(m[i]));
+        // a teleport is not a motion: at rest there, as if always there
+        self.arm_vel = Vector4::zeros();
+        self.past.clear();
     }
 
     /// Teleport the head to encoder angles (clamped into range). Simulator only.
@@ -133,6 +182,8 @@ impl SimHumanoid {
             yaw: self.head_ranges[1].clamp(h.yaw),
             pitch: self.head_ranges[2].clamp(h.pitch),
         };
+        self.head_vel = Vector3::zeros();
+        self.past.clear();
     }
 
     /// Apply a perturbation (DESIGN.md 3.6).
@@ -282,7 +333,43 @@ impl SimHumanoid {
         }
     }
 
+    /// The ideal pipeline: a frame of the current tick, delivered at once.
     fn capture(&mut self) {
+        let frame = self.make_frame(self.time());
+        self.latest = Some(frame);
+        self.next_frame += self.frame_period;
+    }
+
+    /// Exposes a frame at time `t` (s) in the last tick, which started in
+    /// state `prev` (None: `t` is now): the scene is the state interpolated
+    /// between the tick's ends (exact: velocities are constant within a
+    /// tick), queued for delivery `vision_delay` later; draws the next
+    /// exposure time.
+    fn expose(&mut self, s: &Sensing, t: f64, prev: Option<(Vector4<f64>, HeadAngles)>) {
+        let (arm, head) = (self.arm, self.head);
+        if let Some((pa, ph)) = prev {
+            let dt = self.body.control_dt;
+            let w = ((t - (self.time() - dt)) / dt).clamp(0.0, 1.0);
+            let lerp = |a: f64, b: f64| a + (b - a) * w;
+            self.arm = Vector4::from_fn(|i, _| lerp(pa[i], arm[i]));
+            self.head = HeadAngles {
+                vergence: lerp(ph.vergence, head.vergence),
+                yaw: lerp(ph.yaw, head.yaw),
+                pitch: lerp(ph.pitch, head.pitch),
+            };
+        }
+        let frame = self.make_frame(t);
+        self.arm = arm;
+        self.head = head;
+        self.pending.push_back((t + s.vision_delay, frame));
+        let period = 1.0 / self.body.vision_rate_hz;
+        let j: f64 = self.sensing_rng.sample(StandardNormal);
+        self.next_exposure = self.seq as f64 * period + s.vision_jitter * j.clamp(-3.0, 3.0);
+    }
+
+    /// Detections with noise and visual rotation, stamped with exposure
+    /// time `time` and the next sequence number.
+    fn make_frame(&mut self, time: f64) -> VisionFrame {
         let (hand, target) = self.detect();
         let sigma = self.body.pixel_noise;
         let mut noisy = |s: StereoPoint| {
@@ -303,14 +390,100 @@ impl SimHumanoid {
         };
         let hand = noisy(hand);
         let target = noisy(target);
-        self.latest = Some(VisionFrame {
-            time: self.time(),
+        let frame = VisionFrame {
+            time,
             seq: self.seq,
             hand,
             target,
-        });
+        };
         self.seq += 1;
-        self.next_frame += self.frame_period;
+        frame
+    }
+
+    /// One tick of joint motion: velocity commands (already finite) clamped
+    /// to the limits, through the actuator dynamics if any, integrated and
+    /// clamped to the ranges.
+    fn integrate(&mut self, command: &Command) {
+        let dt = self.body.control_dt;
+        let Some(act) = self.body.actuators else {
+            for i in 0..4 {
+                let l = &self.body.arm_limits[i];
+                let v = command.qdot_arm[i].clamp(-l.max_velocity, l.max_velocity);
+                let m = self.arm[i] + self.body.arm_encoders[i].sign * v * dt;
+                self.arm[i] = self.arm_ranges[i].clamp(m);
+            }
+            let h = [
+                &mut self.head.vergence,
+                &mut self.head.yaw,
+                &mut self.head.pitch,
+            ];
+            for (i, angle) in h.into_iter().enumerate() {
+                let l = &self.body.head_limits[i];
+                let v = command.qdot_head[i].clamp(-l.max_velocity, l.max_velocity);
+                *angle =
+                    self.head_ranges[i].clamp(*angle + self.body.head_encoders[i].sign * v * dt);
+            }
+            return;
+        };
+        // Ornstein-Uhlenbeck gain errors, exact discretisation
+        let a = if act.velocity_noise_correlation > 0.0 {
+            (-dt / act.velocity_noise_correlation).exp()
+        } else {
+            0.0
+        };
+        let b = (1.0 - a * a).sqrt();
+        for n in self.gain_noise.iter_mut() {
+            let z: f64 = self.actuator_rng.sample(StandardNormal);
+            *n = a * *n + b * z;
+        }
+        // First-order lag, exact for a command held over the tick; the
+        // velocity of the tick is its value at the tick's end.
+        let lag = |tau: f64| {
+            if tau > 0.0 {
+                1.0 - (-dt / tau).exp()
+            } else {
+                1.0
+            }
+        };
+        let step = |v_state: &mut f64, cmd: f64, vmax: f64, tau: f64, noise: f64| {
+            let u = cmd.clamp(-vmax, vmax);
+            *v_state += lag(tau) * (u - *v_state);
+            (*v_state * (1.0 + act.velocity_noise * noise)).clamp(-vmax, vmax)
+        };
+        for i in 0..4 {
+            let l = &self.body.arm_limits[i];
+            let v = step(
+                &mut self.arm_vel[i],
+                command.qdot_arm[i],
+                l.max_velocity,
+                act.arm_time_constant[i],
+                self.gain_noise[i],
+            );
+            let m = self.arm[i] + self.body.arm_encoders[i].sign * v * dt;
+            let c = self.arm_ranges[i].clamp(m);
+            // a joint driven into its mechanical stop stops there
+            self.arm_vel[i] = if c == m { self.arm_vel[i] } else { 0.0 };
+            self.arm[i] = c;
+        }
+        let h = [
+            &mut self.head.vergence,
+            &mut self.head.yaw,
+            &mut self.head.pitch,
+        ];
+        for (i, angle) in h.into_iter().enumerate() {
+            let l = &self.body.head_limits[i];
+            let v = step(
+                &mut self.head_vel[i],
+                command.qdot_head[i],
+                l.max_velocity,
+                act.head_time_constant[i],
+                self.gain_noise[4 + i],
+            );
+            let m = *angle + self.body.head_encoders[i].sign * v * dt;
+            let c = self.head_ranges[i].clamp(m);
+            self.head_vel[i] = if c == m { self.head_vel[i] } else { 0.0 };
+            *angle = c;
+        }
     }
 }
 
@@ -330,14 +503,19 @@ impl Body for SimHumanoid {
     }
 
     fn sense(&self) -> Observation {
+        // Delayed encoders: the state `encoder_delay_ticks` back (fewer
+        // right after the start or a teleport).
+        let (arm, head, lag) = match self.past.front() {
+            Some(&(a, h)) => (a, h, self.past.len() as f64),
+            None => (self.arm, self.head, 0.0),
+        };
         // Clamp to the reported ranges: the decode/encode round trip of a
         // state at a bound can differ from the bound by one ulp.
-        let (a, h) = (
-            self.body.encode_arm(&self.arm),
-            self.body.encode_head(&self.head),
-        );
+        let (a, h) = (self.body.encode_arm(&arm), self.body.encode_head(&head));
+        let time = self.time();
         Observation {
-            time: self.time(),
+            time,
+            encoder_time: time - lag * self.body.control_dt,
             q_arm: Vector4::from_fn(|i, _| self.body.arm_limits[i].range.clamp(a[i])),
             q_head: Vector3::from_fn(|i, _| self.body.head_limits[i].range.clamp(h[i])),
             vision: self.latest,
@@ -358,37 +536,47 @@ impl Body for SimHumanoid {
                     .map(|(i, &v)| (self.body.head_limits[i].name.as_str(), v)),
             )
             .find(|(_, v)| !v.is_finite());
+        let before = (self.arm, self.head);
         let result = match bad {
-            Some((joint, value)) => Err(BodyError::NonFiniteCommand {
-                joint: joint.to_string(),
-                value,
-            }),
+            Some((joint, value)) => {
+                // refused: the joints stop where they are this tick
+                self.arm_vel = Vector4::zeros();
+                self.head_vel = Vector3::zeros();
+                Err(BodyError::NonFiniteCommand {
+                    joint: joint.to_string(),
+                    value,
+                })
+            }
             None => {
-                let dt = self.body.control_dt;
-                for i in 0..4 {
-                    let l = &self.body.arm_limits[i];
-                    let v = command.qdot_arm[i].clamp(-l.max_velocity, l.max_velocity);
-                    let m = self.arm[i] + self.body.arm_encoders[i].sign * v * dt;
-                    self.arm[i] = self.arm_ranges[i].clamp(m);
-                }
-                let h = [
-                    &mut self.head.vergence,
-                    &mut self.head.yaw,
-                    &mut self.head.pitch,
-                ];
-                for (i, angle) in h.into_iter().enumerate() {
-                    let l = &self.body.head_limits[i];
-                    let v = command.qdot_head[i].clamp(-l.max_velocity, l.max_velocity);
-                    *angle = self.head_ranges[i]
-                        .clamp(*angle + self.body.head_encoders[i].sign * v * dt);
-                }
+                self.integrate(command);
                 Ok(())
             }
         };
         self.tick += 1;
-        // 1e-9 ticks absorbs the rounding of the accumulated frame period
-        if self.tick as f64 >= self.next_frame - 1e-9 {
-            self.capture();
+        match self.body.sensing {
+            None => {
+                // 1e-9 ticks absorbs the rounding of the accumulated frame period
+                if self.tick as f64 >= self.next_frame - 1e-9 {
+                    self.capture();
+                }
+            }
+            Some(s) => {
+                let now = self.time();
+                if s.encoder_delay_ticks > 0 {
+                    self.past.push_back(before);
+                    while self.past.len() > s.encoder_delay_ticks as usize {
+                        self.past.pop_front();
+                    }
+                }
+                // 1e-9 s: the rounding of tick * dt
+                while self.next_exposure <= now + 1e-9 {
+                    let t = self.next_exposure.min(now);
+                    self.expose(&s, t, Some(before));
+                }
+                while self.pending.front().is_some_and(|(d, _)| *d <= now + 1e-9) {
+                    self.latest = self.pending.pop_front().map(|(_, f)| f);
+                }
+            }
         }
         result
     }

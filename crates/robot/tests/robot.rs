@@ -7,6 +7,7 @@ mod robot {
     pub mod ground_truth;
     pub mod head;
     pub mod perturb;
+    pub mod realism;
     pub mod sim;
     pub mod vision;
 }
