@@ -24,6 +24,10 @@ pub struct ExperimentArgs {
     /// Seed of the body, the agent and the targets.
     #[arg(long, default_value_t = 1)]
     seed: u64,
+    /// Body file (TOML) of the init-map experiment; default: the embedded
+    /// `james` body. The other experiments use `james` for now.
+    #[arg(long, conflicts_with = "resume")]
+    robot: Option<PathBuf>,
     #[command(flatten)]
     run: RunArgs,
 }
@@ -91,6 +95,23 @@ pub fn experiment(args: ExperimentArgs) -> Result<()> {
     let Some(name) = name else {
         anyhow::bail!("an experiment name or --resume DIR is needed");
     };
+    let robot = match &args.robot {
+        None => None,
+        Some(_) if name != ExperimentName::InitMap => {
+            anyhow::bail!(
+                "--robot is supported by experiment init-map only, not {}",
+                name.name()
+            )
+        }
+        Some(path) => {
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("reading {}", path.display()))?;
+            Some(
+                autoreach_robot::BodyDescription::from_toml(&text)
+                    .with_context(|| format!("body file {}", path.display()))?,
+            )
+        }
+    };
     go(
         Options {
             out: args.out,
@@ -98,6 +119,7 @@ pub fn experiment(args: ExperimentArgs) -> Result<()> {
             seeds: vec![args.seed],
             quick: args.run.quick,
             checkpoint_every: args.run.checkpoint_every,
+            robot,
         },
         args.run.quiet,
         false,
@@ -116,6 +138,7 @@ pub fn reproduce(args: ReproduceArgs) -> Result<()> {
             seeds: (1..=args.seeds).collect(),
             quick: args.run.quick,
             checkpoint_every: args.run.checkpoint_every,
+            robot: None,
         },
         args.run.quiet,
         false,

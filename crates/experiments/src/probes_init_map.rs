@@ -9,11 +9,11 @@
 //! then displaced so that the hand starts about 30-60 px away in view.
 
 use autoreach_robot::ground_truth::{table1, ReachOptions, Reacher};
-use autoreach_robot::{Body, Command};
+use autoreach_robot::{Body, BodyDescription, Command};
 use nalgebra::{Vector3, Vector4};
 use serde::{Deserialize, Serialize};
 
-use crate::reaching::fresh;
+use crate::reaching::fresh_on;
 use crate::run::{servo_to, ProbeMovement, RunError};
 
 /// Settings of `init-map`.
@@ -49,9 +49,18 @@ pub struct InitMapRecords {
     pub online_init_samples: u64,
 }
 
-/// Runs `init-map` for `seed`.
+/// Runs `init-map` for `seed` on the default body.
 pub fn run_init_map(settings: &InitMapSettings, seed: u64) -> Result<InitMapRecords, RunError> {
-    let (mut sim, agent) = fresh(seed)?;
+    run_init_map_on(BodyDescription::james(), settings, seed)
+}
+
+/// Runs `init-map` for `seed` on `body`.
+pub fn run_init_map_on(
+    body: BodyDescription,
+    settings: &InitMapSettings,
+    seed: u64,
+) -> Result<InitMapRecords, RunError> {
+    let (mut sim, agent) = fresh_on(body, seed)?;
     let q_head = table1()[2];
     let reach = {
         let r = Reacher::new(

@@ -13,7 +13,7 @@ use autoreach_behavior::agent::Phase;
 use autoreach_behavior::analytic::NominalModel;
 use autoreach_behavior::{Agent, AgentConfig, TrialOutcome};
 use autoreach_learn::LearnerKind;
-use autoreach_robot::{Body, Perturbation, SimHumanoid};
+use autoreach_robot::{Body, BodyDescription, Perturbation, SimHumanoid};
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
@@ -175,6 +175,17 @@ pub fn fresh_with(seed: u64, learner: LearnerKind) -> Result<(SimHumanoid, Agent
     fresh_for(AgentConfig::default(), Some(learner), false, seed)
 }
 
+/// Like [`fresh`] on `body` instead of the default.
+pub fn fresh_on(body: BodyDescription, seed: u64) -> Result<(SimHumanoid, Agent), RunError> {
+    fresh_body(
+        body,
+        AgentConfig::default(),
+        Some(LearnerKind::Rfwr),
+        false,
+        seed,
+    )
+}
+
 /// A fresh default body and an agent of `config` with learned maps (all of
 /// `learner` if given), or the analytic baseline built from the body's
 /// nominal description when `analytic`.
@@ -184,7 +195,17 @@ pub fn fresh_for(
     analytic: bool,
     seed: u64,
 ) -> Result<(SimHumanoid, Agent), RunError> {
-    let sim = SimHumanoid::james(seed);
+    fresh_body(BodyDescription::james(), config, learner, analytic, seed)
+}
+
+fn fresh_body(
+    body: BodyDescription,
+    config: AgentConfig,
+    learner: Option<LearnerKind>,
+    analytic: bool,
+    seed: u64,
+) -> Result<(SimHumanoid, Agent), RunError> {
+    let sim = SimHumanoid::new(body, seed);
     let config = match learner {
         Some(l) => config.with_learner(l),
         None => config,

@@ -20,6 +20,7 @@ fn run(dir: &Path) -> autoreach_experiments::reproduce::Outcome {
             seeds: vec![1],
             quick: true,
             checkpoint_every: 0,
+            robot: None,
         },
         &|_| {},
     )

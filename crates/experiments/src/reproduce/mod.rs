@@ -15,12 +15,13 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use autoreach_learn::LearnerKind;
+use autoreach_robot::BodyDescription;
 
 use crate::babbling::{babbling, BabblingError, BabblingRecords, BabblingSettings};
 use crate::checkpoint::{self, CheckpointError, Checkpointer};
 use crate::figures::{mean_sd, FigureError};
 use crate::job::{self, Job};
-use crate::probes_init_map::{run_init_map, InitMapRecords, InitMapSettings};
+use crate::probes_init_map::{run_init_map_on, InitMapRecords, InitMapSettings};
 use crate::probes_rotation::{rotation_units, RotationJob, RotationRecords, RotationSettings};
 use crate::reachable_space::{
     ReachableSpaceError, ReachableSpaceJob, ReachableSpaceRecords, ReachableSpaceSettings,
@@ -179,6 +180,10 @@ pub struct Options {
     /// folder is removed once every output is written.
     #[serde(default)]
     pub checkpoint_every: u64,
+    /// The body of the `init-map` experiment (None: the default `james`);
+    /// the other experiments run on `james` whatever this says.
+    #[serde(default)]
+    pub robot: Option<BodyDescription>,
 }
 
 /// The total work units of `e` (for progress bars).
@@ -224,7 +229,7 @@ pub fn run_experiment(
     seed: u64,
     progress: &(dyn Fn(Progress) + Sync),
 ) -> Result<Records, ExperimentError> {
-    run_job(e, quick, seed, None, progress)
+    run_job(e, quick, seed, None, None, progress)
 }
 
 /// Where the checkpoints of one (experiment, seed) job live and how often
@@ -281,6 +286,7 @@ fn run_job(
     e: ExperimentName,
     quick: bool,
     seed: u64,
+    robot: Option<&BodyDescription>,
     ckpt: Option<&JobCheckpoints>,
     progress: &(dyn Fn(Progress) + Sync),
 ) -> Result<Records, ExperimentError> {
@@ -333,7 +339,8 @@ fn run_job(
         }
         // single units of a few seconds: checkpointed only once done
         ExperimentName::InitMap => {
-            let r = run_init_map(&InitMapSettings::default(), seed)?;
+            let body = robot.cloned().unwrap_or_else(BodyDescription::james);
+            let r = run_init_map_on(body, &InitMapSettings::default(), seed)?;
             report(1, 1);
             Records::InitMap(r)
         }
@@ -458,7 +465,16 @@ fn run_all(
     }
     let results: Vec<Records> = jobs
         .par_iter()
-        .map(|&(e, s)| run_job(e, opts.quick, s, ckpt.as_ref(), progress))
+        .map(|&(e, s)| {
+            run_job(
+                e,
+                opts.quick,
+                s,
+                opts.robot.as_ref(),
+                ckpt.as_ref(),
+                progress,
+            )
+        })
         .collect::<Result<_, _>>()?;
     let mut metrics = BTreeMap::new();
     let mut sections = Vec::new();
