@@ -1021,3 +1021,44 @@ impl Agent {
         self.last_frame = Some(current);
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn reading(t: f64, a: f64) -> Reading {
+        Reading {
+            t,
+            q_arm: Vector4::repeat(a),
+            q_head: Vector3::repeat(-a),
+            moving: a > 0.5,
+        }
+    }
+
+    #[test]
+    fn the_history_gives_the_encoders_at_a_frames_exposure() {
+        let mut h = EncoderHistory::default();
+        assert!(h.at(0.0).is_none());
+        for k in 0..200 {
+            let t = f64::from(k) * 0.005;
+            h.push(reading(t, t * 2.0));
+        }
+        // only the last HISTORY_S is kept
+        assert!(h.readings.front().is_some_and(|r| r.t >= 0.995 - HISTORY_S));
+        // a reading's own time: that reading, bit for bit (the ideal world)
+        let t = 0.8 + 0.005 * 3.0;
+        let r = h.at(t).expect("in span");
+        let own = *h.readings.iter().find(|r| r.t == t).expect("sampled");
+        assert_eq!(r, own);
+        // between readings: linear (the arm moves at 2 rad/s here)
+        let r = h.at(0.7023).expect("in span");
+        assert!((r.q_arm[0] - 1.4046).abs() < 1e-12 && (r.q_head[2] + 1.4046).abs() < 1e-12);
+        assert!(r.moving);
+        // outside the span: the nearest reading
+        assert_eq!(h.at(5.0).expect("newest").t, 0.995);
+        assert_eq!(h.at(0.0).expect("oldest").t, h.readings[0].t);
+        // a repeated or older time replaces the newer readings
+        h.push(reading(0.99, 0.0));
+        assert_eq!(h.at(1.0).expect("newest").t, 0.99);
+    }
+}

@@ -38,6 +38,9 @@ pub struct GazeConfig {
     /// Closed-loop bandwidth of each head axis (1/s) for [x0, x1, x2]; the
     /// gain per pixel is `bandwidth / focal_px`. Default 4/s: a 0.25 s time
     /// constant, well inside the stability limit set by the 15 Hz frames.
+    /// With sensing latency it stands: detections 75 ms late, held half a
+    /// frame (33 ms) on average, neck lag 25 ms make a loop delay of about
+    /// 0.135 s, a phase margin of 90 - 4 * 0.135 rad = 59 deg.
     pub bandwidth: [f64; 3],
     /// Focal length (px) used to turn the bandwidth into rad/s per px; the
     /// iCub cameras' 257 px. Only the order of magnitude matters.
@@ -48,6 +51,9 @@ pub struct GazeConfig {
     /// target below -> pitch down). Default [1, 1, -1].
     pub sign: [f64; 3],
     /// Fixation test: |x| below this (px) on consecutive frames. Default 2 (about twice the noise of |x| at 0.5 px per detection).
+    /// No separate "head still" test is needed, with latency either: under
+    /// 2 px eq. 1 turns the head at most 4/s * 2 px / 257 px = 1.8 deg/s, and
+    /// the fixated configuration is read at the frame's exposure, not now.
     pub fixation_tol_px: f64,
     /// Consecutive frames under the tolerance to call it fixated. Default 2.
     pub fixation_frames: u32,
@@ -176,10 +182,16 @@ impl Default for OpenLoopConfig {
 pub struct ClosedLoopConfig {
     /// `K` of eq. 9, a scalar times identity (1/s). Default 5: a 0.2 s time
     /// constant; K times the 67 ms frame period is 0.33, stable with the
-    /// frames held between ticks.
+    /// frames held between ticks. With sensing latency and actuator lag it
+    /// stands: 75 ms + 33 ms (half a frame held) + 35-60 ms (arm lag) is a
+    /// loop delay of about 0.16 s, a phase margin of 90 - 5 * 0.16 rad = 44
+    /// deg and half the critical gain (pi / (2 * 0.16 s) = 9.8/s); the
+    /// overshoot this allows (~20%) is far from the growth test's factor 2.
     pub gain: f64,
     /// Half-width (px) of the central square of both images in which the
-    /// hand starts the closed loop. Default 60.
+    /// hand starts the closed loop. Default 60. With latency the frame
+    /// shows the hand 75 ms ago: at the 40 deg/s ballistic peak about 3 deg
+    /// of arm motion, some 25 px, well inside the 100 px to the image edge.
     pub central_half_width_px: f64,
     /// Success when |x| is below this (px) on a frame. Default 3 (the ball
     /// is 2 cm; about 1 cm at the reaching distance).
@@ -189,7 +201,8 @@ pub struct ClosedLoopConfig {
     pub growth_factor: f64,
     /// Floor of the growth test (px). Default 30.
     pub min_abort_px: f64,
-    /// Failure when not reached after this long (s). Default 5.
+    /// Failure when not reached after this long (s). Default 5 (latency adds
+    /// about 0.2 s to a reach: unchanged; so is the gaze's 8 s).
     pub timeout_s: f64,
     /// Joint speed limit of the closed loop (deg/s). Default 30.
     pub max_speed_deg_s: f64,
@@ -203,6 +216,7 @@ pub struct ClosedLoopConfig {
     pub subtract_zero_displacement: bool,
     /// Training pairs of frames count only while the head moved less than
     /// this (deg) between them: the map assumes a still head. Default 0.05.
+    /// Measured between the encoders at the two frames' exposures.
     pub head_still_deg: f64,
     /// Broyden steps of the initialization map need |dx| above this (px),
     /// above the pixel noise. Default 2.
@@ -210,7 +224,10 @@ pub struct ClosedLoopConfig {
     /// A training pair of frames spans at least this much arm motion
     /// (deg, largest joint) ... Default 2.5: about 1 cm of hand motion, a
     /// disparity change well above its 0.7 px noise (with 1 deg the learned
-    /// depth gain came out attenuated and reaches crawled in depth).
+    /// depth gain came out attenuated and reaches crawled in depth). The
+    /// span is a guard against pixel noise, which latency does not change;
+    /// the pair's dq is taken between the encoders at the frames' exposures
+    /// (interpolated, exact to far below 0.1 deg), so it stands.
     pub min_pair_dq_deg: f64,
     /// ... or this many frames, whichever comes first. Default 15 (1 s).
     pub max_pair_frames: u64,

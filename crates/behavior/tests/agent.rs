@@ -89,6 +89,43 @@ fn the_agent_fixates_reaches_and_learns_from_the_first_trials() {
     );
 }
 
+/// `bodies/james-realistic.toml`: sensing latency and actuator dynamics.
+fn realistic_sim(seed: u64) -> SimHumanoid {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../bodies/james-realistic.toml"
+    );
+    let text = std::fs::read_to_string(path).expect("bodies/james-realistic.toml");
+    let body = autoreach_robot::BodyDescription::from_toml(&text).expect("valid body");
+    SimHumanoid::new(body, seed)
+}
+
+#[test]
+fn the_agent_copes_with_latency_and_actuator_dynamics() {
+    let mut sim = realistic_sim(3);
+    let mut agent = Agent::new(AgentConfig::default(), &sim.info(), 3).expect("agent");
+    let out = run_trials(&mut sim, &mut agent, 24);
+    // the target's head configuration is the one at the exposure of the
+    // fixating frame: as accurate as in the ideal world (0.6 deg, the
+    // 2 px fixation tolerance plus noise), although the frame is 75 ms old
+    // when it arrives and the encoders a tick late
+    for (k, o) in out.iter().enumerate() {
+        let q = o.target_q_head.expect("fixated");
+        let err = (q - table1()[k % 8]).amax().to_degrees();
+        assert!(err < 0.6, "trial {k}: gaze off by {err} deg");
+    }
+    // and it learns to reach as in the ideal world: 7 of the last 8
+    // (the 8th Table 1 target is 3.4 mm beyond the folded arm)
+    let late = out[16..].iter().filter(|o| o.success).count();
+    assert!(late >= 7, "late successes {late}/8: {out:#?}");
+    let s = agent.map_stats();
+    assert!(s.forward.samples >= 20 && s.inverse.samples > 100 && s.init.samples > 50);
+    // deterministic: the same seed gives the same trials
+    let mut sim2 = realistic_sim(3);
+    let mut agent2 = Agent::new(AgentConfig::default(), &sim2.info(), 3).expect("agent");
+    assert_eq!(run_trials(&mut sim2, &mut agent2, 24), out);
+}
+
 #[test]
 fn the_analytic_agent_is_exact_on_the_nominal_body_and_blind_to_a_shift() {
     use autoreach_behavior::analytic::NominalModel;
