@@ -235,6 +235,7 @@ impl Body for ToyBody {
     fn sense(&self) -> Observation {
         Observation {
             time: self.time(),
+            encoder_time: self.time(),
             q_arm: self.arm,
             q_head: self.head,
             vision: self.latest,
