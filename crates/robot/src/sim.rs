@@ -248,7 +248,7 @@ impl SimHumanoid {
             .renderer
             .get_or_insert_with(|| StereoRenderer::new(&self.body.cameras));
         r.render(&self.body.cameras, &frames, &hand, target.as_ref());
-        Some(&r.frames)
+        Some(r.frames())
     }
 
     /// Detections of the current scene without noise (in the current vision mode).
@@ -265,6 +265,7 @@ impl SimHumanoid {
                 (see(&hand), self.target.map(|t| see(&t)).unwrap_or_default())
             }
             VisionMode::Render => {
+                self.push_target_on_contact(&hand);
                 let hb = Ball {
                     centre: hand,
                     radius: self.body.marker_radius,
@@ -280,6 +281,28 @@ impl SimHumanoid {
                 r.segment(&self.nominal_pp)
             }
         }
+    }
+
+    /// Render mode: the target is a free solid ball that the hand marker
+    /// pushes on contact (quasi-statically, no friction or rolling): its
+    /// centre moves along the line of centres until the balls touch, so they
+    /// never interpenetrate, as on a real robot touching a ball. Resolved at
+    /// frame times, the only times anything looks at the target; exact while
+    /// the hand moves less than the sum of the radii between frames (about
+    /// 2 cm per frame at full arm speed and 15 Hz, against 4 cm). Oracle
+    /// balls are points: nothing to push, the oracle's numbers stay as they
+    /// are.
+    fn push_target_on_contact(&mut self, hand: &Vector3<f64>) {
+        let Some(t) = self.target else { return };
+        let contact = self.body.marker_radius + self.body.target_radius;
+        let d = t - hand;
+        let dist = d.norm();
+        if dist >= contact {
+            return;
+        }
+        // coincident centres: push straight ahead (root x points backwards)
+        let dir = if dist > 1e-9 { d / dist } else { -Vector3::x() };
+        self.target = Some(hand + dir * contact);
     }
 
     fn capture(&mut self) {

@@ -1,12 +1,13 @@
 //! Vision: projection of the balls into both cameras (oracle mode) and a
 //! tiny renderer plus colour segmentation (render mode: the paper's
-//! attention system finds the green hand ball and the red target by colour
-//! and centroid). DESIGN.md section 3.4.
+//! attention system, section 5.4, finds the green hand ball and the red
+//! target by colour; here each centre is the circle fitted to the ball's
+//! visible rim, so one ball partly hiding the other does not bias it).
 
 use crate::body::StereoPoint;
 use crate::camera::Camera;
 use crate::head::HeadFrames;
-use nalgebra::{Isometry3, Vector2, Vector3};
+use nalgebra::{Isometry3, Matrix3, Vector2, Vector3};
 use std::path::Path;
 
 /// A ball in the world: centre (root frame, m) and radius (m).
@@ -123,23 +124,155 @@ impl RgbImage {
     }
 }
 
-/// Colour class of the segmentation.
+/// Colour of a ball: the paper's green hand marker or the red target.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Colour {
+pub enum BallColour {
+    /// The hand marker.
     Green,
+    /// The target.
     Red,
 }
 
-/// Fewest pixels a blob needs to count as a detection (rejects specks).
-const MIN_BLOB_PIXELS: u32 = 4;
+impl BallColour {
+    fn index(self) -> usize {
+        match self {
+            Self::Green => 0,
+            Self::Red => 1,
+        }
+    }
+}
 
-/// Renderer and segmenter for one stereo pair; owns its frame buffers so a
-/// frame costs no allocation.
+/// Pixel classes of the segmentation (`classify`).
+const BACKGROUND: u8 = 0;
+const GREEN: u8 = 1;
+const RED: u8 = 2;
+/// Beyond the image edge: no boundary evidence either way.
+const OUTSIDE: u8 = 3;
+/// Flag on a coarse sample already assigned to a blob.
+const VISITED: u8 = 0x80;
+
+/// Colour class of one RGB pixel: a saturated green or red, else background
+/// (the textured background is grey-brown, never in either class).
+#[inline]
+fn classify(px: &[u8]) -> u8 {
+    let (r, g, b) = (px[0], px[1], px[2]);
+    // x > 100 && x > y + 60 <=> x > 100 && x - 60 > y (no overflow)
+    if g > 100 && g - 60 > r && g - 60 > b {
+        GREEN
+    } else if r > 100 && r - 60 > g && r - 60 > b {
+        RED
+    } else {
+        BACKGROUND
+    }
+}
+
+/// Steps of the shading table over `d^2 / r^2` in [0, 1].
+const SHADE_STEPS: usize = 256;
+
+/// Shaded colours by `d^2 / r^2` (Lambert-like: bright centre, rim at 0.6
+/// of full brightness, which keeps the rim inside its colour class).
+fn shade_table() -> &'static [[[u8; 3]; SHADE_STEPS + 1]; 2] {
+    static TABLE: std::sync::OnceLock<[[[u8; 3]; SHADE_STEPS + 1]; 2]> = std::sync::OnceLock::new();
+    TABLE.get_or_init(|| {
+        let full = [[30.0, 225.0, 45.0], [230.0, 30.0, 35.0]];
+        let mut t = [[[0u8; 3]; SHADE_STEPS + 1]; 2];
+        for (c, rgb) in full.iter().enumerate() {
+            for (k, e) in t[c].iter_mut().enumerate() {
+                let s = 0.6 + 0.4 * (1.0 - k as f64 / SHADE_STEPS as f64).sqrt();
+                *e = rgb.map(|v: f64| (v * s) as u8);
+            }
+        }
+        t
+    })
+}
+
+/// A pixel rectangle `[x0, x1) x [y0, y1)`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Rect {
+    /// First column.
+    pub x0: usize,
+    /// One past the last column.
+    pub x1: usize,
+    /// First row.
+    pub y0: usize,
+    /// One past the last row.
+    pub y1: usize,
+}
+
+/// Draw a shaded disc of radius `r` (px) centred at `c` (image coordinates,
+/// top-left origin); a pixel is painted when its centre lies in the disc.
+/// Returns the rectangle of rows and columns it may have painted (None when
+/// nothing lies in the image), so a renderer can undo it cheaply.
+pub fn draw_ball(img: &mut RgbImage, c: Vector2<f64>, r: f64, colour: BallColour) -> Option<Rect> {
+    if !(r.is_finite() && r > 0.0 && c.x.is_finite() && c.y.is_finite()) {
+        return None;
+    }
+    let (w, h) = (f64::from(img.width), f64::from(img.height));
+    let x0 = (c.x - r).floor().max(0.0);
+    let x1 = (c.x + r).ceil().min(w);
+    let y0 = (c.y - r).floor().max(0.0);
+    let y1 = (c.y + r).ceil().min(h);
+    if x0 >= x1 || y0 >= y1 {
+        return None;
+    }
+    let rect = Rect {
+        x0: x0 as usize,
+        x1: x1 as usize,
+        y0: y0 as usize,
+        y1: y1 as usize,
+    };
+    let table = &shade_table()[colour.index()];
+    let (r2, inv_r2) = (r * r, 1.0 / (r * r));
+    let stride = img.width as usize * 3;
+    for y in rect.y0..rect.y1 {
+        let dy = y as f64 + 0.5 - c.y;
+        let rem = r2 - dy * dy;
+        if rem < 0.0 {
+            continue;
+        }
+        // the columns whose centres lie within the chord of this row
+        let half = rem.sqrt();
+        let xa = (c.x - half - 0.5).ceil().max(x0) as usize;
+        let xb = ((c.x + half - 0.5).floor() + 1.0).min(x1).max(0.0) as usize;
+        let row = &mut img.data[y * stride..(y + 1) * stride];
+        if xa >= xb {
+            continue;
+        }
+        // k = SHADE_STEPS d^2 / r^2 in 16.16 fixed point, stepped along the
+        // row by its first and (constant) second difference
+        let scale = SHADE_STEPS as f64 * inv_r2 * 65536.0;
+        let dx = xa as f64 + 0.5 - c.x;
+        let mut k = ((dx * dx + dy * dy) * scale) as i64;
+        let mut dk = ((2.0 * dx + 1.0) * scale) as i64;
+        let ddk = (2.0 * scale) as i64;
+        for px in row[xa * 3..xb * 3].chunks_exact_mut(3) {
+            px.copy_from_slice(&table[(k >> 16).clamp(0, SHADE_STEPS as i64) as usize]);
+            k += dk;
+            dk += ddk;
+        }
+    }
+    Some(rect)
+}
+
+/// Copy `rect` of `src` into `dst` (same size).
+fn restore(dst: &mut RgbImage, src: &RgbImage, rect: &Rect) {
+    let stride = dst.width as usize * 3;
+    for y in rect.y0..rect.y1 {
+        let (a, b) = (y * stride + rect.x0 * 3, y * stride + rect.x1 * 3);
+        dst.data[a..b].copy_from_slice(&src.data[a..b]);
+    }
+}
+
+/// Renderer and segmenter for one stereo pair; owns its frame buffers and
+/// scratch space so a frame costs no allocation, and repaints only the
+/// pixels the previous frame's balls covered.
 #[derive(Debug, Clone)]
 pub struct StereoRenderer {
     background: [RgbImage; 2],
-    /// The last rendered left and right frames.
-    pub frames: [RgbImage; 2],
+    frames: [RgbImage; 2],
+    /// Rectangles painted over the background in each frame.
+    drawn: [[Option<Rect>; 2]; 2],
+    segmenter: Segmenter,
 }
 
 impl StereoRenderer {
@@ -168,13 +301,22 @@ impl StereoRenderer {
         Self {
             frames: background.clone(),
             background,
+            drawn: [[None; 2]; 2],
+            segmenter: Segmenter::default(),
         }
     }
 
-    /// Render both eyes: background, then the balls far to near (so the nearer
-    /// ball occludes), each drawn as a shaded disc of its apparent radius at
-    /// its projected centre (the perspective ellipse of a sphere is ignored:
-    /// the paper's detector locates the ball centre "with pixel precision").
+    /// The last rendered left and right frames.
+    pub fn frames(&self) -> &[RgbImage; 2] {
+        &self.frames
+    }
+
+    /// Render both eyes: the background, then the balls far to near by their
+    /// centres' distance from the eye (for two spheres that do not
+    /// interpenetrate, the nearer one is in front where they overlap), each
+    /// a shaded disc of its apparent radius at its projected centre (the
+    /// perspective ellipse of a sphere is ignored: the paper's detector
+    /// locates the ball centre "with pixel precision").
     #[allow(clippy::needless_range_loop)] // i indexes cameras, eyes and frames
     pub fn render(
         &mut self,
@@ -185,100 +327,415 @@ impl StereoRenderer {
     ) {
         for i in 0..2 {
             let img = &mut self.frames[i];
-            img.data.copy_from_slice(&self.background[i].data);
+            for rect in self.drawn[i].iter_mut().filter_map(Option::take) {
+                restore(img, &self.background[i], &rect);
+            }
             let eye = &frames.eyes[i];
-            let mut balls: Vec<(f64, Vector3<f64>, f64, Colour)> = Vec::with_capacity(2);
-            for (b, c) in
-                std::iter::once((hand, Colour::Green)).chain(target.map(|t| (t, Colour::Red)))
+            let mut balls = [None, None];
+            for (k, (b, c)) in std::iter::once((hand, BallColour::Green))
+                .chain(target.map(|t| (t, BallColour::Red)))
+                .enumerate()
             {
                 let pc = eye.inverse_transform_point(&b.centre.into()).coords;
-                balls.push((pc.z, pc, b.radius, c));
+                balls[k] = Some((pc.norm(), pc, b.radius, c));
             }
-            balls.sort_by(|a, b| b.0.total_cmp(&a.0));
-            for (_, pc, radius, colour) in balls {
+            if let [Some(a), Some(b)] = &balls {
+                if b.0 > a.0 {
+                    balls.swap(0, 1);
+                }
+            }
+            for (k, (_, pc, radius, colour)) in balls.into_iter().flatten().enumerate() {
                 if let Some(uv) = cameras[i].project(&pc) {
-                    draw_disc(img, uv, cameras[i].apparent_radius(radius, &pc), colour);
+                    let r = cameras[i].apparent_radius(radius, &pc);
+                    self.drawn[i][k] = draw_ball(img, uv, r, colour);
                 }
             }
         }
     }
 
-    /// Segment both frames: centroid of the green and of the red pixels in
-    /// each image, relative to the nominal principal points `pp`.
-    pub fn segment(&self, pp: &[Vector2<f64>; 2]) -> (StereoPoint, StereoPoint) {
-        let (gl, rl) = segment(&self.frames[0]);
-        let (gr, rr) = segment(&self.frames[1]);
+    /// Detect the balls in both frames ([`Segmenter::detect`]): the green
+    /// (hand) and the red (target) centres, relative to the nominal
+    /// principal points `pp`.
+    pub fn segment(&mut self, pp: &[Vector2<f64>; 2]) -> (StereoPoint, StereoPoint) {
+        let [gl, rl] = self.segmenter.detect(&self.frames[0]);
+        let [gr, rr] = self.segmenter.detect(&self.frames[1]);
+        let rel = |d: Option<BallDetection>, i: usize| d.map(|d| d.centre - pp[i]);
         (
             StereoPoint {
-                left: gl.map(|p| p - pp[0]),
-                right: gr.map(|p| p - pp[1]),
+                left: rel(gl, 0),
+                right: rel(gr, 1),
             },
             StereoPoint {
-                left: rl.map(|p| p - pp[0]),
-                right: rr.map(|p| p - pp[1]),
+                left: rel(rl, 0),
+                right: rel(rr, 1),
             },
         )
     }
 }
 
-fn draw_disc(img: &mut RgbImage, c: Vector2<f64>, r: f64, colour: Colour) {
-    if !(r.is_finite() && r > 0.0) {
-        return;
-    }
-    let (w, h) = (img.width as i64, img.height as i64);
-    let x0 = ((c.x - r).floor() as i64).max(0);
-    let x1 = ((c.x + r).ceil() as i64).min(w - 1);
-    let y0 = ((c.y - r).floor() as i64).max(0);
-    let y1 = ((c.y + r).ceil() as i64).min(h - 1);
-    let r2 = r * r;
-    for y in y0..=y1 {
-        let dy = y as f64 + 0.5 - c.y;
-        for x in x0..=x1 {
-            let dx = x as f64 + 0.5 - c.x;
-            let d2 = dx * dx + dy * dy;
-            if d2 <= r2 {
-                // simple Lambert-like shading: bright centre, darker rim
-                let s = 0.6 + 0.4 * (1.0 - d2 / r2).sqrt();
-                let rgb = match colour {
-                    Colour::Green => [30.0 * s, 225.0 * s, 45.0 * s],
-                    Colour::Red => [230.0 * s, 30.0 * s, 35.0 * s],
-                };
-                let k = ((y * w + x) * 3) as usize;
-                img.data[k] = rgb[0] as u8;
-                img.data[k + 1] = rgb[1] as u8;
-                img.data[k + 2] = rgb[2] as u8;
-            }
-        }
+/// One ball found in an image.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BallDetection {
+    /// Centre (image coordinates, top-left origin, px).
+    pub centre: Vector2<f64>,
+    /// Radius of the fitted circle (px); None when too little of the
+    /// rim borders the background and the centre is the middle of the
+    /// blob's bounding box (a small unoccluded blob).
+    pub radius: Option<f64>,
+    /// Estimated pixels of the blob: between the ends of the traced rows
+    /// (for a partly hidden ball, including the occluder's pixels between
+    /// them).
+    pub pixels: u32,
+    /// Rim points that border the background (used for the fit).
+    pub rim_points: u32,
+}
+
+/// Spacing of the coarse scan (px): every unoccluded ball of radius above
+/// `GRID / sqrt 2` (5.7 px; balls within reach are 15-35 px) contains a
+/// sample; a partly hidden ball is found while its visible part is about
+/// one grid step wide (for two touching 25 px balls: up to ~80% hidden).
+const GRID: usize = 8;
+/// The row scans of the refinement cover this much (px) beyond the
+/// outermost samples of a blob: a disc reaches at most about one grid step
+/// further.
+const WINDOW_MARGIN: usize = GRID + 2;
+/// Rows traced per rim row: every other row gives ~2 r rim points for a
+/// ball of radius r, plenty to average the pixel quantisation.
+const ROW_STEP: isize = 2;
+/// Fewest pixels a blob needs to count as a detection (rejects specks).
+const MIN_BLOB_PIXELS: u32 = 4;
+/// Fewest rim points for a circle fit (3 determine a circle; more
+/// average the pixel quantisation).
+const MIN_RIM_POINTS: usize = 8;
+
+/// The attention system's ball finder. A coarse scan of the whole image
+/// (every `GRID`-th pixel of every `GRID`-th row) finds the blobs of each
+/// colour; then, from a sample of the largest blob of each colour, the blob
+/// is traced row by row: its left and right ends in each row, found by
+/// walking from the ends in the previous row (a few pixels per row; a row
+/// where the ball meets the other colour is scanned whole). The ends that
+/// border the *background* are points of the ball's rim; ends that border
+/// the other colour (one ball occluding the other) or the image edge are
+/// not and are left out. The centre is the least-squares circle through the
+/// rim points, so a partly hidden ball is located by its visible rim where
+/// a centroid would be pulled away from the occluder. Holds scratch
+/// buffers only: nothing carries over from one image to the next.
+#[derive(Debug, Clone, Default)]
+pub struct Segmenter {
+    /// Classes of the coarse samples (`VISITED` marks those in a blob).
+    grid: Vec<u8>,
+    /// The coarse samples of either colour.
+    hits: Vec<u32>,
+    stack: Vec<u32>,
+    rim: Vec<Vector2<f64>>,
+}
+
+/// A connected set of coarse samples of one colour.
+#[derive(Debug, Clone, Copy)]
+struct GridBlob {
+    samples: u32,
+    /// One sample of the blob (pixel coordinates).
+    seed: (usize, usize),
+    gx0: usize,
+    gx1: usize,
+}
+
+/// Class of pixel `x` of an image row; `OUTSIDE` past either end (`x`
+/// may be `usize::MAX` for the pixel left of the first).
+#[inline]
+fn class_in(row: &[u8], x: usize) -> u8 {
+    if x < row.len() / 3 {
+        classify(&row[x * 3..x * 3 + 3])
+    } else {
+        OUTSIDE
     }
 }
 
-/// Centroids (pixel centres, top-left origin) of the green and red classes.
-fn segment(img: &RgbImage) -> (Option<Vector2<f64>>, Option<Vector2<f64>>) {
-    let mut acc = [(0u64, 0u64, 0u32); 2];
-    let w = img.width as usize;
-    for (row, line) in img.data.chunks_exact(w * 3).enumerate() {
-        for (col, px) in line.chunks_exact(3).enumerate() {
-            let (r, g, b) = (i32::from(px[0]), i32::from(px[1]), i32::from(px[2]));
-            let class = if g > 100 && g > r + 60 && g > b + 60 {
-                0
-            } else if r > 100 && r > g + 60 && r > b + 60 {
-                1
-            } else {
+impl Segmenter {
+    /// A segmenter with empty scratch buffers.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// The green (index 0) and the red (index 1) ball in `img`, if seen.
+    pub fn detect(&mut self, img: &RgbImage) -> [Option<BallDetection>; 2] {
+        let (w, h) = (img.width as usize, img.height as usize);
+        if w == 0 || h == 0 || img.data.len() != w * h * 3 {
+            return [None, None];
+        }
+        let (gw, gh) = (w.div_ceil(GRID), h.div_ceil(GRID));
+        let sample = |g: usize, n: usize| (g * GRID + GRID / 2).min(n - 1);
+        self.grid.clear();
+        self.hits.clear();
+        for gy in 0..gh {
+            let y = sample(gy, h);
+            let row = &img.data[y * w * 3..(y + 1) * w * 3];
+            for gx in 0..gw {
+                let x = sample(gx, w) * 3;
+                let c = classify(&row[x..x + 3]);
+                if c != BACKGROUND {
+                    self.hits.push((gy * gw + gx) as u32);
+                }
+                self.grid.push(c);
+            }
+        }
+        let blobs = self.grid_blobs(gw, gh, w, h);
+        let mut out = [None, None];
+        for (k, blob) in blobs.iter().enumerate() {
+            if let Some(b) = blob {
+                let span = (
+                    sample(b.gx0, w).saturating_sub(WINDOW_MARGIN),
+                    (sample(b.gx1, w) + WINDOW_MARGIN + 1).min(w),
+                );
+                out[k] = self.locate(img, b.seed, span, k as u8 + 1);
+            }
+        }
+        out
+    }
+
+    /// The largest 8-connected blob of coarse samples of each colour.
+    fn grid_blobs(&mut self, gw: usize, gh: usize, w: usize, h: usize) -> [Option<GridBlob>; 2] {
+        let mut best: [Option<GridBlob>; 2] = [None, None];
+        for &start in &self.hits {
+            let start = start as usize;
+            let class = self.grid[start];
+            if class & VISITED != 0 {
                 continue;
+            }
+            let (sx, sy) = (start % gw, start / gw);
+            let mut b = GridBlob {
+                samples: 0,
+                seed: (
+                    (sx * GRID + GRID / 2).min(w - 1),
+                    (sy * GRID + GRID / 2).min(h - 1),
+                ),
+                gx0: sx,
+                gx1: sx,
             };
-            let a = &mut acc[class];
-            a.0 += col as u64;
-            a.1 += row as u64;
-            a.2 += 1;
+            self.grid[start] |= VISITED;
+            self.stack.clear();
+            self.stack.push(start as u32);
+            while let Some(g) = self.stack.pop() {
+                let (x, y) = (g as usize % gw, g as usize / gw);
+                b.samples += 1;
+                b.gx0 = b.gx0.min(x);
+                b.gx1 = b.gx1.max(x);
+                for ny in y.saturating_sub(1)..=(y + 1).min(gh - 1) {
+                    for nx in x.saturating_sub(1)..=(x + 1).min(gw - 1) {
+                        let n = ny * gw + nx;
+                        // a visited sample no longer equals its class
+                        if self.grid[n] == class {
+                            self.grid[n] |= VISITED;
+                            self.stack.push(n as u32);
+                        }
+                    }
+                }
+            }
+            let slot = &mut best[usize::from(class - 1)];
+            if slot.is_none_or(|s| b.samples > s.samples) {
+                *slot = Some(b);
+            }
+        }
+        best
+    }
+
+    /// Locate the ball of `class` whose blob contains pixel `seed`: trace
+    /// the blob's rows up and down from the seed row (the rows of a
+    /// connected blob are contiguous), collect the rim points (midpoints of
+    /// the pixel edges between an end pixel and the background beyond it),
+    /// fit a circle. `span` bounds the whole-row scans.
+    fn locate(
+        &mut self,
+        img: &RgbImage,
+        seed: (usize, usize),
+        span: (usize, usize),
+        class: u8,
+    ) -> Option<BallDetection> {
+        let (w, h) = (img.width as usize, img.height as usize);
+        let other = if class == GREEN { RED } else { GREEN };
+        self.rim.clear();
+        let (mut n, mut occluded, mut clipped) = (0u32, false, false);
+        let (mut x0, mut x1, mut y0, mut y1) = (usize::MAX, 0, usize::MAX, 0);
+        let row_of = |y: usize| &img.data[y * w * 3..(y + 1) * w * 3];
+        let mut record = |y: usize, (l, r): (usize, usize)| {
+            let row = row_of(y);
+            n += ((r - l + 1) * ROW_STEP as usize) as u32;
+            (x0, x1, y0, y1) = (x0.min(l), x1.max(r), y0.min(y), y1.max(y));
+            let (bl, br) = (class_in(row, l.wrapping_sub(1)), class_in(row, r + 1));
+            let yc = y as f64 + 0.5;
+            if bl == BACKGROUND {
+                self.rim.push(Vector2::new(l as f64, yc));
+            }
+            if br == BACKGROUND {
+                self.rim.push(Vector2::new(r as f64 + 1.0, yc));
+            }
+            occluded |= bl == other || br == other;
+            clipped |= bl == OUTSIDE || br == OUTSIDE;
+        };
+        let first = row_ends(row_of(seed.1), seed.0, seed.0, class, other, span)?;
+        record(seed.1, first);
+        for dir in [-1isize, 1] {
+            let (mut y, mut ends) = (seed.1 as isize, first);
+            loop {
+                y += dir * ROW_STEP;
+                if y < 0 || y >= h as isize {
+                    break;
+                }
+                match row_ends(row_of(y as usize), ends.0, ends.1, class, other, span) {
+                    Some(e) => {
+                        ends = e;
+                        record(y as usize, e);
+                    }
+                    None => break,
+                }
+            }
+        }
+        if n < MIN_BLOB_PIXELS {
+            return None;
+        }
+        let extent = (x1 - x0).max(y1 - y0) as f64 + 1.0;
+        let rim_mean = if self.rim.is_empty() {
+            Vector2::zeros()
+        } else {
+            self.rim.iter().sum::<Vector2<f64>>() / self.rim.len() as f64
+        };
+        // The rim must constrain the circle: the fitted circle may not be
+        // much larger than the visible blob, and must contain the mean of
+        // its rim points (the middle of the visible arc's chord).
+        let fit = (self.rim.len() >= MIN_RIM_POINTS)
+            .then(|| fit_circle(&self.rim))
+            .flatten()
+            .filter(|(c, r)| *r < 1.5 * extent + 2.0 && (c - rim_mean).norm() < *r);
+        // rows within one step of the top or bottom edge may run off it
+        clipped |= y0 < ROW_STEP as usize || y1 + ROW_STEP as usize >= h;
+        let centre = match fit {
+            Some((c, _)) => c,
+            // the middle of a partly hidden or cut-off ball is off its
+            // centre: better no detection than a biased one
+            None if occluded || clipped => return None,
+            None => Vector2::new(0.5 * (x0 + x1 + 1) as f64, 0.5 * (y0 + y1 + 1) as f64),
+        };
+        // as in oracle mode, a ball is seen when its centre is in the image
+        let inside =
+            centre.x >= 0.0 && centre.y >= 0.0 && centre.x < w as f64 && centre.y < h as f64;
+        inside.then_some(BallDetection {
+            centre,
+            radius: fit.map(|f| f.1),
+            pixels: n,
+            rim_points: self.rim.len() as u32,
+        })
+    }
+}
+
+/// First and last pixel of `class` in an image row, from the previous
+/// row's ends `(gl, gr)`: each end walks outwards while the class goes on,
+/// or inwards over background until the class starts. Where the walk meets
+/// the other colour (`other`), an end may lie beyond it, and the whole
+/// `span` of the row is scanned instead. None when the row has no pixel of
+/// the class.
+fn row_ends(
+    row: &[u8],
+    gl: usize,
+    gr: usize,
+    class: u8,
+    other: u8,
+    span: (usize, usize),
+) -> Option<(usize, usize)> {
+    let scan = || {
+        let mut ends = None;
+        for x in span.0..span.1 {
+            if class_in(row, x) == class {
+                ends = Some(ends.map_or((x, x), |(l, _): (usize, usize)| (l, x)));
+            }
+        }
+        ends
+    };
+    let l = match class_in(row, gl) {
+        c if c == class => {
+            let mut x = gl;
+            while x > 0 && class_in(row, x - 1) == class {
+                x -= 1;
+            }
+            if x > 0 && class_in(row, x - 1) == other {
+                return scan();
+            }
+            x
+        }
+        BACKGROUND => {
+            let mut x = gl;
+            while x < gr && class_in(row, x) == BACKGROUND {
+                x += 1;
+            }
+            if class_in(row, x) != class {
+                return scan();
+            }
+            x
+        }
+        _ => return scan(),
+    };
+    let r = match class_in(row, gr) {
+        c if c == class => {
+            let mut x = gr;
+            while class_in(row, x + 1) == class {
+                x += 1;
+            }
+            if class_in(row, x + 1) == other {
+                return scan();
+            }
+            x
+        }
+        BACKGROUND => {
+            let mut x = gr;
+            while x > l && class_in(row, x) == BACKGROUND {
+                x -= 1;
+            }
+            if class_in(row, x) != class {
+                return scan();
+            }
+            x
+        }
+        _ => return scan(),
+    };
+    Some((l, r))
+}
+
+/// Least-squares circle through `pts`: the algebraic (Kasa) fit as a start,
+/// then Gauss-Newton on the geometric distances (unbiased also for a short
+/// arc, where the algebraic fit shrinks the circle). None if degenerate.
+pub fn fit_circle(pts: &[Vector2<f64>]) -> Option<(Vector2<f64>, f64)> {
+    if pts.len() < 3 {
+        return None;
+    }
+    let m = pts.iter().sum::<Vector2<f64>>() / pts.len() as f64;
+    // Kasa: u^2 + v^2 = a u + b v + c, linear least squares (centred at m)
+    let (mut ata, mut atz) = (Matrix3::<f64>::zeros(), Vector3::<f64>::zeros());
+    for p in pts {
+        let d = p - m;
+        let row = Vector3::new(d.x, d.y, 1.0);
+        ata += row * row.transpose();
+        atz += row * d.norm_squared();
+    }
+    let s = ata.lu().solve(&atz)?;
+    let mut c = m + Vector2::new(0.5 * s.x, 0.5 * s.y);
+    let mut r = (s.z + 0.25 * (s.x * s.x + s.y * s.y)).max(0.0).sqrt();
+    for _ in 0..10 {
+        let (mut jtj, mut jtr) = (Matrix3::<f64>::zeros(), Vector3::<f64>::zeros());
+        for p in pts {
+            let d = p - c;
+            let rho = d.norm();
+            if rho < 1e-12 {
+                continue;
+            }
+            let j = Vector3::new(-d.x / rho, -d.y / rho, -1.0);
+            jtj += j * j.transpose();
+            jtr += j * (rho - r);
+        }
+        let step = jtj.lu().solve(&(-jtr))?;
+        c += Vector2::new(step.x, step.y);
+        r += step.z;
+        if step.norm() < 1e-3 {
+            break;
         }
     }
-    let centroid = |(sx, sy, n): (u64, u64, u32)| {
-        (n >= MIN_BLOB_PIXELS).then(|| {
-            Vector2::new(
-                sx as f64 / f64::from(n) + 0.5,
-                sy as f64 / f64::from(n) + 0.5,
-            )
-        })
-    };
-    (centroid(acc[0]), centroid(acc[1]))
+    (c.x.is_finite() && c.y.is_finite() && r.is_finite() && r > 0.0).then_some((c, r))
 }

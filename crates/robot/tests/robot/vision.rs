@@ -1,9 +1,9 @@
 //! Render mode agrees with the oracle.
 
 use super::common::{noiseless, scene};
-use autoreach_robot::vision::project;
+use autoreach_robot::vision::{draw_ball, project, BallColour, Segmenter};
 use autoreach_robot::{Body, Command, VisionMode};
-use nalgebra::Vector3;
+use nalgebra::{Vector2, Vector3};
 
 #[test]
 fn render_detections_match_oracle_within_one_pixel() {
@@ -84,4 +84,149 @@ fn render_detections_match_oracle_within_one_pixel() {
     // 144 of the 8 x 5 x 2 balls x 2 eyes are apart and fully inside today
     eprintln!("render vs oracle: {checked} detections, worst {worst:.3} px");
     assert!(checked >= 100, "only {checked} detections compared");
+}
+
+/// A textured background frame of the james cameras.
+fn background() -> autoreach_robot::vision::RgbImage {
+    let body = autoreach_robot::BodyDescription::james();
+    autoreach_robot::vision::StereoRenderer::new(&body.cameras).frames()[0].clone()
+}
+
+/// Fraction of a disc of radius `r` covered by a disc of radius `ro` whose
+/// centre is `d` away (lens area over the disc's area).
+fn covered(d: f64, r: f64, ro: f64) -> f64 {
+    if d >= r + ro {
+        return 0.0;
+    }
+    let a = r * r * ((d * d + r * r - ro * ro) / (2.0 * d * r)).acos()
+        + ro * ro * ((d * d + ro * ro - r * r) / (2.0 * d * ro)).acos()
+        - 0.5 * ((-d + r + ro) * (d + r - ro) * (d - r + ro) * (d + r + ro)).sqrt();
+    a / (std::f64::consts::PI * r * r)
+}
+
+/// Worst centre error (px) of the ball of colour `hidden` drawn behind a
+/// ball of the other colour covering about `fraction` of it, over radii,
+/// directions and sub-pixel positions; also the worst for the front ball.
+fn worst_occluded_error(hidden: BallColour, fraction: f64) -> (f64, f64, usize) {
+    let bg = background();
+    let mut seg = Segmenter::new();
+    let (mut worst_hidden, mut worst_front, mut cases) = (0.0f64, 0.0f64, 0);
+    // balls within reach appear 15-35 px in radius; the nearer (front)
+    // ball looks up to ~10% larger
+    for r in [10.0, 15.0, 22.0, 30.0] {
+        let ro = 1.05 * r;
+        // the centre distance that covers `fraction` (bisection on d)
+        let (mut lo, mut hi) = (0.0, r + ro);
+        for _ in 0..60 {
+            let mid = 0.5 * (lo + hi);
+            if covered(mid, r, ro) > fraction {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        for k in 0..16 {
+            let ang = f64::from(k) * std::f64::consts::TAU / 16.0 + 0.05;
+            let c = Vector2::new(
+                150.0 + 0.37 * f64::from(k % 5),
+                118.0 + 0.29 * f64::from(k % 7),
+            );
+            let o = c + hi * Vector2::new(ang.cos(), ang.sin());
+            let front = match hidden {
+                BallColour::Green => BallColour::Red,
+                BallColour::Red => BallColour::Green,
+            };
+            let mut img = bg.clone();
+            draw_ball(&mut img, c, r, hidden);
+            draw_ball(&mut img, o, ro, front);
+            let det = seg.detect(&img);
+            let (ih, ifr) = if hidden == BallColour::Green {
+                (0, 1)
+            } else {
+                (1, 0)
+            };
+            let e = det[ih].map_or(f64::INFINITY, |b| (b.centre - c).norm());
+            let ef = det[ifr].map_or(f64::INFINITY, |b| (b.centre - o).norm());
+            worst_hidden = worst_hidden.max(e);
+            worst_front = worst_front.max(ef);
+            cases += 1;
+        }
+    }
+    (worst_hidden, worst_front, cases)
+}
+
+/// Bound on the centre error of a ball up to half hidden by the other:
+/// the rim points are pixel-edge midpoints, off the true rim by up to
+/// 0.5 px, and the fit averages ~r of them (measured worst ~0.2 px). 0.5 px
+/// is the simulated detector's noise s.d. and a sixth of the closed loop's
+/// 3 px success tolerance: occlusion adds less error than the noise.
+const OCCLUSION_BOUND_PX: f64 = 0.5;
+
+#[test]
+fn target_half_hidden_by_the_hand_is_located_within_half_a_pixel() {
+    for fraction in [0.1, 0.3, 0.5] {
+        let (hidden, front, cases) = worst_occluded_error(BallColour::Red, fraction);
+        assert!(cases >= 64);
+        assert!(
+            hidden <= OCCLUSION_BOUND_PX && front <= OCCLUSION_BOUND_PX,
+            "{:.0}% hidden: target error {hidden:.2} px, hand error {front:.2} px",
+            fraction * 100.0
+        );
+    }
+}
+
+#[test]
+fn hand_half_hidden_by_the_target_is_located_within_half_a_pixel() {
+    for fraction in [0.1, 0.3, 0.5] {
+        let (hidden, front, _) = worst_occluded_error(BallColour::Green, fraction);
+        assert!(
+            hidden <= OCCLUSION_BOUND_PX && front <= OCCLUSION_BOUND_PX,
+            "{:.0}% hidden: hand error {hidden:.2} px, target error {front:.2} px",
+            fraction * 100.0
+        );
+    }
+}
+
+#[test]
+fn a_ball_cut_by_the_image_edge_is_seen_only_with_its_centre_inside() {
+    let bg = background();
+    let mut seg = Segmenter::new();
+    // centre 5 px inside the right edge: more than half the rim is visible
+    let mut img = bg.clone();
+    let c = Vector2::new(314.6, 100.3);
+    draw_ball(&mut img, c, 20.0, BallColour::Green);
+    let d = seg.detect(&img)[0].expect("centre in the image: seen");
+    assert!((d.centre - c).norm() <= OCCLUSION_BOUND_PX, "{}", d.centre);
+    // centre 6 px beyond the bottom edge: not seen, as in oracle mode
+    let mut img = bg.clone();
+    draw_ball(&mut img, Vector2::new(100.0, 246.0), 20.0, BallColour::Red);
+    assert!(seg.detect(&img)[1].is_none());
+    // the background alone has no ball
+    assert_eq!(seg.detect(&bg), [None, None]);
+}
+
+#[test]
+fn the_hand_pushes_the_target_and_the_balls_never_interpenetrate() {
+    for mode in [VisionMode::Render, VisionMode::Oracle] {
+        let mut sim = scene(noiseless(mode), 2, Vector3::zeros(), 1);
+        let hand = sim.hand_position();
+        // a target 1 cm from the hand centre, i.e. inside the hand ball
+        let placed = hand + Vector3::new(-0.006, 0.008, 0.0);
+        sim.set_target(Some(placed));
+        for _ in 0..14 {
+            sim.act(&Command::default()).expect("finite");
+        }
+        let b = sim.description();
+        let (rh, rt) = (b.marker_radius, b.target_radius);
+        let t = sim.target().expect("a target");
+        match mode {
+            VisionMode::Render => {
+                // pushed along the line of centres until the balls touch
+                assert!(((t - hand).norm() - (rh + rt)).abs() < 1e-12);
+                assert!(((t - hand).normalize() - (placed - hand).normalize()).norm() < 1e-12);
+            }
+            // oracle balls are points: nothing moves
+            VisionMode::Oracle => assert_eq!(t, placed),
+        }
+    }
 }
