@@ -9,6 +9,7 @@ use crate::camera::Camera;
 use crate::head::HeadFrames;
 use nalgebra::{Isometry3, Matrix3, Vector2, Vector3};
 use std::path::Path;
+use std::sync::Arc;
 
 /// A ball in the world: centre (root frame, m) and radius (m).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -156,14 +157,12 @@ const VISITED: u8 = 0x80;
 #[inline]
 fn classify(px: &[u8]) -> u8 {
     let (r, g, b) = (px[0], px[1], px[2]);
-    // x > 100 && x > y + 60 <=> x > 100 && x - 60 > y (no overflow)
-    if g > 100 && g - 60 > r && g - 60 > b {
-        GREEN
-    } else if r > 100 && r - 60 > g && r - 60 > b {
-        RED
-    } else {
-        BACKGROUND
-    }
+    // x > 100 && x > y + 60 <=> x > 100 && x - 60 > y; evaluated without
+    // branches (`&` on bools): the textured background would mispredict
+    let green = (g > 100) & (g.wrapping_sub(60) > r) & (g.wrapping_sub(60) > b);
+    let red = (r > 100) & (r.wrapping_sub(60) > g) & (r.wrapping_sub(60) > b);
+    // GREEN = 1, RED = 2; both at once is impossible
+    u8::from(green) | (u8::from(red) << 1)
 }
 
 /// Steps of the shading table over `d^2 / r^2` in [0, 1].
@@ -232,8 +231,8 @@ pub fn draw_ball(img: &mut RgbImage, c: Vector2<f64>, r: f64, colour: BallColour
         }
         // the columns whose centres lie within the chord of this row
         let half = rem.sqrt();
-        let xa = (c.x - half - 0.5).ceil().max(x0) as usize;
-        let xb = ((c.x + half - 0.5).floor() + 1.0).min(x1).max(0.0) as usize;
+        let xa = ceil(c.x - half - 0.5).max(x0) as usize;
+        let xb = (floor(c.x + half - 0.5) + 1.0).min(x1).max(0.0) as usize;
         let row = &mut img.data[y * stride..(y + 1) * stride];
         if xa >= xb {
             continue;
@@ -254,6 +253,23 @@ pub fn draw_ball(img: &mut RgbImage, c: Vector2<f64>, r: f64, colour: BallColour
     Some(rect)
 }
 
+/// `v.floor()` for |v| < 2^52 without a libm call (per disc row).
+#[inline]
+fn floor(v: f64) -> f64 {
+    let t = v as i64 as f64;
+    if t > v {
+        t - 1.0
+    } else {
+        t
+    }
+}
+
+/// `v.ceil()` for |v| < 2^52 without a libm call.
+#[inline]
+fn ceil(v: f64) -> f64 {
+    -floor(-v)
+}
+
 /// Copy `rect` of `src` into `dst` (same size).
 fn restore(dst: &mut RgbImage, src: &RgbImage, rect: &Rect) {
     let stride = dst.width as usize * 3;
@@ -268,8 +284,11 @@ fn restore(dst: &mut RgbImage, src: &RgbImage, rect: &Rect) {
 /// pixels the previous frame's balls covered.
 #[derive(Debug, Clone)]
 pub struct StereoRenderer {
-    background: [RgbImage; 2],
-    frames: [RgbImage; 2],
+    /// Shared between clones (never written).
+    background: Arc<[RgbImage; 2]>,
+    /// Copied on a clone's first render only: cloning a simulator to ask
+    /// it a ground-truth question costs no image copy.
+    frames: Arc<[RgbImage; 2]>,
     /// Rectangles painted over the background in each frame.
     drawn: [[Option<Rect>; 2]; 2],
     segmenter: Segmenter,
@@ -297,9 +316,9 @@ impl StereoRenderer {
                 data,
             }
         };
-        let background = [bg(&cameras[0]), bg(&cameras[1])];
+        let background = Arc::new([bg(&cameras[0]), bg(&cameras[1])]);
         Self {
-            frames: background.clone(),
+            frames: Arc::clone(&background),
             background,
             drawn: [[None; 2]; 2],
             segmenter: Segmenter::default(),
@@ -325,8 +344,9 @@ impl StereoRenderer {
         hand: &Ball,
         target: Option<&Ball>,
     ) {
+        let images = Arc::make_mut(&mut self.frames);
         for i in 0..2 {
-            let img = &mut self.frames[i];
+            let img = &mut images[i];
             for rect in self.drawn[i].iter_mut().filter_map(Option::take) {
                 restore(img, &self.background[i], &rect);
             }
@@ -390,15 +410,20 @@ pub struct BallDetection {
     pub rim_points: u32,
 }
 
-/// Spacing of the coarse scan (px): every unoccluded ball of radius above
-/// `GRID / sqrt 2` (5.7 px; balls within reach are 15-35 px) contains a
-/// sample; a partly hidden ball is found while its visible part is about
-/// one grid step wide (for two touching 25 px balls: up to ~80% hidden).
-const GRID: usize = 8;
+/// Spacing of the coarse scan (px) along a row and between rows. The cost
+/// of the scan is the image rows it reads (a row's samples share its cache
+/// lines), hence dense along rows and sparse across: every unoccluded ball
+/// of radius above half the cell diagonal (4.5 px; balls within reach are
+/// 10-35 px) contains a sample, and a partly hidden ball is found while its
+/// visible part is about 4 px wide or 8 px tall (two touching 25 px balls:
+/// up to ~80% hidden).
+const GRID_X: usize = 4;
+/// See [`GRID_X`].
+const GRID_Y: usize = 8;
 /// The row scans of the refinement cover this much (px) beyond the
 /// outermost samples of a blob: a disc reaches at most about one grid step
 /// further.
-const WINDOW_MARGIN: usize = GRID + 2;
+const WINDOW_MARGIN: usize = GRID_X + 2;
 /// Rows traced per rim row: every other row gives ~2 r rim points for a
 /// ball of radius r, plenty to average the pixel quantisation.
 const ROW_STEP: isize = 2;
@@ -409,9 +434,9 @@ const MIN_BLOB_PIXELS: u32 = 4;
 const MIN_RIM_POINTS: usize = 8;
 
 /// The attention system's ball finder. A coarse scan of the whole image
-/// (every `GRID`-th pixel of every `GRID`-th row) finds the blobs of each
+/// (every `GRID_X`-th pixel of every `GRID_Y`-th row) finds the blobs of each
 /// colour; then, from a sample of the largest blob of each colour, the blob
-/// is traced row by row: its left and right ends in each row, found by
+/// is traced in every `ROW_STEP`-th row: its left and right ends, found by
 /// walking from the ends in the previous row (a few pixels per row; a row
 /// where the ball meets the other colour is scanned whole). The ends that
 /// border the *background* are points of the ball's rim; ends that border
@@ -463,15 +488,16 @@ impl Segmenter {
         if w == 0 || h == 0 || img.data.len() != w * h * 3 {
             return [None, None];
         }
-        let (gw, gh) = (w.div_ceil(GRID), h.div_ceil(GRID));
-        let sample = |g: usize, n: usize| (g * GRID + GRID / 2).min(n - 1);
+        let (gw, gh) = (w.div_ceil(GRID_X), h.div_ceil(GRID_Y));
+        let sample_x = |g: usize| (g * GRID_X + GRID_X / 2).min(w - 1);
+        let sample_y = |g: usize| (g * GRID_Y + GRID_Y / 2).min(h - 1);
         self.grid.clear();
         self.hits.clear();
         for gy in 0..gh {
-            let y = sample(gy, h);
+            let y = sample_y(gy);
             let row = &img.data[y * w * 3..(y + 1) * w * 3];
             for gx in 0..gw {
-                let x = sample(gx, w) * 3;
+                let x = sample_x(gx) * 3;
                 let c = classify(&row[x..x + 3]);
                 if c != BACKGROUND {
                     self.hits.push((gy * gw + gx) as u32);
@@ -484,8 +510,8 @@ impl Segmenter {
         for (k, blob) in blobs.iter().enumerate() {
             if let Some(b) = blob {
                 let span = (
-                    sample(b.gx0, w).saturating_sub(WINDOW_MARGIN),
-                    (sample(b.gx1, w) + WINDOW_MARGIN + 1).min(w),
+                    sample_x(b.gx0).saturating_sub(WINDOW_MARGIN),
+                    (sample_x(b.gx1) + WINDOW_MARGIN + 1).min(w),
                 );
                 out[k] = self.locate(img, b.seed, span, k as u8 + 1);
             }
@@ -506,8 +532,8 @@ impl Segmenter {
             let mut b = GridBlob {
                 samples: 0,
                 seed: (
-                    (sx * GRID + GRID / 2).min(w - 1),
-                    (sy * GRID + GRID / 2).min(h - 1),
+                    (sx * GRID_X + GRID_X / 2).min(w - 1),
+                    (sy * GRID_Y + GRID_Y / 2).min(h - 1),
                 ),
                 gx0: sx,
                 gx1: sx,
@@ -666,10 +692,13 @@ fn row_ends(
             while x < gr && class_in(row, x) == BACKGROUND {
                 x += 1;
             }
-            if class_in(row, x) != class {
-                return scan();
+            match class_in(row, x) {
+                c if c == class => x,
+                // only background under the previous row: past the blob's
+                // end (its rows overlap from one to the next)
+                BACKGROUND => return None,
+                _ => return scan(),
             }
-            x
         }
         _ => return scan(),
     };
