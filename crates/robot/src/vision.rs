@@ -631,7 +631,8 @@ impl Segmenter {
         let fit = (self.rim.len() >= MIN_RIM_POINTS)
             .then(|| fit_circle(&self.rim))
             .flatten()
-            .filter(|(c, r)| *r < 1.5 * extent + 2.0 && (c - rim_mean).norm() < *r);
+            .filter(|(c, r)| *r < 1.5 * extent + 2.0 && (c - rim_mean).norm() < *r)
+            .filter(|(c, r)| !background_inside(img, c, 0.8 * r));
         // rows within one step of the top or bottom edge may run off it
         clipped |= y0 < ROW_STEP as usize || y1 + ROW_STEP as usize >= h;
         let centre = match fit {
@@ -651,6 +652,23 @@ impl Segmenter {
             rim_points: self.rim.len() as u32,
         })
     }
+}
+
+/// Whether any of 16 points on the circle of radius `r` about `c` (those in
+/// the image) is background: inside a correctly fitted ball every point is
+/// the ball's colour or its occluder's, while a circle fitted to a short,
+/// noisy arc of a mostly hidden ball strays over the background.
+fn background_inside(img: &RgbImage, c: &Vector2<f64>, r: f64) -> bool {
+    let (w, h) = (img.width as usize, img.height as usize);
+    (0..16).any(|k| {
+        let a = f64::from(k) * std::f64::consts::TAU / 16.0;
+        let (x, y) = (c.x + r * a.cos(), c.y + r * a.sin());
+        if x < 0.0 || y < 0.0 || x >= w as f64 || y >= h as f64 {
+            return false;
+        }
+        let (x, y) = (x as usize, y as usize);
+        classify(&img.data[(y * w + x) * 3..(y * w + x) * 3 + 3]) == BACKGROUND
+    })
 }
 
 /// First and last pixel of `class` in an image row, from the previous
