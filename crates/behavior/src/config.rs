@@ -36,11 +36,15 @@ pub enum GazeLaw {
 #[serde(default, deny_unknown_fields)]
 pub struct GazeConfig {
     /// Closed-loop bandwidth of each head axis (1/s) for [x0, x1, x2]; the
-    /// gain per pixel is `bandwidth / focal_px`. Default 4/s: a 0.25 s time
-    /// constant, well inside the stability limit set by the 15 Hz frames.
-    /// With sensing latency it stands: detections 75 ms late, held half a
-    /// frame (33 ms) on average, neck lag 25 ms make a loop delay of about
-    /// 0.135 s, a phase margin of 90 - 4 * 0.135 rad = 59 deg.
+    /// gain per pixel is `bandwidth / focal_px`. Default 2.5/s: a 0.4 s time
+    /// constant. The realistic world's loop delay is about 0.135 s
+    /// (detections 75 ms late, held half a frame, 33 ms, neck lag 25 ms):
+    /// a phase margin of 90 - 2.5 * 0.135 rad = 71 deg. A rotation of the
+    /// visual space by an angle phi turns the diagonal gain by phi and takes
+    /// phi off that margin, so the margin must exceed the 45 deg of the
+    /// paper's rotation test: with 4/s (59 deg, the ideal world's value)
+    /// 96 of 100 rotated trials never fixated their target (seed 1), with
+    /// 2.5/s 91 of 100 reached it.
     pub bandwidth: [f64; 3],
     /// Focal length (px) used to turn the bandwidth into rad/s per px; the
     /// iCub cameras' 257 px. Only the order of magnitude matters.
@@ -88,7 +92,7 @@ pub struct GazeConfig {
 impl Default for GazeConfig {
     fn default() -> Self {
         Self {
-            bandwidth: [4.0, 4.0, 4.0],
+            bandwidth: [2.5, 2.5, 2.5],
             focal_px: 257.34,
             sign: None,
             fixation_tol_px: 2.0,
@@ -167,13 +171,15 @@ impl Default for OpenLoopConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ClosedLoopConfig {
-    /// `K` of eq. 9, a scalar times identity (1/s). Default 5: a 0.2 s time
-    /// constant; K times the 67 ms frame period is 0.33, stable with the
-    /// frames held between ticks. With sensing latency and actuator lag it
-    /// stands: 75 ms + 33 ms (half a frame held) + 35-60 ms (arm lag) is a
-    /// loop delay of about 0.16 s, a phase margin of 90 - 5 * 0.16 rad = 44
-    /// deg and half the critical gain (pi / (2 * 0.16 s) = 9.8/s); the
-    /// overshoot this allows (~20%) is far from the growth test's factor 2.
+    /// `K` of eq. 9, a scalar times identity (1/s). Default 3: a 0.33 s
+    /// time constant, for the realistic world's loop delay of about 0.16 s
+    /// (75 ms from exposure to detection + 33 ms of a frame held + 35-60 ms
+    /// of arm lag): K * delay = 0.48 rad, a phase margin of 62 deg and a
+    /// third of the critical gain (pi / (2 * 0.16 s) = 9.8/s). With K = 5
+    /// (margin 44 deg, the gain that served the ideal world) the delayed
+    /// loop overshoots by about 20% and bends the paths: median
+    /// straightness at trial 1200 1.14 against 1.08 with K = 3 (seed 1),
+    /// at the same success rate and ballistic error.
     pub gain: f64,
     /// Half-width (px) of the central square of both images in which the
     /// hand starts the closed loop. Default 60. With latency the frame
@@ -223,7 +229,7 @@ pub struct ClosedLoopConfig {
 impl Default for ClosedLoopConfig {
     fn default() -> Self {
         Self {
-            gain: 5.0,
+            gain: 3.0,
             central_half_width_px: 60.0,
             success_tol_px: 3.0,
             growth_factor: 2.0,

@@ -33,12 +33,12 @@ fn target_x(sim: &mut SimHumanoid) -> Vector3<f64> {
 
 #[test]
 fn gaze_signs_reduce_each_component_of_x_on_the_simulator() {
-    let g = GazeController::new(&GazeConfig::default(), &SimHumanoid::james(0).info());
+    let g = GazeController::new(&GazeConfig::default(), &SimHumanoid::james_ideal(0).info());
     let target = table1()[2];
     // displace the head by 3 deg along one axis at a time: the command on
     // that axis must point back towards the target configuration
     for axis in 0..3 {
-        let mut sim = SimHumanoid::james(0);
+        let mut sim = SimHumanoid::james_ideal(0);
         place(&mut sim, &target);
         let mut q = target;
         q[axis] += 3f64.to_radians();
@@ -69,7 +69,7 @@ fn run_trials(sim: &mut SimHumanoid, agent: &mut Agent, n: usize) -> Vec<TrialOu
 
 #[test]
 fn the_agent_fixates_reaches_and_learns_from_the_first_trials() {
-    let mut sim = SimHumanoid::james(3);
+    let mut sim = SimHumanoid::james_ideal(3);
     let mut agent = Agent::new(AgentConfig::default(), &sim.info(), 3).expect("agent");
     assert!(matches!(agent.phase(), Phase::Attend { .. }));
     let out = run_trials(&mut sim, &mut agent, 24);
@@ -97,15 +97,13 @@ fn the_agent_fixates_reaches_and_learns_from_the_first_trials() {
     );
 }
 
-/// `bodies/james-realistic.toml`: sensing latency and actuator dynamics.
+/// The default `james` with sensing latency and actuator dynamics, seeing
+/// through the oracle: in render mode the hand pushes a target it touches,
+/// so the target would not stay where `place` put it.
 fn realistic_sim(seed: u64) -> SimHumanoid {
-    let path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../bodies/james-realistic.toml"
-    );
-    let text = std::fs::read_to_string(path).expect("bodies/james-realistic.toml");
-    let body = autoreach_robot::BodyDescription::from_toml(&text).expect("valid body");
-    SimHumanoid::new(body, seed)
+    let mut b = autoreach_robot::BodyDescription::james();
+    b.vision_mode = autoreach_robot::VisionMode::Oracle;
+    SimHumanoid::new(b, seed)
 }
 
 #[test]

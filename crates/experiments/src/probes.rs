@@ -173,6 +173,9 @@ pub fn closed_loop_stage(body: &SimHumanoid, agent: &Agent, stage: u64) -> Close
     if ik.reachable {
         b.set_arm(&ik.q_arm);
     }
+    // the test movement has no object at the fixation point (section 6.2);
+    // a target ball there would hide the hand or be pushed by it
+    b.set_target(None);
     let inverse_samples = a.map_stats().inverse.samples;
     ClosedLoopStage {
         stage,

@@ -43,7 +43,7 @@ impl RotationSettings {
         Self {
             train_trials: 1200,
             angle_deg: 45.0,
-            iterations: 12,
+            iterations: 8,
             recover_factor: 1.1,
             setup: Setup::default(),
         }
@@ -157,7 +157,12 @@ impl RotationJob {
 
     /// One iteration of the test movement, learning on.
     fn probe(&mut self, phase: &str, iteration: usize) {
+        // the test movement has no object at the fixation point (section
+        // 6.2): the target the re-reach uses is put back afterwards
+        let target = self.sim.target();
+        self.sim.set_target(None);
         let movements = closed_loop_probe(&mut self.sim, &mut self.agent, true).unwrap_or_default();
+        self.sim.set_target(target);
         self.rec.iterations.push(RotationIteration {
             phase: phase.to_string(),
             iteration,

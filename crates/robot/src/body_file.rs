@@ -38,6 +38,10 @@ use serde::Deserialize;
 /// The default body `james` (docs/design.md, section The simulated robot), shipped in the crate and, for users to copy, as `bodies/james.toml` at the workspace root (a test keeps the two identical).
 pub const JAMES_TOML: &str = include_str!("../bodies/james.toml");
 
+/// The same body in the ideal world (oracle detections, no sensing
+/// latency, instant joints), shipped as `bodies/james-ideal.toml` too.
+pub const JAMES_IDEAL_TOML: &str = include_str!("../bodies/james-ideal.toml");
+
 /// A body file that cannot be used, naming the field and the value.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum BodyFileError {
@@ -446,6 +450,13 @@ impl BodyDescription {
         // The embedded file is checked by the test suite, so this cannot fail.
         #[allow(clippy::expect_used)]
         Self::from_toml(JAMES_TOML).expect("embedded bodies/james.toml is valid")
+    }
+
+    /// `james` in the ideal world ([`JAMES_IDEAL_TOML`]).
+    pub fn james_ideal() -> Self {
+        // checked by the test suite like `james`
+        #[allow(clippy::expect_used)]
+        Self::from_toml(JAMES_IDEAL_TOML).expect("embedded bodies/james-ideal.toml is valid")
     }
 
     /// Parse and validate a body file.

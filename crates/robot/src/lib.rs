@@ -31,7 +31,9 @@ pub mod vision;
 pub mod world;
 
 pub use body::{Body, BodyError, BodyInfo, Command, Observation, StereoPoint, VisionFrame};
-pub use body_file::{Actuators, BodyDescription, BodyFileError, Sensing, VisionMode, JAMES_TOML};
+pub use body_file::{
+    Actuators, BodyDescription, BodyFileError, Sensing, VisionMode, JAMES_IDEAL_TOML, JAMES_TOML,
+};
 pub use head::{HeadAngles, HeadGeometry};
 pub use perturb::{Link, Perturbation, PerturbationError};
 pub use range::Range;

@@ -1,6 +1,6 @@
 //! Body file format: the shipped default, and errors that name the field.
 
-use autoreach_robot::{BodyDescription, BodyFileError, JAMES_TOML};
+use autoreach_robot::{BodyDescription, BodyFileError, JAMES_IDEAL_TOML, JAMES_TOML};
 use proptest::prelude::*;
 
 #[test]
@@ -10,6 +10,12 @@ fn shipped_bodies_file_is_the_embedded_default() {
     assert_eq!(
         text, JAMES_TOML,
         "bodies/james.toml and crates/robot/bodies/james.toml differ"
+    );
+    let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../../bodies/james-ideal.toml");
+    let text = std::fs::read_to_string(root).expect("bodies/james-ideal.toml exists");
+    assert_eq!(
+        text, JAMES_IDEAL_TOML,
+        "bodies/james-ideal.toml and crates/robot/bodies/james-ideal.toml differ"
     );
 }
 

@@ -1,4 +1,4 @@
-//! The imperfect world of `bodies/james-realistic.toml`: actuator dynamics
+//! The imperfect world of the default `bodies/james.toml`: actuator dynamics
 //! (first-order velocity response, velocity noise), sensing latency
 //! (delivered detections, exposure-time jitter, late encoders), each
 //! optional, deterministic per seed and carried through a checkpoint.
@@ -8,16 +8,11 @@ use autoreach_robot::{Body, BodyDescription, Command, Observation, SimHumanoid, 
 use nalgebra::{Vector3, Vector4};
 
 fn realistic() -> BodyDescription {
-    let path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../bodies/james-realistic.toml"
-    );
-    let text = std::fs::read_to_string(path).expect("bodies/james-realistic.toml exists");
-    BodyDescription::from_toml(&text).expect("bodies/james-realistic.toml is valid")
+    BodyDescription::james()
 }
 
 #[test]
-fn the_realistic_body_has_both_sections_and_james_neither() {
+fn james_is_the_realistic_world_and_james_ideal_the_ideal_one() {
     let r = realistic();
     let s = r.sensing.expect("[sensing]");
     let a = r.actuators.expect("[actuators]");
@@ -30,13 +25,17 @@ fn the_realistic_body_has_both_sections_and_james_neither() {
     assert!(head
         .iter()
         .all(|&h| h < arm.iter().cloned().fold(f64::MAX, f64::min)));
-    // apart from the two sections (and the name) it is james
+    // image-based attention is the default vision
+    assert_eq!(r.vision_mode, VisionMode::Render);
+    // apart from the two sections, the vision mode and the name it is the
+    // ideal james, which has neither section
     let mut same = r.clone();
     same.sensing = None;
     same.actuators = None;
-    same.name = "james".into();
-    assert_eq!(same, BodyDescription::james());
-    let j = BodyDescription::james();
+    same.vision_mode = VisionMode::Oracle;
+    same.name = "james-ideal".into();
+    assert_eq!(same, BodyDescription::james_ideal());
+    let j = BodyDescription::james_ideal();
     assert!(j.sensing.is_none() && j.actuators.is_none());
 }
 
