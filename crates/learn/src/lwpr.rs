@@ -984,7 +984,7 @@ impl Lwpr {
     /// library): dJ1/dw = (-E/W + e_cv^2 - sum_r (2 Pse_r H_r + 2 Ps_r^2 r_r))
     /// / W with Ps_r = s_r / SSs2_r, Pse_r = Ps_r e, and the transient
     /// multiplier (sum_e2 / E)^4 clipped to 1. Projections with too little
-    /// data (n_data_r (1 - lambda_r) <= 0.1) are left out. e is the fitted
+    /// data (n_data_r (1 - lambda_1) <= 0.1, the library's test) are left out. e is the fitted
     /// error, `started.e_cv` the leave-one-out error of the last projection.
     #[inline(always)]
     fn update_metric<const N: usize, const R: usize, const F: bool>(
@@ -1015,11 +1015,14 @@ impl Lwpr {
         let sum_w = proj[SUM_W];
         let big_e = proj[(r_n - 1) * st + SUM_E_CV2];
         let transient = ((f.sum_e2 / (big_e + 1e-10)).powi(4)).min(1.0);
+        // A projection's derivatives count once it has enough data, judged
+        // with projection 1's forgetting factor (as the library).
+        let one_m_lam0 = 1.0 - proj[LAMBDA];
         let mut lev = 0.0;
         let mut trace_terms = 0.0;
         for r in 0..r_n {
             let sc = &proj[r * st..r * st + SCALARS];
-            if sc[N_DATA] * (1.0 - sc[LAMBDA]) > 0.1 {
+            if sc[N_DATA] * one_m_lam0 > 0.1 {
                 let ps = s_new[r] * inv_s2[r];
                 lev += s_new[r] * ps;
                 trace_terms += 2.0 * ps * (e * sc[H_TR] + ps * sc[R_TR]);
@@ -1054,7 +1057,7 @@ impl Lwpr {
         let rk = w * w * e_cv2 * inv_1mh;
         for r in 0..r_n {
             let sc = &mut proj[r * st..r * st + SCALARS];
-            if sc[N_DATA] * (1.0 - sc[LAMBDA]) > 0.1 {
+            if sc[N_DATA] * one_m_lam0 > 0.1 {
                 let s = s_new[r];
                 sc[H_TR] = sc[LAMBDA] * sc[H_TR] + hk * s;
                 sc[R_TR] = sc[LAMBDA] * sc[R_TR] + rk * s * s;
