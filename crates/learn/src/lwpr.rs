@@ -1013,7 +1013,10 @@ impl Lwpr {
         let proj = &mut f.proj[..r_n * st];
         let e_cv2 = e_cv * e_cv;
         let sum_w = proj[SUM_W];
-        let big_e = proj[(r_n - 1) * st + SUM_E_CV2];
+        // E: the last projection's error sum once it is trusted (n_data >
+        // 2 n_in, as for prediction), else the one before (as the library).
+        let trusted = r_n == 1 || proj[(r_n - 1) * st + N_DATA] > 2.0 * n as f64;
+        let big_e = proj[(r_n - 1 - usize::from(!trusted)) * st + SUM_E_CV2];
         let transient = ((f.sum_e2 / (big_e + 1e-10)).powi(4)).min(1.0);
         // A projection's derivatives count once it has enough data, judged
         // with projection 1's forgetting factor (as the library).
