@@ -506,7 +506,7 @@ struct Started<const N: usize> {
     q: f64,
     /// y - beta_0 after the mean update.
     y0: f64,
-    /// The leave-one-out error of the last projection.
+    /// The leave-one-out error of the last projection used for prediction.
     e_cv: f64,
     /// lambda of the last projection.
     lam_last: f64,
@@ -832,6 +832,9 @@ impl Lwpr {
         let mut res = y0;
         let mut lev = 0.0;
         let mut e_cv = 0.0;
+        // The leave-one-out error of the metric update is that of the last
+        // projection used for prediction (as the library).
+        let cv_at = used.max(1) - 1;
         for r in 0..r_n {
             let rec = &mut proj[r * st..(r + 1) * st];
             let (sc, mats) = rec.split_at_mut(SCALARS);
@@ -845,7 +848,9 @@ impl Lwpr {
             let sr = kappa * s_old;
             let yt = res;
             res -= sc[BETA] * sr;
-            e_cv = res;
+            if r == cv_at {
+                e_cv = res;
+            }
             let lam = sc[LAMBDA];
             let slow = 0.9 + 0.1 * lam;
             sc[SUM_W] = lam * sc[SUM_W] + w;
@@ -985,7 +990,7 @@ impl Lwpr {
     /// / W with Ps_r = s_r / SSs2_r, Pse_r = Ps_r e, and the transient
     /// multiplier (sum_e2 / E)^4 clipped to 1. Projections with too little
     /// data (n_data_r (1 - lambda_1) <= 0.1, the library's test) are left out. e is the fitted
-    /// error, `started.e_cv` the leave-one-out error of the last projection.
+    /// error, `started.e_cv` the leave-one-out error of the last projection used for prediction.
     #[inline(always)]
     fn update_metric<const N: usize, const R: usize, const F: bool>(
         params: &Params,
