@@ -20,8 +20,6 @@
 //! - pruning removes the narrower field (larger trace D), as the Matlab code
 //!   and the documentation; the C code removes the wider one;
 //! - the confidence bound's denominator sum_w - SSp is kept >= 1e-10;
-//! - a new field's mean x_0 starts at its centre (the library: 0; with a
-//!   weight of 1e-10 behind it the difference is immaterial);
 //! - with several outputs, a prediction is `None` if any output has none.
 //!
 //! Speed: every field's per-projection state is one contiguous vector, and
@@ -113,9 +111,10 @@ impl Field {
     fn new(params: &Params, c: &[f64], metric: Metric, beta0: f64, n_reg: usize) -> Self {
         let n = params.n_in;
         let mut x = Vec::with_capacity(3 * n);
+        // The weighted mean starts at 0, as the library's (behind a weight
+        // of 1e-10, the first update moves it to that sample).
         x.extend_from_slice(c);
-        x.extend_from_slice(c);
-        x.extend(std::iter::repeat_n(0.0, n));
+        x.extend(std::iter::repeat_n(0.0, 2 * n));
         let mut f = Self {
             x,
             metric,
