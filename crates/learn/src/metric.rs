@@ -8,10 +8,24 @@ use serde::{Deserialize, Serialize};
 /// How an element whose step is too large is treated (the references differ).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(crate) enum SafetyStyle {
-    /// `rfwr.m`: halve that rate and still take the (halved) step.
+    /// `rfwr.m`: a step with |delta M| > 0.1 max|M| halves that rate and
+    /// is still taken (halved).
     HalveAndStep,
-    /// LWPR library: halve that rate and skip the element this time.
+    /// LWPR library: a step with delta M > 0.1 max|M| (one-sided: only a
+    /// step that shrinks M) halves that rate and is skipped this time.
     HalveAndSkip,
+}
+
+impl SafetyStyle {
+    /// Whether the step `delta` (M -= delta) is too large for `limit` =
+    /// 0.1 max|M|.
+    #[inline(always)]
+    fn too_large(self, delta: f64, limit: f64) -> bool {
+        match self {
+            Self::HalveAndStep => delta.abs() > limit,
+            Self::HalveAndSkip => delta > limit,
+        }
+    }
 }
 
 /// One gradient step's inputs, computed by the learner from its local
@@ -208,7 +222,7 @@ impl Metric {
                 let (djdm, d2jdm2) = g[r][l];
                 let a = &mut alpha[r][l];
                 let mut delta = *a * tm * djdm;
-                if delta.abs() > limit {
+                if s.safety.too_large(delta, limit) {
                     *a *= 0.5;
                     if s.meta.is_some() {
                         b[r][l] = a.ln();
@@ -264,7 +278,7 @@ impl Metric {
             let (mk, x) = (m[i], dx[i]);
             let djdm = k_w * mk * x * x + k_pen * mk * d[i];
             let mut delta = alpha[i] * tm * djdm;
-            if delta.abs() > limit {
+            if s.safety.too_large(delta, limit) {
                 alpha[i] *= 0.5;
                 delta = match s.safety {
                     SafetyStyle::HalveAndStep => alpha[i] * tm * djdm,
@@ -372,7 +386,7 @@ fn apply_elem(e: Elem<'_>, (djdm, d2jdm2): (f64, f64), limit: f64, s: &MetricSte
         *e.alpha = e.b.exp();
     }
     let mut delta = *e.alpha * tm * djdm;
-    if delta.abs() > limit {
+    if s.safety.too_large(delta, limit) {
         *e.alpha *= 0.5;
         if s.meta.is_some() {
             *e.b = e.alpha.ln();
