@@ -47,6 +47,22 @@ pub(crate) struct MetricStep {
     pub safety: SafetyStyle,
 }
 
+impl MetricStep {
+    /// When the IDBD memory h is updated, if at all: (before the safety
+    /// rule, after it). The LWPR library updates h first, with the rate
+    /// before any halving, and leaves b = ln(alpha) as it was, so that a
+    /// halving lasts one step; RFWR halves first, sets b = ln(alpha) and
+    /// updates h with the halved rate.
+    #[inline(always)]
+    fn h_update(&self) -> (bool, bool) {
+        let meta = self.meta.is_some();
+        match self.safety {
+            SafetyStyle::HalveAndSkip => (meta, false),
+            SafetyStyle::HalveAndStep => (false, meta),
+        }
+    }
+}
+
 /// Distance metric: M (upper triangular), D = M^T M, and per-element
 /// learning rates alpha, with IDBD state (b = ln alpha, h).
 ///
@@ -217,14 +233,18 @@ impl Metric {
                 }
             }
         }
+        let (h_first, h_last) = s.h_update();
         for r in 0..N {
             for l in r..N {
                 let (djdm, d2jdm2) = g[r][l];
                 let a = &mut alpha[r][l];
+                if h_first {
+                    h[r][l] = h[r][l] * (1.0 - *a * d2jdm2 * tm).max(0.0) - *a * djdm * tm;
+                }
                 let mut delta = *a * tm * djdm;
                 if s.safety.too_large(delta, limit) {
                     *a *= 0.5;
-                    if s.meta.is_some() {
+                    if h_last {
                         b[r][l] = a.ln();
                     }
                     delta = match s.safety {
@@ -233,7 +253,7 @@ impl Metric {
                     };
                 }
                 m[r][l] -= delta;
-                if s.meta.is_some() {
+                if h_last {
                     h[r][l] = h[r][l] * (1.0 - *a * d2jdm2 * tm).max(0.0) - *a * djdm * tm;
                 }
             }
@@ -380,15 +400,19 @@ struct Elem<'a> {
 #[inline(always)]
 fn apply_elem(e: Elem<'_>, (djdm, d2jdm2): (f64, f64), limit: f64, s: &MetricStep) {
     let tm = s.transient;
+    let (h_first, h_last) = s.h_update();
     if let Some(rate) = s.meta {
         let step = (rate * tm * djdm * *e.h).clamp(-0.1, 0.1);
         *e.b = (*e.b - step).clamp(-10.0, 10.0);
         *e.alpha = e.b.exp();
     }
+    if h_first {
+        *e.h = *e.h * (1.0 - *e.alpha * d2jdm2 * tm).max(0.0) - *e.alpha * djdm * tm;
+    }
     let mut delta = *e.alpha * tm * djdm;
     if s.safety.too_large(delta, limit) {
         *e.alpha *= 0.5;
-        if s.meta.is_some() {
+        if h_last {
             *e.b = e.alpha.ln();
         }
         delta = match s.safety {
@@ -397,7 +421,7 @@ fn apply_elem(e: Elem<'_>, (djdm, d2jdm2): (f64, f64), limit: f64, s: &MetricSte
         };
     }
     *e.m -= delta;
-    if s.meta.is_some() {
+    if h_last {
         *e.h = *e.h * (1.0 - *e.alpha * d2jdm2 * tm).max(0.0) - *e.alpha * djdm * tm;
     }
 }
