@@ -880,7 +880,7 @@ impl Lwpr {
             }
             lev += sr * sr * k;
             if ready {
-                sc[SUM_E_CV2] = lam * sc[SUM_E_CV2] + w * e_cv * e_cv;
+                sc[SUM_E_CV2] = lam * sc[SUM_E_CV2] + w * res * res;
             }
         }
         let lam_last = proj[(r_n - 1) * st + LAMBDA];
