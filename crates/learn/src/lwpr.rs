@@ -1027,17 +1027,35 @@ impl Lwpr {
         let one_m_lam0 = 1.0 - proj[LAMBDA];
         let mut lev = 0.0;
         let mut trace_terms = 0.0;
+        let mut s_pse = 0.0;
         for r in 0..r_n {
             let sc = &proj[r * st..r * st + SCALARS];
             if sc[N_DATA] * one_m_lam0 > 0.1 {
                 let ps = s_new[r] * inv_s2[r];
                 lev += s_new[r] * ps;
+                s_pse += s_new[r] * (e * ps);
                 trace_terms += 2.0 * ps * (e * sc[H_TR] + ps * sc[R_TR]);
             }
         }
         let h = w * lev;
         let inv_w = 1.0 / sum_w;
         let dj1dw = (-big_e * inv_w + e_cv2 - trace_terms) * inv_w;
+        // d2J1/dw2 for meta learning (the library's): (2 (e^2 h / w -
+        // e_cv^2 / W) + E / W^2 + sum_r 4 (Pse_r / W + Ps_r sum_k s_k Pse_k)
+        // H_r) / W, with the H_r before this update.
+        let d2j1dw2 = if params.meta {
+            let mut dd = 2.0 * (e * e * h / w - e_cv2 / sum_w) + big_e / (sum_w * sum_w);
+            for r in 0..r_n {
+                let sc = &proj[r * st..r * st + SCALARS];
+                if sc[N_DATA] * one_m_lam0 > 0.1 {
+                    let ps = s_new[r] * inv_s2[r];
+                    dd += 4.0 * (e * ps / sum_w + ps * s_pse) * sc[H_TR];
+                }
+            }
+            dd / sum_w
+        } else {
+            0.0
+        };
         let (dwdq, d2wdq2) = derivatives(params.kernel, w, q);
         let c = &f.x[..n];
         for i in 0..n {
@@ -1047,6 +1065,7 @@ impl Lwpr {
             dwdq,
             d2wdq2,
             dj1dw,
+            d2j1dw2,
             w_over_sum_w: w * inv_w,
             penalty: params.penalty / n as f64,
             transient,

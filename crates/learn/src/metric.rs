@@ -37,6 +37,9 @@ pub(crate) struct MetricStep {
     pub d2wdq2: f64,
     /// dJ1/dw, the derivative of the leave-one-out cost by the activation.
     pub dj1dw: f64,
+    /// d2J1/dw2, for the (dw/dM)^2 term of the meta learning's second
+    /// derivative (the LWPR library's; 0 leaves the term out, as `rfwr.m`).
+    pub d2j1dw2: f64,
     /// w / W, weight of the penalty term.
     pub w_over_sum_w: f64,
     /// penalty / n_in.
@@ -427,14 +430,15 @@ fn apply_elem(e: Elem<'_>, (djdm, d2jdm2): (f64, f64), limit: f64, s: &MetricSte
 }
 
 /// dJ/dM and its diagonal second derivative for one element, from
-/// dq/dM, d2q/dM2 and the penalty term's derivatives.
+/// dq/dM, d2q/dM2 and the penalty term's derivatives: d2J/dM2 = (w/W)
+/// d2J2/dM2 + d2w/dM2 dJ1/dw + (dw/dM)^2 d2J1/dw2.
 #[inline]
 fn grad(s: &MetricStep, dq: f64, d2q: f64, dj2: f64, d2j2: f64) -> (f64, f64) {
     let dwdm = s.dwdq * dq;
     let d2wdm2 = s.d2wdq2 * dq * dq + s.dwdq * d2q;
     (
         dwdm * s.dj1dw + s.w_over_sum_w * dj2,
-        d2wdm2 * s.dj1dw + s.w_over_sum_w * d2j2,
+        s.w_over_sum_w * d2j2 + d2wdm2 * s.dj1dw + dwdm * dwdm * s.d2j1dw2,
     )
 }
 
@@ -477,6 +481,7 @@ mod tests {
                 dwdq: -0.3 - 1e-3 * case as f64,
                 d2wdq2: 0.15,
                 dj1dw: 0.02 * (case as f64 - 100.0),
+                d2j1dw2: 0.003 * (case % 7) as f64,
                 w_over_sum_w: 0.01,
                 penalty: 1e-6 / N as f64,
                 transient: 0.9,

@@ -324,6 +324,8 @@ impl Rfwr {
             dwdq: a.dwdq,
             d2wdq2: a.d2wdq2,
             dj1dw: dj1dw / m as f64,
+            // rfwr.m's second derivative has no (dw/dM)^2 term.
+            d2j1dw2: 0.0,
             w_over_sum_w: w / sum_w,
             penalty: params.penalty / n as f64,
             transient,
