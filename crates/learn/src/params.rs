@@ -62,8 +62,9 @@ pub struct Params {
     /// A new receptive field is created when no activation exceeds w_gen;
     /// in (0, 1). Default 0.1.
     pub w_gen: f64,
-    /// Two receptive fields both active above w_prune: the narrower one is
-    /// removed; in (0, 1], 1 disables pruning. Default 0.9 (RFWR), 1.0 (LWPR).
+    /// Two receptive fields both active above w_prune: one is removed (RFWR
+    /// the narrower, as `rfwr.m`; LWPR the wider, as the LWPR library's C
+    /// code); in (0, 1], 1 disables pruning. Default 0.9 (RFWR), 1.0 (LWPR).
     pub w_prune: f64,
     /// Initial forgetting factor lambda, in (0, 1]. Default 0.999.
     pub init_lambda: f64,
