@@ -8,7 +8,8 @@
 //! the reference LWPR library returns 0 there. A workload with a test set is
 //! trained on its whole stream, then scored on the test set; a prequential
 //! workload (empty test set) is scored on its own stream, each sample
-//! predicted before it is learned.
+//! predicted before it is learned; in custom mode `--prequential` does that
+//! for a user's file, scoring only the last `--window` samples.
 //!
 //! Timings are thread CPU time (`CLOCK_THREAD_CPUTIME_ID`, so other processes
 //! on the machine do not count) per call: read around the whole update loop
@@ -54,18 +55,30 @@ pub struct LearnersArgs {
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=100))]
     repeat: u32,
     /// Custom mode: training data, CSV with a header row; the first
-    /// `--inputs` columns are inputs, the rest outputs.
-    #[arg(long, value_name = "FILE.csv", requires_all = ["test", "inputs"])]
+    /// `--inputs` columns are inputs, the rest outputs. Needs `--test` or
+    /// `--prequential`.
+    #[arg(long, value_name = "FILE.csv", requires = "inputs")]
     train: Option<PathBuf>,
     /// Custom mode: test data, same columns as `--train`.
     #[arg(long, value_name = "FILE.csv", requires = "train")]
     test: Option<PathBuf>,
+    /// Custom mode: one pass over `--train`, each sample predicted before it
+    /// is learned; the score is the online nMSE over the last `--window`
+    /// samples (the measure of the LWPR papers for robot data).
+    #[arg(long, requires = "train", conflicts_with_all = ["test", "epochs", "shuffle_seed"])]
+    prequential: bool,
+    /// Prequential mode: the number of last samples scored, >= 1 (the whole
+    /// stream if it is shorter) [default: 1000].
+    #[arg(long, value_name = "N", requires = "prequential",
+          value_parser = clap::value_parser!(u64).range(1..))]
+    window: Option<u64>,
     /// Custom mode: number of input columns.
     #[arg(long, value_name = "N", requires = "train")]
     inputs: Option<usize>,
-    /// Custom mode: passes over the training data [default: 1].
+    /// Custom mode: passes over the training data, 1 to 2^53 / rows (the
+    /// total number of updates stays exact in a double) [default: 1].
     #[arg(long, value_name = "E", requires = "train")]
-    epochs: Option<usize>,
+    epochs: Option<u64>,
     /// Custom mode: shuffle the training data afresh every epoch with this
     /// seed (splitmix64, Fisher-Yates); default: file order.
     #[arg(long, value_name = "S", requires = "train")]
@@ -192,9 +205,12 @@ fn run_learners(args: &LearnersArgs) -> Result<()> {
                         let params = (wl.tune)(
                             kind.default_params(wl.train[0].0.len(), wl.train[0].1.len()),
                         );
-                        let stream: Vec<&Sample> = wl.train.iter().collect();
-                        let m = measure_fastest(args.repeat, kind, &params, &stream, &wl.test)
-                            .with_context(|| format!("{} {} seed {seed}", wl.name, kind.name()))?;
+                        let stream = Stream::in_order(&wl.train);
+                        let m =
+                            measure_fastest(args.repeat, kind, &params, &stream, &wl.test, None)
+                                .with_context(|| {
+                                    format!("{} {} seed {seed}", wl.name, kind.name())
+                                })?;
                         report.add(m.into_record(wl.name.to_string(), kind, Some(seed)))?;
                     }
                 }
@@ -242,9 +258,12 @@ struct Measured {
     predict_us: f64,
     /// rf_bytes() / n_rfs.
     bytes_per_rf: usize,
-    n_updates: usize,
+    n_updates: u64,
     n_predictions: usize,
     prequential: bool,
+    /// Prequential custom mode: the number of last samples scored.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    window: Option<usize>,
 }
 
 impl Measured {
@@ -266,12 +285,13 @@ fn measure_fastest(
     repeat: u32,
     kind: LearnerKind,
     params: &Params,
-    stream: &[&Sample],
+    stream: &Stream<'_>,
     test: &[Sample],
+    window: Option<usize>,
 ) -> Result<Measured> {
-    let mut best = measure(kind, params, stream, test)?;
+    let mut best = measure(kind, params, stream, test, window)?;
     for _ in 1..repeat {
-        let m = measure(kind, params, stream, test)?;
+        let m = measure(kind, params, stream, test, window)?;
         if m.nmse_outputs != best.nmse_outputs || m.n_rfs != best.n_rfs {
             bail!("a repeated run learned a different model: the learner is not deterministic");
         }
@@ -281,15 +301,66 @@ fn measure_fastest(
     Ok(best)
 }
 
-/// Trains a fresh `kind` model on `stream` in order and scores it on `test`,
-/// or prequentially on `stream` itself when `test` is empty.
+/// The training samples in order, or shuffled afresh every epoch, produced
+/// one at a time (never materialised: any number of epochs takes the memory
+/// of one permutation).
+struct Stream<'a> {
+    samples: &'a [Sample],
+    epochs: u64,
+    shuffle_seed: Option<u64>,
+}
+
+/// The largest number of updates a run may make: 2^53, so that counts and
+/// per-call times stay exact in a double (and in JSON).
+const MAX_UPDATES: u64 = 1 << 53;
+
+impl<'a> Stream<'a> {
+    /// One pass over `samples` in order.
+    fn in_order(samples: &'a [Sample]) -> Self {
+        Self {
+            samples,
+            epochs: 1,
+            shuffle_seed: None,
+        }
+    }
+
+    /// Total number of samples: epochs x rows, checked against MAX_UPDATES
+    /// where the stream is built.
+    fn len(&self) -> u64 {
+        self.epochs * self.samples.len() as u64
+    }
+
+    /// Calls `f` with each sample's index in the stream and the sample.
+    fn for_each(&self, mut f: impl FnMut(u64, &'a Sample) -> Result<()>) -> Result<()> {
+        let mut rng = self.shuffle_seed.map(SplitMix64::new);
+        let mut idx: Vec<usize> = (0..self.samples.len()).collect();
+        let mut i = 0;
+        for _ in 0..self.epochs {
+            if let Some(rng) = rng.as_mut() {
+                // Each epoch shuffles the file order afresh.
+                idx.iter_mut().enumerate().for_each(|(k, v)| *v = k);
+                rng.shuffle(&mut idx);
+            }
+            for &k in &idx {
+                f(i, &self.samples[k])?;
+                i += 1;
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Trains a fresh `kind` model on `stream` and scores it on `test`, or
+/// prequentially on `stream` itself when `test` is empty: all of it, or
+/// only the last `window` samples.
 fn measure(
     kind: LearnerKind,
     params: &Params,
-    stream: &[&Sample],
+    stream: &Stream<'_>,
     test: &[Sample],
+    window: Option<usize>,
 ) -> Result<Measured> {
-    if stream.is_empty() {
+    if stream.len() == 0 {
         bail!("no training samples");
     }
     let mut model = Learner::new(kind, params.clone())
@@ -300,9 +371,10 @@ fn measure(
             // timed on its own and the cost of a clock read (a system call,
             // about 0.3 us here) is subtracted from every interval.
             let read_cost = clock_read_cost_us();
-            let mut preds = Vec::with_capacity(stream.len());
+            let mut preds = Vec::with_capacity(stream.samples.len());
+            let mut targets = Vec::with_capacity(stream.samples.len());
             let (mut update_total, mut predict_total) = (0.0, 0.0);
-            for (i, (x, y)) in stream.iter().map(|s| (&s.0, &s.1)).enumerate() {
+            stream.for_each(|i, (x, y)| {
                 let t0 = thread_cpu_us();
                 let p = model
                     .predict(x)
@@ -315,8 +387,14 @@ fn measure(
                 predict_total += t1 - t0 - read_cost;
                 update_total += t2 - t1 - read_cost;
                 preds.push(p);
+                targets.push(y.as_slice());
+                Ok(())
+            })?;
+            if let Some(w) = window {
+                let start = preds.len().saturating_sub(w);
+                preds.drain(..start);
+                targets.drain(..start);
             }
-            let targets = stream.iter().map(|s| s.1.as_slice()).collect();
             (
                 preds,
                 targets,
@@ -325,11 +403,12 @@ fn measure(
             )
         } else {
             let t0 = thread_cpu_us();
-            for (i, (x, y)) in stream.iter().map(|s| (&s.0, &s.1)).enumerate() {
+            stream.for_each(|i, (x, y)| {
                 model
                     .update(x, y)
                     .with_context(|| format!("update on training sample {}", i + 1))?;
-            }
+                Ok(())
+            })?;
             let update_total = thread_cpu_us() - t0;
             let mut preds = Vec::with_capacity(test.len());
             let t1 = thread_cpu_us();
@@ -354,6 +433,7 @@ fn measure(
         n_updates: stream.len(),
         n_predictions: preds.len(),
         prequential: test.is_empty(),
+        window,
     })
 }
 
@@ -389,9 +469,9 @@ fn run_custom(
     kinds: &[LearnerKind],
     report: &mut Report,
 ) -> Result<()> {
-    let (Some(test_path), Some(n_in)) = (&args.test, args.inputs) else {
-        // clap's `requires_all` already enforces both.
-        bail!("--train needs --test and --inputs");
+    let Some(n_in) = args.inputs else {
+        // clap's `requires` already enforces it.
+        bail!("--train needs --inputs");
     };
     if n_in == 0 {
         bail!("--inputs must be at least 1");
@@ -401,19 +481,33 @@ fn run_custom(
         bail!("--epochs must be at least 1");
     }
     let train = read_csv(train_path, n_in, None)?;
-    let test = read_csv(test_path, n_in, Some((train_path, train.n_cols)))?;
-    let n_out = train.n_cols - n_in;
-
-    let mut order = Vec::with_capacity(epochs * train.samples.len());
-    let mut rng = args.shuffle_seed.map(SplitMix64::new);
-    for _ in 0..epochs {
-        let mut idx: Vec<usize> = (0..train.samples.len()).collect();
-        if let Some(rng) = rng.as_mut() {
-            rng.shuffle(&mut idx);
+    let (test, window) = match (&args.test, args.prequential) {
+        (Some(test_path), false) => (
+            read_csv(test_path, n_in, Some((train_path, train.n_cols)))?.samples,
+            None,
+        ),
+        (None, true) => {
+            let w = args.window.unwrap_or(1000);
+            // Beyond the stream's length the whole stream is scored.
+            let w = usize::try_from(w).unwrap_or(usize::MAX);
+            (Vec::new(), Some(w.min(train.samples.len())))
         }
-        order.extend(idx);
+        _ => bail!("--train needs either --test FILE or --prequential"),
+    };
+    let n_out = train.n_cols - n_in;
+    let rows = train.samples.len() as u64;
+    if epochs.checked_mul(rows).is_none_or(|n| n > MAX_UPDATES) {
+        bail!(
+            "--epochs {epochs} x {rows} rows is more than {MAX_UPDATES} updates (2^53, the most \
+             whose count and per-call time stay exact); use at most {} epochs",
+            MAX_UPDATES / rows
+        );
     }
-    let stream: Vec<&Sample> = order.iter().map(|&i| &train.samples[i]).collect();
+    let stream = Stream {
+        samples: &train.samples,
+        epochs,
+        shuffle_seed: args.shuffle_seed,
+    };
 
     let name = train_path.file_name().map_or_else(
         || train_path.display().to_string(),
@@ -425,7 +519,7 @@ fn run_custom(
             Some(path) => load_params(path, defaults)?,
             None => defaults,
         };
-        let m = measure_fastest(args.repeat, kind, &params, &stream, &test.samples)
+        let m = measure_fastest(args.repeat, kind, &params, &stream, &test, window)
             .with_context(|| format!("{name} {}", kind.name()))?;
         report.add(m.into_record(name.clone(), kind, args.shuffle_seed))?;
     }

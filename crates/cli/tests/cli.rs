@@ -468,3 +468,90 @@ fn a_config_schedule_perturbs_run_and_experiment_and_bad_entries_are_named() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("init-map runs no trials"));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn bench_learners_prequential_on_a_users_csv() {
+    let dir = temp_dir("prequential");
+    // 1500 samples of y = x1^2 + x2 along a deterministic pseudo-random walk.
+    let mut text = String::from("x1,x2,y\n");
+    for i in 0..1500 {
+        let x1 = (0.37 * i as f64).sin();
+        let x2 = (0.23 * i as f64).cos();
+        text.push_str(&format!("{x1},{x2},{}\n", x1 * x1 + x2));
+    }
+    let train = dir.join("stream.csv");
+    std::fs::write(&train, text).expect("write csv");
+    let train = train.to_string_lossy().into_owned();
+    let run = |extra: &[&str]| {
+        let mut args = vec![
+            "bench",
+            "learners",
+            "--learner",
+            "lwpr",
+            "--json",
+            "--train",
+            &train,
+            "--inputs",
+            "2",
+            "--prequential",
+        ];
+        args.extend(extra);
+        autoreach(&args)
+    };
+    let out = run(&["--window", "400"]);
+    assert!(
+        out.status.success(),
+        "stderr: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let lines = stdout_json_lines(&out);
+    assert_eq!(lines.len(), 1);
+    let r = &lines[0];
+    // One pass; only the last 400 predictions are scored.
+    assert_eq!(r["n_updates"], 1500);
+    assert_eq!(r["n_predictions"], 400);
+    assert_eq!(r["window"], 400);
+    assert_eq!(r["prequential"], true);
+    let nmse = r["nmse"].as_f64().unwrap_or(f64::NAN);
+    // A smooth function after 1100 updates: far below the mean predictor's 1.
+    assert!(nmse < 0.2, "nmse {nmse}");
+    // The default window is 1000 samples.
+    let out = run(&[]);
+    assert!(out.status.success());
+    assert_eq!(stdout_json_lines(&out)[0]["n_predictions"], 1000);
+    // A second pass over the data is not prequential.
+    let out = run(&["--epochs", "2"]);
+    assert!(!out.status.success());
+}
+
+#[test]
+fn bench_learners_refuses_a_run_too_long_to_count_without_allocating_it() {
+    let dir = temp_dir("epochs");
+    let data = dir.join("d.csv");
+    std::fs::write(&data, "x,y\n0.1,0.2\n0.3,0.4\n0.5,0.1\n").expect("write csv");
+    let data = data.to_string_lossy().into_owned();
+    // epochs x rows beyond 2^53 (the first wraps a 64-bit product), and
+    // u64::MAX: a clear error, no panic, no allocation.
+    for epochs in [
+        "61489146912365173",
+        "18446744073709551615",
+        "3002399751580417",
+    ] {
+        let out = autoreach(&[
+            "bench", "learners", "--train", &data, "--test", &data, "--inputs", "1", "--epochs",
+            epochs,
+        ]);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "--epochs {epochs} must fail");
+        assert!(
+            stderr.contains("--epochs") && stderr.contains("2^53"),
+            "stderr: {stderr}"
+        );
+        assert!(!stderr.contains("panicked"), "stderr: {stderr}");
+    }
+    // Neither a test file nor --prequential: an error saying so.
+    let out = autoreach(&["bench", "learners", "--train", &data, "--inputs", "1"]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(stderr.contains("--prequential"), "stderr: {stderr}");
+}
