@@ -5,10 +5,10 @@
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 
-use crate::error::Result;
+use crate::error::{LearnError, Result};
 use crate::lwpr::Lwpr;
 use crate::params::Params;
-use crate::persist::Persist;
+use crate::persist::{self, Persist};
 use crate::regressor::OnlineRegressor;
 use crate::rfwr::Rfwr;
 
@@ -140,6 +140,10 @@ impl OnlineRegressor for Learner {
     }
 }
 
+/// A `Learner` is saved as the learner it holds (header `rfwr` or `lwpr`),
+/// so that `Rfwr::load` and `Lwpr::load` read its files, and it loads the
+/// files of either; files of the older `any` layout (the enum itself) load
+/// too.
 impl Persist for Learner {
     const LEARNER: &'static str = "any";
 
@@ -148,5 +152,48 @@ impl Persist for Learner {
             Learner::Rfwr(m) => m.check(),
             Learner::Lwpr(m) => m.check(),
         }
+    }
+
+    fn to_json(&self) -> Result<String> {
+        match self {
+            Learner::Rfwr(m) => m.to_json(),
+            Learner::Lwpr(m) => m.to_json(),
+        }
+    }
+
+    fn to_postcard(&self) -> Result<Vec<u8>> {
+        match self {
+            Learner::Rfwr(m) => m.to_postcard(),
+            Learner::Lwpr(m) => m.to_postcard(),
+        }
+    }
+
+    fn from_json(text: &str) -> Result<Self> {
+        let (header, model) = persist::json_parts(text)?;
+        persist::check_format(&header)?;
+        match header.learner.as_str() {
+            Rfwr::LEARNER => persist::decode_json_model(model).map(Learner::Rfwr),
+            Lwpr::LEARNER => persist::decode_json_model(model).map(Learner::Lwpr),
+            Self::LEARNER => persist::decode_json_model(model),
+            other => Err(wrong_learner(other)),
+        }
+    }
+
+    fn from_postcard(bytes: &[u8]) -> Result<Self> {
+        let (header, rest) = persist::postcard_parts(bytes)?;
+        persist::check_format(&header)?;
+        match header.learner.as_str() {
+            Rfwr::LEARNER => persist::decode_postcard_model(rest).map(Learner::Rfwr),
+            Lwpr::LEARNER => persist::decode_postcard_model(rest).map(Learner::Lwpr),
+            Self::LEARNER => persist::decode_postcard_model(rest),
+            other => Err(wrong_learner(other)),
+        }
+    }
+}
+
+fn wrong_learner(found: &str) -> LearnError {
+    LearnError::WrongLearner {
+        found: found.to_string(),
+        expected: "rfwr or lwpr",
     }
 }

@@ -34,7 +34,7 @@ use crate::error::{check_sample, Result};
 use crate::kernel::{activation, gaussian_q_for, weight};
 use crate::metric::{Metric, MetricStep, SafetyStyle};
 use crate::params::{Kernel, MetricKind, Params, UPDATE_THRESHOLD};
-use crate::persist::Persist;
+use crate::persist::{check_values, non_negative, unit_interval, Persist};
 use crate::regressor::OnlineRegressor;
 
 /// BiSquare support in LWPR: w = (1 - q/4)^2 for q < 4 (the library's code;
@@ -87,6 +87,7 @@ const fn stride(n: usize) -> usize {
 /// incremental PLS state of Vijayakumar et al. (2005), Table 3, for
 /// R = n_reg projections.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 struct Field {
     /// Centre c, weighted input mean x_0 and weighted input variance, n_in each.
     x: Vec<f64>,
@@ -220,6 +221,53 @@ impl Field {
         self.n_reg += 1;
     }
 
+    /// Every number of a loaded field (of consistent shape) finite and in
+    /// the range the update keeps it in.
+    fn check_values(&self, at: &str, n: usize) -> std::result::Result<(), String> {
+        check_values(at, "c", "finite", self.c(n), f64::is_finite)?;
+        check_values(at, "mean_x", "finite", &self.x[n..2 * n], f64::is_finite)?;
+        check_values(
+            at,
+            "var_x",
+            "finite and >= 0",
+            &self.x[2 * n..],
+            non_negative,
+        )?;
+        check_values(at, "beta0", "finite", &[self.beta0], f64::is_finite)?;
+        check_values(at, "ssp", "finite and >= 0", &[self.ssp], non_negative)?;
+        check_values(
+            at,
+            "sum_e2",
+            "finite and >= 0",
+            &[self.sum_e2],
+            non_negative,
+        )?;
+        let st = stride(n);
+        for r in 0..self.n_reg {
+            let rec = &self.proj[r * st..(r + 1) * st];
+            let at = format!("{at}, projection {r}");
+            check_values(&at, "u, p, statistics", "finite", rec, f64::is_finite)?;
+            for (name, k) in [
+                ("sum_w", SUM_W),
+                ("sum_e_cv2", SUM_E_CV2),
+                ("n_data", N_DATA),
+            ] {
+                check_values(&at, name, "finite and >= 0", &rec[k..=k], non_negative)?;
+            }
+            check_values(&at, "ss_s2", "in (0, inf)", &rec[SS_S2..=SS_S2], |v| {
+                v > 0.0 && v.is_finite()
+            })?;
+            check_values(
+                &at,
+                "lambda",
+                "in (0, 1]",
+                &rec[LAMBDA..=LAMBDA],
+                unit_interval,
+            )?;
+        }
+        self.metric.check_values(at)
+    }
+
     fn heap_bytes(&self) -> usize {
         let m = &self.metric;
         let lens = [
@@ -234,17 +282,11 @@ impl Field {
         8 * lens.iter().sum::<usize>() + std::mem::size_of::<Self>()
     }
 
-    /// Length and finiteness check of a decoded field.
+    /// Length check of a decoded field (the values: `check_values`).
     fn check(&self, n: usize, full: bool) -> bool {
         (1..=n).contains(&self.n_reg)
             && self.x.len() == 3 * n
             && self.proj.len() == self.n_reg * stride(n)
-            && self
-                .x
-                .iter()
-                .chain(&self.proj)
-                .chain([&self.beta0, &self.sum_e2, &self.ssp])
-                .all(|v| v.is_finite())
             && self.metric.n == n
             && self.metric.full == full
             && self.metric.is_consistent()
@@ -271,6 +313,7 @@ struct SubModel {
 
 /// What a sub-model file holds.
 #[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
 struct SubModelFile {
     fields: Vec<Field>,
 }
@@ -592,6 +635,7 @@ pub struct Lwpr {
 
 /// What a model file holds; the rest is derived.
 #[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
 struct LwprFile {
     params: Params,
     subs: Vec<SubModel>,
@@ -1438,6 +1482,7 @@ impl Persist for Lwpr {
                         f.n_reg
                     ));
                 }
+                f.check_values(&format!("receptive field {k} of output {o}"), n)?;
             }
             if sub.cap < sub.fields.len()
                 || sub.scan.len() != sub.cap * SubModel::scan_stride(n, full)
@@ -1847,5 +1892,38 @@ mod reference_trace {
             p,
             include_str!("../tests/data/lwpr_reference_meta_prune.csv"),
         );
+    }
+}
+
+#[cfg(test)]
+mod file_values {
+    use super::*;
+
+    #[test]
+    fn a_non_finite_number_in_a_file_is_an_error_naming_it() {
+        let mut base = Lwpr::new(Params::lwpr(1, 1).with_init_d(10.0)).expect("params");
+        for i in 0..400 {
+            let x = (i % 100) as f64 / 50.0 - 1.0;
+            base.update(&[x], &[x.sin()]).expect("sample");
+        }
+        // JSON cannot carry NaN; postcard can.
+        for (item, set) in [
+            ("c", (|f: &mut Field| f.x[0] = f64::NAN) as fn(&mut Field)),
+            ("beta0", |f| f.beta0 = f64::INFINITY),
+            ("alpha", |f| f.metric.alpha[0] = f64::NAN),
+            ("statistics", |f| f.proj[BETA] = f64::NAN),
+            ("ss_s2", |f| f.proj[SS_S2] = 0.0),
+        ] {
+            let mut m = base.clone();
+            set(&mut m.subs[0].fields[0]);
+            let bytes = m.to_postcard().expect("encode");
+            let e = Lwpr::from_postcard(&bytes)
+                .expect_err("bad number")
+                .to_string();
+            assert!(
+                e.contains(item) && e.contains("receptive field 0"),
+                "{item}: {e}"
+            );
+        }
     }
 }

@@ -5,6 +5,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::persist::check_values;
+
 /// How an element whose step is too large is treated (the references differ).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(crate) enum SafetyStyle {
@@ -72,6 +74,7 @@ impl MetricStep {
 /// Diagonal metrics store n elements; full ones n*n row-major, of which only
 /// the upper triangle of M is used.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub(crate) struct Metric {
     pub full: bool,
     pub n: usize,
@@ -115,12 +118,39 @@ impl Metric {
         }
     }
 
-    /// True when all arrays have the length the shape asks for.
+    /// True when all arrays have the length the shape asks for (the
+    /// values: `check_values`).
     pub fn is_consistent(&self) -> bool {
         let len = self.len();
         [&self.m, &self.d, &self.alpha, &self.b, &self.h]
             .iter()
-            .all(|v| v.len() == len && v.iter().all(|x| x.is_finite()))
+            .all(|v| v.len() == len)
+    }
+
+    /// The numbers of a loaded metric (of consistent shape): all finite,
+    /// the rates > 0, D's diagonal >= 0 (D = M^T M).
+    pub fn check_values(&self, at: &str) -> std::result::Result<(), String> {
+        for (name, v) in [
+            ("m", &self.m),
+            ("d", &self.d),
+            ("b", &self.b),
+            ("h", &self.h),
+        ] {
+            check_values(at, name, "finite", v, f64::is_finite)?;
+        }
+        check_values(at, "alpha", "in (0, inf)", &self.alpha, |v| {
+            v > 0.0 && v.is_finite()
+        })?;
+        let diag: Vec<f64> = (0..self.n)
+            .map(|i| self.d[if self.full { i * self.n + i } else { i }])
+            .collect();
+        check_values(
+            at,
+            "diagonal of d",
+            "finite and >= 0",
+            &diag,
+            crate::persist::non_negative,
+        )
     }
 
     /// q = dx^T D dx. O(n) for a diagonal metric.

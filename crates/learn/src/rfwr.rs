@@ -17,7 +17,7 @@ use crate::error::{check_sample, Result};
 use crate::kernel::{activation, gaussian_q_for, weight};
 use crate::metric::{Metric, MetricStep, SafetyStyle};
 use crate::params::{MetricKind, Params, UPDATE_THRESHOLD};
-use crate::persist::Persist;
+use crate::persist::{check_values, non_negative, unit_interval, Persist};
 use crate::regressor::OnlineRegressor;
 
 /// BiSquare support in RFWR: w = (1 - q/2)^2 for q < 2 (`rfwr.m`).
@@ -31,6 +31,7 @@ const SKIP_VIF: f64 = 5.0;
 /// regression B (n_in x n_out), its inverse covariance P and the
 /// leave-one-out traces H and R of Schaal & Atkeson (1998), section 2.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 struct Field {
     c: Vec<f64>,
     metric: Metric,
@@ -54,6 +55,33 @@ struct Field {
 }
 
 impl Field {
+    /// Every number of a loaded field finite and in the range the update
+    /// keeps it in.
+    fn check_values(&self, at: &str) -> std::result::Result<(), String> {
+        for (name, v) in [
+            ("c", &self.c),
+            ("mean_x", &self.mean_x),
+            ("b0", &self.b0),
+            ("beta", &self.beta),
+            ("p", &self.p),
+            ("h", &self.h),
+            ("r", &self.r),
+        ] {
+            check_values(at, name, "finite", v, f64::is_finite)?;
+        }
+        check_values(at, "var_x", "finite and >= 0", &self.var_x, non_negative)?;
+        for (name, v) in [
+            ("sum_w", self.sum_w),
+            ("sum_e_cv2", self.sum_e_cv2),
+            ("sum_e2", self.sum_e2),
+            ("n_data", self.n_data),
+        ] {
+            check_values(at, name, "finite and >= 0", &[v], non_negative)?;
+        }
+        check_values(at, "lambda", "in (0, 1]", &[self.lambda], unit_interval)?;
+        self.metric.check_values(at)
+    }
+
     fn new(params: &Params, c: &[f64], metric: Metric, b0: Vec<f64>) -> Self {
         let (n, m) = (params.n_in, params.n_out);
         let mut p = vec![0.0; n * n];
@@ -137,6 +165,7 @@ struct Scratch {
 /// assert!((y[0] - 0.3_f64.sin()).abs() < 0.02);
 /// ```
 #[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Rfwr {
     params: Params,
     fields: Vec<Field>,
@@ -552,7 +581,44 @@ impl Persist for Rfwr {
                     "receptive field {k} does not match n_in {n}, n_out {m}"
                 ));
             }
+            f.check_values(&format!("receptive field {k}"))?;
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn trained() -> Rfwr {
+        let mut m = Rfwr::new(Params::rfwr(1, 1).with_init_d(10.0)).expect("params");
+        for i in 0..400 {
+            let x = (i % 100) as f64 / 50.0 - 1.0;
+            m.update(&[x], &[x.sin()]).expect("sample");
+        }
+        m
+    }
+
+    #[test]
+    fn a_non_finite_number_in_a_file_is_an_error_naming_it() {
+        // JSON cannot carry NaN; postcard can.
+        for (item, set) in [
+            ("c", (|f: &mut Field| f.c[0] = f64::NAN) as fn(&mut Field)),
+            ("beta", |f| f.beta[0] = f64::INFINITY),
+            ("alpha", |f| f.metric.alpha[0] = f64::NAN),
+            ("var_x", |f| f.var_x[0] = -1.0),
+        ] {
+            let mut m = trained();
+            set(&mut m.fields[0]);
+            let bytes = m.to_postcard().expect("encode");
+            let e = Rfwr::from_postcard(&bytes)
+                .expect_err("bad number")
+                .to_string();
+            assert!(
+                e.contains(item) && e.contains("receptive field 0"),
+                "{item}: {e}"
+            );
+        }
     }
 }
