@@ -203,6 +203,7 @@ fn run_learners(args: &LearnersArgs) -> Result<()> {
                     for seed in args.seeds.first..=args.seeds.last {
                         let wl = generator(seed);
                         let params = (wl.tune)(
+                            kind,
                             kind.default_params(wl.train[0].0.len(), wl.train[0].1.len()),
                         );
                         let stream = Stream::in_order(&wl.train);

@@ -8,7 +8,7 @@
 use std::hint::black_box;
 
 use autoreach_learn::workloads::{self, Sample, Workload};
-use autoreach_learn::{Lwpr, OnlineRegressor, Params, Rfwr};
+use autoreach_learn::{LearnerKind, Lwpr, OnlineRegressor, Params, Rfwr};
 use criterion::{criterion_group, criterion_main, Criterion};
 
 /// Each learner: name, default parameters, constructor.
@@ -30,8 +30,9 @@ fn learners() -> Vec<Learner> {
 }
 
 fn trained(learner: &Learner, wl: &Workload) -> Box<dyn OnlineRegressor> {
-    let (_, defaults, build) = learner;
-    let params = (wl.tune)(defaults(wl.train[0].0.len(), wl.train[0].1.len()));
+    let (name, defaults, build) = learner;
+    let kind: LearnerKind = name.parse().expect("a learner name");
+    let params = (wl.tune)(kind, defaults(wl.train[0].0.len(), wl.train[0].1.len()));
     let mut model = build(params);
     for (x, y) in &wl.train {
         model.update(x, y).expect("update");

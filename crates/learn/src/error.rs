@@ -41,6 +41,19 @@ pub enum LearnError {
         /// The offending value.
         value: f64,
     },
+    /// A parameter the method does not use was changed from its default
+    /// (it would be silently ignored).
+    #[error("{name} is not used by {learner}: leave it at its default {default}, got {value}")]
+    UnusedParameter {
+        /// Parameter name.
+        name: &'static str,
+        /// Learner name.
+        learner: &'static str,
+        /// The default it must keep.
+        default: f64,
+        /// The value given.
+        value: f64,
+    },
     /// The method has no such output (for example confidence bounds in RFWR).
     #[error("{learner} does not provide {what}")]
     Unsupported {

@@ -669,7 +669,7 @@ fn q_skips(p: &Params) -> (f64, f64) {
 impl Lwpr {
     /// A model with no receptive fields, after validating `params`.
     pub fn new(params: Params) -> Result<Self> {
-        params.validate()?;
+        params.validate_for("lwpr")?;
         let subs = vec![
             SubModel {
                 fields: Vec::new(),
@@ -1464,7 +1464,9 @@ impl Persist for Lwpr {
     const LEARNER: &'static str = "lwpr";
 
     fn check(&self) -> std::result::Result<(), String> {
-        self.params.validate().map_err(|e| e.to_string())?;
+        self.params
+            .validate_for("lwpr")
+            .map_err(|e| e.to_string())?;
         let (n, m) = (self.params.n_in, self.params.n_out);
         if self.subs.len() != m {
             return Err(format!(
@@ -1522,7 +1524,8 @@ mod tests {
 
     fn trained_cross(seed: u64) -> (Lwpr, workloads::Workload) {
         let wl = workloads::cross2d_c(seed);
-        let mut model = Lwpr::new((wl.tune)(Params::lwpr(2, 1))).expect("valid params");
+        let mut model = Lwpr::new((wl.tune)(crate::LearnerKind::Lwpr, Params::lwpr(2, 1)))
+            .expect("valid params");
         train(&wl, &mut model);
         (model, wl)
     }
@@ -1627,7 +1630,7 @@ mod tests {
             let p = Params {
                 norm_in: vec![2.0, 0.5],
                 norm_out: vec![3.0, 0.25],
-                ..(wl.tune)(Params::lwpr(2, 2))
+                ..(wl.tune)(crate::LearnerKind::Lwpr, Params::lwpr(2, 2))
             };
             let mut m = Lwpr::new(p).expect("valid params");
             for (x, y) in wl.train.iter().take(6000) {
@@ -1684,7 +1687,8 @@ mod tests {
     #[test]
     fn clone_and_save_load_give_identical_predictions() {
         let wl = workloads::cross2d_m(1);
-        let mut model = Lwpr::new((wl.tune)(Params::lwpr(2, 1))).expect("valid params");
+        let mut model = Lwpr::new((wl.tune)(crate::LearnerKind::Lwpr, Params::lwpr(2, 1)))
+            .expect("valid params");
         for (x, y) in wl.train.iter().take(3000) {
             model.update(x, y).expect("valid sample");
         }
@@ -1714,7 +1718,8 @@ mod tests {
         // The update computes it from the projections it needs anyway; it
         // must equal what predict said just before, exactly.
         let wl = workloads::cross2d_c(4);
-        let mut model = Lwpr::new((wl.tune)(Params::lwpr(2, 1))).expect("valid params");
+        let mut model = Lwpr::new((wl.tune)(crate::LearnerKind::Lwpr, Params::lwpr(2, 1)))
+            .expect("valid params");
         let mut seen = 0;
         for (x, y) in wl.train.iter().take(5000) {
             let want = model.predict(x).expect("valid x");
@@ -1756,7 +1761,7 @@ mod tests {
         let wl = workloads::cross2d_c(1);
         let p = Params {
             max_rfs: Some(10),
-            ..(wl.tune)(Params::lwpr(2, 1))
+            ..(wl.tune)(crate::LearnerKind::Lwpr, Params::lwpr(2, 1))
         };
         let mut model = Lwpr::new(p).expect("valid params");
         for (x, y) in wl.train.iter().take(4000) {

@@ -82,12 +82,14 @@ pub struct Params {
     pub meta: bool,
     /// Meta learning rate, > 0. Default 250.
     pub meta_rate: f64,
-    /// RFWR only: initial diagonal of the recursive-least-squares inverse
-    /// covariance P, > 0. Default 1e10.
+    /// RFWR only (LWPR: must stay at the default): initial diagonal of the
+    /// recursive-least-squares inverse covariance P, > 0. Default 1e10.
     pub init_p: f64,
-    /// LWPR only: initial sum of squared projections SSs2, > 0. Default 1e-10.
+    /// LWPR only (RFWR: must stay at the default): initial sum of squared
+    /// projections SSs2, > 0. Default 1e-10.
     pub init_s2: f64,
-    /// LWPR only: a PLS projection is added when the residual error falls
+    /// LWPR only (RFWR: must stay at the default): a PLS projection is added
+    /// when the residual error falls
     /// below add_threshold times the previous one; in (0, 1]. Default 0.5.
     pub add_threshold: f64,
     /// Activation below which a receptive field is ignored by predictions;
@@ -202,6 +204,34 @@ impl Params {
     }
 }
 
+impl Params {
+    /// [`Params::validate`], then the fields `learner` (`rfwr` or `lwpr`)
+    /// does not use: each must keep its default, else it is an error (not
+    /// silently ignored). RFWR does not use `init_s2` and `add_threshold`,
+    /// LWPR does not use `init_p`.
+    pub fn validate_for(&self, learner: &'static str) -> Result<()> {
+        self.validate()?;
+        let d = Params::rfwr(self.n_in, self.n_out);
+        let unused: &[(&'static str, f64, f64)] = match learner {
+            "rfwr" => &[
+                ("init_s2", self.init_s2, d.init_s2),
+                ("add_threshold", self.add_threshold, d.add_threshold),
+            ],
+            "lwpr" => &[("init_p", self.init_p, d.init_p)],
+            _ => &[],
+        };
+        match unused.iter().find(|(_, v, default)| v != default) {
+            Some(&(name, value, default)) => Err(LearnError::UnusedParameter {
+                name,
+                learner,
+                default,
+                value,
+            }),
+            None => Ok(()),
+        }
+    }
+}
+
 fn out_of_range(name: &'static str, range: &'static str, value: f64) -> LearnError {
     LearnError::OutOfRange { name, range, value }
 }
@@ -250,6 +280,46 @@ mod tests {
     fn defaults_are_valid() {
         Params::rfwr(3, 2).validate().expect("rfwr defaults");
         Params::lwpr(3, 2).validate().expect("lwpr defaults");
+        // Either method's defaults suit the other: the fields differ only
+        // in ones both use.
+        for p in [Params::rfwr(3, 2), Params::lwpr(3, 2)] {
+            p.validate_for("rfwr").expect("for rfwr");
+            p.validate_for("lwpr").expect("for lwpr");
+        }
+    }
+
+    #[test]
+    fn a_field_the_method_does_not_use_is_an_error() {
+        for (learner, p) in [
+            (
+                "rfwr",
+                Params {
+                    init_s2: 1e-3,
+                    ..Params::rfwr(2, 1)
+                },
+            ),
+            (
+                "rfwr",
+                Params {
+                    add_threshold: 0.9,
+                    ..Params::rfwr(2, 1)
+                },
+            ),
+            (
+                "lwpr",
+                Params {
+                    init_p: 1e4,
+                    ..Params::lwpr(2, 1)
+                },
+            ),
+        ] {
+            p.validate().expect("in range");
+            let e = p.validate_for(learner).expect_err("unused field changed");
+            assert!(
+                e.to_string().contains(&format!("not used by {learner}")),
+                "{e}"
+            );
+        }
     }
 
     #[test]

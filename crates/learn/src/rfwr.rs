@@ -177,7 +177,7 @@ pub struct Rfwr {
 impl Rfwr {
     /// A model with no receptive fields, after validating `params`.
     pub fn new(params: Params) -> Result<Self> {
-        params.validate()?;
+        params.validate_for("rfwr")?;
         Ok(Self {
             params,
             fields: Vec::new(),
@@ -558,7 +558,9 @@ impl Persist for Rfwr {
     const LEARNER: &'static str = "rfwr";
 
     fn check(&self) -> std::result::Result<(), String> {
-        self.params.validate().map_err(|e| e.to_string())?;
+        self.params
+            .validate_for("rfwr")
+            .map_err(|e| e.to_string())?;
         let (n, m) = (self.params.n_in, self.params.n_out);
         let full = self.params.metric == MetricKind::Full;
         for (k, f) in self.fields.iter().enumerate() {

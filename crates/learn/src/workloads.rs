@@ -10,6 +10,7 @@
 //!   inverse map of the paper (eq. 7), to be learned prequentially.
 
 use crate::params::{MetricKind, Params};
+use crate::LearnerKind;
 
 /// The splitmix64 generator (Steele, Lea & Flood 2014).
 #[derive(Debug, Clone)]
@@ -80,8 +81,9 @@ pub struct Workload {
     pub train: Vec<Sample>,
     /// Test samples; empty for a prequential workload, scored on `train`.
     pub test: Vec<Sample>,
-    /// Parameter changes from each learner's defaults.
-    pub tune: fn(Params) -> Params,
+    /// Parameter changes from each learner's defaults (the learner and its
+    /// default parameters in, the workload's parameters out).
+    pub tune: fn(LearnerKind, Params) -> Params,
 }
 
 impl Workload {
@@ -128,7 +130,7 @@ pub fn cross2d_m(seed: u64) -> Workload {
         name: "cross2d_m",
         train,
         test: cross_grid(),
-        tune: |p| Params {
+        tune: |_, p| Params {
             init_alpha: 250.0,
             w_gen: 0.2,
             metric: MetricKind::Full,
@@ -156,7 +158,7 @@ pub fn cross2d_c(seed: u64) -> Workload {
         name: "cross2d_c",
         train,
         test: cross_grid(),
-        tune: |p| Params {
+        tune: |_, p| Params {
             init_alpha: 250.0,
             w_gen: 0.2,
             metric: MetricKind::Diagonal,
@@ -222,13 +224,16 @@ pub fn robot_stream(seed: u64) -> Workload {
         name: "robot10x4",
         train,
         test: Vec::new(),
-        tune: |p| Params {
+        tune: |kind, p| Params {
             w_gen: 0.2,
             metric: MetricKind::Diagonal,
-            // A ridge prior for RFWR's least squares (LWPR ignores it): with
+            // A ridge prior for RFWR's least squares (LWPR has none): with
             // 10 correlated inputs the reference 1e10 lets a young field
             // extrapolate wildly once it passes the 2 n_in trust count.
-            init_p: 1e3,
+            init_p: match kind {
+                LearnerKind::Rfwr => 1e3,
+                LearnerKind::Lwpr => p.init_p,
+            },
             ..p.with_init_d(0.5)
         },
     }

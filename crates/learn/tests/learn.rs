@@ -104,6 +104,11 @@ macro_rules! learner_tests {
             use super::*;
             use proptest::prelude::*;
 
+            /// This module's learner.
+            fn kind() -> autoreach_learn::LearnerKind {
+                stringify!($module).parse().expect("a learner name")
+            }
+
             fn build(p: Params) -> $ty {
                 <$ty>::new(p).expect("valid parameters")
             }
@@ -115,7 +120,7 @@ macro_rules! learner_tests {
             #[test]
             fn cross2d_c_accuracy() {
                 let wl = workloads::cross2d_c(1);
-                let mut m = build((wl.tune)($defaults(2, 1)));
+                let mut m = build((wl.tune)(kind(), $defaults(2, 1)));
                 train(&mut m, &wl.train);
                 let nmse = test_nmse(&m, &wl);
                 assert!(nmse <= $cross_c, "cross2d_c nMSE {nmse} > {}", $cross_c);
@@ -124,7 +129,7 @@ macro_rules! learner_tests {
             #[test]
             fn cross2d_m_accuracy() {
                 let wl = workloads::cross2d_m(1);
-                let mut m = build((wl.tune)($defaults(2, 1)));
+                let mut m = build((wl.tune)(kind(), $defaults(2, 1)));
                 train(&mut m, &wl.train);
                 let nmse = test_nmse(&m, &wl);
                 assert!(nmse <= $cross_m, "cross2d_m nMSE {nmse} > {}", $cross_m);
@@ -254,7 +259,10 @@ macro_rules! learner_tests {
 
             #[test]
             fn save_load_roundtrip_keeps_predictions_and_learning() {
-                let m = trained_2d(build((workloads::cross2d_c(1).tune)($defaults(2, 1))));
+                let m = trained_2d(build((workloads::cross2d_c(1).tune)(
+                    kind(),
+                    $defaults(2, 1),
+                )));
                 let from_json = <$ty>::from_json(&m.to_json().expect("json")).expect("load json");
                 let from_pc = <$ty>::from_postcard(&bytes(&m)).expect("load postcard");
                 for mut other in [from_json, from_pc] {
