@@ -102,6 +102,19 @@ pub enum LearnError {
 pub type Result<T> = std::result::Result<T, LearnError>;
 
 /// Checks that `v` has length `expected` and only finite elements.
+/// A buffer of the wrong length is a dimension error naming it.
+pub(crate) fn check_sample_len(name: &'static str, got: usize, expected: usize) -> Result<()> {
+    if got == expected {
+        Ok(())
+    } else {
+        Err(LearnError::Dimension {
+            name,
+            expected,
+            got,
+        })
+    }
+}
+
 pub(crate) fn check_sample(name: &'static str, v: &[f64], expected: usize) -> Result<()> {
     if v.len() != expected {
         return Err(LearnError::Dimension {

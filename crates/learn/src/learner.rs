@@ -138,6 +138,12 @@ impl OnlineRegressor for Learner {
     fn rf_bytes(&self) -> usize {
         self.inner().rf_bytes()
     }
+    fn predict_into_slice(&self, x: &[f64], y: &mut [f64]) -> Result<bool> {
+        self.inner().predict_into_slice(x, y)
+    }
+    fn jacobian_into_slice(&self, x: &[f64], y: &mut [f64], jac: &mut [f64]) -> Result<bool> {
+        self.inner().jacobian_into_slice(x, y, jac)
+    }
 }
 
 /// A `Learner` is saved as the learner it holds (header `rfwr` or `lwpr`),

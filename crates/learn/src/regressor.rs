@@ -1,8 +1,8 @@
 //! The one trait every learner implements.
 
-use nalgebra::DMatrix;
+use nalgebra::{DMatrix, SMatrix, SVector};
 
-use crate::error::{LearnError, Result};
+use crate::error::{check_sample_len, LearnError, Result};
 
 /// An online, spatially localised regressor (paper section 5: "fast, online
 /// and spatially localized").
@@ -55,4 +55,65 @@ pub trait OnlineRegressor: Send + Sync {
 
     /// Memory held by the receptive fields, in bytes (heap payload).
     fn rf_bytes(&self) -> usize;
+
+    /// [`OnlineRegressor::predict`] into `y` (length n_out): `Ok(true)` with
+    /// y written, `Ok(false)` for the null output (y unspecified). The same
+    /// numbers, bit for bit. RFWR allocates nothing for n_in, n_out <= 16;
+    /// the default (LWPR) goes through `predict`.
+    fn predict_into_slice(&self, x: &[f64], y: &mut [f64]) -> Result<bool> {
+        check_sample_len("y", y.len(), self.n_out())?;
+        Ok(match self.predict(x)? {
+            Some(v) => {
+                y.copy_from_slice(&v);
+                true
+            }
+            None => false,
+        })
+    }
+
+    /// [`OnlineRegressor::predict_with_jacobian`] into `y` (n_out) and `jac`
+    /// (n_out x n_in, column-major as nalgebra); `Ok(false)` for the null
+    /// output. The same numbers, bit for bit. RFWR allocates nothing for
+    /// n_in, n_out <= 16; the default (LWPR) goes through
+    /// `predict_with_jacobian`.
+    fn jacobian_into_slice(&self, x: &[f64], y: &mut [f64], jac: &mut [f64]) -> Result<bool> {
+        check_sample_len("y", y.len(), self.n_out())?;
+        check_sample_len("jacobian", jac.len(), self.n_out() * self.n_in())?;
+        Ok(match self.predict_with_jacobian(x)? {
+            Some((v, j)) => {
+                y.copy_from_slice(&v);
+                jac.copy_from_slice(j.as_slice());
+                true
+            }
+            None => false,
+        })
+    }
+
+    /// [`OnlineRegressor::predict_into_slice`] with fixed-size nalgebra
+    /// vectors (I = n_in, O = n_out, else a dimension error), for the small
+    /// maps of the closed loop.
+    fn predict_into<const I: usize, const O: usize>(
+        &self,
+        x: &SVector<f64, I>,
+        y: &mut SVector<f64, O>,
+    ) -> Result<bool>
+    where
+        Self: Sized,
+    {
+        self.predict_into_slice(x.as_slice(), y.as_mut_slice())
+    }
+
+    /// [`OnlineRegressor::jacobian_into_slice`] with fixed-size nalgebra
+    /// types: y (O) and d y / d x (O x I).
+    fn jacobian_into<const I: usize, const O: usize>(
+        &self,
+        x: &SVector<f64, I>,
+        y: &mut SVector<f64, O>,
+        jac: &mut SMatrix<f64, O, I>,
+    ) -> Result<bool>
+    where
+        Self: Sized,
+    {
+        self.jacobian_into_slice(x.as_slice(), y.as_mut_slice(), jac.as_mut_slice())
+    }
 }

@@ -13,12 +13,21 @@
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 
-use crate::error::{check_sample, Result};
+use crate::error::{check_sample, check_sample_len, Result};
 use crate::kernel::{activation, gaussian_q_for, weight};
 use crate::metric::{Metric, MetricStep, SafetyStyle};
 use crate::params::{MetricKind, Params, UPDATE_THRESHOLD};
 use crate::persist::{check_values, non_negative, unit_interval, Persist};
 use crate::regressor::OnlineRegressor;
+
+/// Dimensions up to which `predict_into_slice` and `jacobian_into_slice`
+/// use stack scratch (no allocation).
+const SMALL: usize = 16;
+
+/// Scratch length of `Rfwr::jacobian_core`.
+const fn jacobian_scratch(n: usize, m: usize) -> usize {
+    4 * n + m + 2 * m * n
+}
 
 /// BiSquare support in RFWR: w = (1 - q/2)^2 for q < 2 (`rfwr.m`).
 const BISQUARE_SUPPORT: f64 = 2.0;
@@ -244,6 +253,101 @@ impl Rfwr {
                 .map(|(a, s)| a / sum_w * s)
                 .collect()
         })
+    }
+
+    /// The prediction at x (checked) into y (n_out), false for the null
+    /// output; `buf`: 2 n_in scratch. The weighted mean of the trustworthy
+    /// fields above the cutoff.
+    fn predict_core(&self, x: &[f64], buf: &mut [f64], y: &mut [f64]) -> bool {
+        let n = self.params.n_in;
+        let (xn, dx) = buf.split_at_mut(n);
+        for ((o, x), s) in xn.iter_mut().zip(x).zip(&self.params.norm_in) {
+            *o = x / s;
+        }
+        let q_skip = gaussian_q_for(self.params.cutoff);
+        let m = self.params.n_out;
+        y.fill(0.0);
+        let mut sum_w = 0.0;
+        for f in &self.fields {
+            let w = self.weight_at(f, xn, dx, q_skip);
+            if w > self.params.cutoff && f.trustworthy {
+                f.accumulate(xn, w, m, y);
+                sum_w += w;
+            }
+        }
+        if sum_w > 0.0 {
+            for (a, s) in y.iter_mut().zip(&self.params.norm_out) {
+                *a = *a / sum_w * s;
+            }
+        }
+        sum_w > 0.0
+    }
+
+    /// The prediction and its Jacobian (column-major n_out x n_in) at x
+    /// (checked), false for the null output; `buf`: jacobian_scratch(n_in,
+    /// n_out). Differentiates the normalised weighted mean: each field's
+    /// local slope and the derivative of its activation.
+    fn jacobian_core(&self, x: &[f64], buf: &mut [f64], y: &mut [f64], jac: &mut [f64]) -> bool {
+        let (n, m) = (self.params.n_in, self.params.n_out);
+        buf.fill(0.0);
+        let (xn, buf) = buf.split_at_mut(n);
+        let (dx, buf) = buf.split_at_mut(n);
+        let (ddx, buf) = buf.split_at_mut(n);
+        let (sum_dw, buf) = buf.split_at_mut(n);
+        let (y_local, buf) = buf.split_at_mut(m);
+        let (sum_dw_y, sum_w_b) = buf.split_at_mut(m * n);
+        for ((o, x), s) in xn.iter_mut().zip(x).zip(&self.params.norm_in) {
+            *o = x / s;
+        }
+        // y accumulates sum w y_local; the (o, j) element of an m x n
+        // matrix is at j m + o.
+        let sum_wy = y;
+        sum_wy.fill(0.0);
+        let mut sum_w = 0.0;
+        for f in &self.fields {
+            if !f.trustworthy {
+                continue;
+            }
+            Self::dx(&f.c, xn, dx);
+            let a = activation(self.params.kernel, f.metric.q(dx), BISQUARE_SUPPORT);
+            if a.w <= self.params.cutoff {
+                continue;
+            }
+            // dw/dx = dw/dq * 2 D (x - c).
+            f.metric.d_times(dx, ddx);
+            y_local.iter_mut().for_each(|v| *v = 0.0);
+            f.accumulate(xn, 1.0, m, y_local);
+            sum_w += a.w;
+            for o in 0..m {
+                sum_wy[o] += a.w * y_local[o];
+                for j in 0..n {
+                    let dw = 2.0 * a.dwdq * ddx[j];
+                    sum_dw_y[j * m + o] += dw * y_local[o];
+                    sum_w_b[j * m + o] += a.w * f.beta[j * m + o];
+                }
+            }
+            for j in 0..n {
+                sum_dw[j] += 2.0 * a.dwdq * ddx[j];
+            }
+        }
+        if sum_w <= 0.0 {
+            return false;
+        }
+        for v in sum_wy.iter_mut() {
+            *v /= sum_w;
+        }
+        let yhat = sum_wy;
+        for o in 0..m {
+            for j in 0..n {
+                let k = j * m + o;
+                let jn = (sum_dw_y[k] - yhat[o] * sum_dw[j] + sum_w_b[k]) / sum_w;
+                jac[k] = jn * self.params.norm_out[o] / self.params.norm_in[j];
+            }
+        }
+        for (v, s) in yhat.iter_mut().zip(&self.params.norm_out) {
+            *v *= s;
+        }
+        true
     }
 
     fn weight_at(&self, f: &Field, xn: &[f64], dx: &mut [f64], q_skip: f64) -> f64 {
@@ -478,75 +582,53 @@ impl OnlineRegressor for Rfwr {
 
     fn predict(&self, x: &[f64]) -> Result<Option<Vec<f64>>> {
         self.check_x(x)?;
-        let mut xn = Vec::with_capacity(x.len());
-        self.normalise(x, &mut xn);
-        let mut dx = vec![0.0; x.len()];
-        let q_skip = gaussian_q_for(self.params.cutoff);
-        let weights: Vec<f64> = self
-            .fields
-            .iter()
-            .map(|f| self.weight_at(f, &xn, &mut dx, q_skip))
-            .collect();
-        Ok(self.blend(&xn, weights.into_iter()))
+        let n = self.params.n_in;
+        let mut buf = vec![0.0; 2 * n];
+        let mut y = vec![0.0; self.params.n_out];
+        Ok(self.predict_core(x, &mut buf, &mut y).then_some(y))
     }
 
     fn predict_with_jacobian(&self, x: &[f64]) -> Result<Option<(Vec<f64>, DMatrix<f64>)>> {
         self.check_x(x)?;
         let (n, m) = (self.params.n_in, self.params.n_out);
-        let mut xn = Vec::with_capacity(n);
-        self.normalise(x, &mut xn);
-        let mut dx = vec![0.0; n];
-        let mut ddx = vec![0.0; n];
-        // Per field: w, dw/dx and the local prediction, normalised units.
-        let mut sum_w = 0.0;
-        let mut sum_wy = vec![0.0; m];
-        let mut sum_dw = vec![0.0; n];
-        let mut sum_dw_y = DMatrix::<f64>::zeros(m, n);
-        let mut sum_w_b = DMatrix::<f64>::zeros(m, n);
-        let mut y_local = vec![0.0; m];
-        for f in &self.fields {
-            if !f.trustworthy {
-                continue;
-            }
-            Self::dx(&f.c, &xn, &mut dx);
-            let a = activation(self.params.kernel, f.metric.q(&dx), BISQUARE_SUPPORT);
-            if a.w <= self.params.cutoff {
-                continue;
-            }
-            // dw/dx = dw/dq * 2 D (x - c).
-            f.metric.d_times(&dx, &mut ddx);
-            y_local.iter_mut().for_each(|v| *v = 0.0);
-            f.accumulate(&xn, 1.0, m, &mut y_local);
-            sum_w += a.w;
-            for o in 0..m {
-                sum_wy[o] += a.w * y_local[o];
-                for j in 0..n {
-                    let dw = 2.0 * a.dwdq * ddx[j];
-                    sum_dw_y[(o, j)] += dw * y_local[o];
-                    sum_w_b[(o, j)] += a.w * f.beta[j * m + o];
-                }
-            }
-            for j in 0..n {
-                sum_dw[j] += 2.0 * a.dwdq * ddx[j];
-            }
-        }
-        if sum_w <= 0.0 {
-            return Ok(None);
-        }
-        let yhat: Vec<f64> = sum_wy.iter().map(|v| v / sum_w).collect();
+        let mut buf = vec![0.0; jacobian_scratch(n, m)];
+        let mut y = vec![0.0; m];
         let mut jac = DMatrix::<f64>::zeros(m, n);
-        for o in 0..m {
-            for j in 0..n {
-                let jn = (sum_dw_y[(o, j)] - yhat[o] * sum_dw[j] + sum_w_b[(o, j)]) / sum_w;
-                jac[(o, j)] = jn * self.params.norm_out[o] / self.params.norm_in[j];
-            }
-        }
-        let y = yhat
-            .iter()
-            .zip(&self.params.norm_out)
-            .map(|(v, s)| v * s)
-            .collect();
-        Ok(Some((y, jac)))
+        Ok(self
+            .jacobian_core(x, &mut buf, &mut y, jac.as_mut_slice())
+            .then_some((y, jac)))
+    }
+
+    fn predict_into_slice(&self, x: &[f64], y: &mut [f64]) -> Result<bool> {
+        self.check_x(x)?;
+        check_sample_len("y", y.len(), self.params.n_out)?;
+        let n = self.params.n_in;
+        let mut stack = [0.0; 2 * SMALL];
+        let mut heap = Vec::new();
+        let buf = if n <= SMALL {
+            &mut stack[..2 * n]
+        } else {
+            heap.resize(2 * n, 0.0);
+            &mut heap[..]
+        };
+        Ok(self.predict_core(x, buf, y))
+    }
+
+    fn jacobian_into_slice(&self, x: &[f64], y: &mut [f64], jac: &mut [f64]) -> Result<bool> {
+        self.check_x(x)?;
+        let (n, m) = (self.params.n_in, self.params.n_out);
+        check_sample_len("y", y.len(), m)?;
+        check_sample_len("jacobian", jac.len(), m * n)?;
+        let len = jacobian_scratch(n, m);
+        let mut stack = [0.0; jacobian_scratch(SMALL, SMALL)];
+        let mut heap = Vec::new();
+        let buf = if n <= SMALL && m <= SMALL {
+            &mut stack[..len]
+        } else {
+            heap.resize(len, 0.0);
+            &mut heap[..]
+        };
+        Ok(self.jacobian_core(x, buf, y, jac))
     }
 
     fn rf_bytes(&self) -> usize {
