@@ -18,6 +18,29 @@
 //! load as JSON or postcard through [`Persist`]. Parameters live in one
 //! [`Params`] struct with each reference's defaults.
 //!
+//! Learn a 2-D function, predict, save and load:
+//!
+//! ```
+//! use autoreach_learn::{Learner, LearnerKind, OnlineRegressor, Params, Persist};
+//! # fn main() -> Result<(), autoreach_learn::LearnError> {
+//! let f = |a: f64, b: f64| a * b + a.sin();
+//! let params = Params::lwpr(2, 1).with_init_d(4.0);
+//! let mut model = Learner::new(LearnerKind::Lwpr, params)?;
+//! for i in 0..4000 {
+//!     let (a, b) = ((i % 63) as f64 / 31.0 - 1.0, (i % 37) as f64 / 18.0 - 1.0);
+//!     model.update(&[a, b], &[f(a, b)])?;
+//! }
+//! let y = model.predict(&[0.3, -0.2])?.expect("inside the data");
+//! assert!((y[0] - f(0.3, -0.2)).abs() < 0.05);
+//! let path = std::env::temp_dir().join("autoreach-learn-front-page.json");
+//! model.save(&path)?;
+//! assert_eq!(Learner::load(&path)?.predict(&[0.3, -0.2])?, Some(y));
+//! # Ok(()) }
+//! ```
+//!
+//! `examples/learn_csv.rs` learns a CSV file of your own (`cargo run
+//! --release -p autoreach-learn --example learn_csv -- data.csv 2`).
+//!
 //! Modules: `params` (parameters and their ranges), `kernel` and `metric`
 //! (activation, distance metric and its gradient adaptation, shared),
 //! `rfwr`, `lwpr` (the learners), `persist` (file formats), `error`.
