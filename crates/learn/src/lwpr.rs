@@ -30,7 +30,7 @@ use std::cell::RefCell;
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 
-use crate::error::{check_sample, Result};
+use crate::error::{check_sample, check_sample_len, Result};
 use crate::kernel::{activation, gaussian_q_for, weight};
 use crate::metric::{Metric, MetricStep, SafetyStyle};
 use crate::params::{Kernel, MetricKind, Params, UPDATE_THRESHOLD};
@@ -40,6 +40,11 @@ use crate::regressor::OnlineRegressor;
 /// BiSquare support in LWPR: w = (1 - q/4)^2 for q < 4 (the library's code;
 /// its header comment says q/2, which the code does not do).
 const BISQUARE_SUPPORT: f64 = 4.0;
+/// Input dimension up to which `jacobian_into_slice` uses stack scratch
+/// (no allocation).
+const SMALL: usize = 16;
+/// Scratch vectors (of n_in each) of `Lwpr::jacobian_core`.
+const JACOBIAN_SCRATCH: usize = 8;
 /// Squared norm below which a projection direction u_r is left as it was.
 const MIN_U_NORM2: f64 = 1e-24;
 
@@ -778,6 +783,63 @@ impl Lwpr {
         })
     }
 
+    /// The prediction and its Jacobian (column-major n_out x n_in) at x
+    /// (checked) into y and jac, false for the null output; `buf`:
+    /// JACOBIAN_SCRATCH n_in scratch. Per output, d/dx of sum w y_k / sum w
+    /// over the trustworthy fields above the cutoff.
+    fn jacobian_core(&self, x: &[f64], buf: &mut [f64], y: &mut [f64], jac: &mut [f64]) -> bool {
+        let (n, m) = (self.params.n_in, self.params.n_out);
+        let p = &self.params;
+        buf.fill(0.0);
+        let mut parts = buf.chunks_exact_mut(n);
+        let mut next = || parts.next().expect("JACOBIAN_SCRATCH parts");
+        let (xn, dx, ddx, z) = (next(), next(), next(), next());
+        let (g, sum_dw, sum_dw_y, sum_w_g) = (next(), next(), next(), next());
+        for ((o, x), s) in xn.iter_mut().zip(x).zip(&p.norm_in) {
+            *o = x / s;
+        }
+        for (o, sub) in self.subs.iter().enumerate() {
+            let mut sum_w = 0.0;
+            let mut sum_wy = 0.0;
+            for v in [&mut *sum_dw, &mut *sum_dw_y, &mut *sum_w_g] {
+                v.iter_mut().for_each(|v| *v = 0.0);
+            }
+            for f in sub.fields.iter().filter(|f| f.trustworthy) {
+                for ((d, x), c) in dx.iter_mut().zip(xn.iter()).zip(f.c(n)) {
+                    *d = x - c;
+                }
+                let a = activation(p.kernel, f.metric.q(dx), BISQUARE_SUPPORT);
+                if a.w <= p.cutoff {
+                    continue;
+                }
+                let (yk, _) = f.predict::<0>(xn, z);
+                f.gradient(n, g);
+                // dw/dx = dw/dq 2 D (x - c).
+                f.metric.d_times(dx, ddx);
+                sum_w += a.w;
+                sum_wy += a.w * yk;
+                for j in 0..n {
+                    let dw = 2.0 * a.dwdq * ddx[j];
+                    sum_dw[j] += dw;
+                    sum_dw_y[j] += dw * yk;
+                    sum_w_g[j] += a.w * g[j];
+                }
+            }
+            if sum_w <= 0.0 {
+                return false;
+            }
+            // d/dx of sum w y_k / sum w, then back to user units; (o, j) of
+            // the m x n Jacobian is at j m + o.
+            let yhat = sum_wy / sum_w;
+            for j in 0..n {
+                let jn = (sum_dw_y[j] - yhat * sum_dw[j] + sum_w_g[j]) / sum_w;
+                jac[j * m + o] = jn * p.norm_out[o] / p.norm_in[j];
+            }
+            y[o] = yhat * p.norm_out[o];
+        }
+        true
+    }
+
     /// Prediction (and confidence) of every output, user units; None if any
     /// output has no qualifying field.
     fn predict_all(&self, x: &[f64], want_conf: bool) -> Option<(Vec<f64>, Vec<f64>)> {
@@ -1393,56 +1455,51 @@ impl OnlineRegressor for Lwpr {
     fn predict_with_jacobian(&self, x: &[f64]) -> Result<Option<(Vec<f64>, DMatrix<f64>)>> {
         self.check_x(x)?;
         let (n, m) = (self.params.n_in, self.params.n_out);
-        let p = &self.params;
-        let xn: Vec<f64> = x.iter().zip(&p.norm_in).map(|(x, s)| x / s).collect();
-        let mut dx = vec![0.0; n];
-        let mut ddx = vec![0.0; n];
-        let mut z = vec![0.0; n];
-        let mut g = vec![0.0; n];
-        let mut sum_dw = vec![0.0; n];
-        let mut sum_dw_y = vec![0.0; n];
-        let mut sum_w_g = vec![0.0; n];
-        let mut y = Vec::with_capacity(m);
+        let mut buf = vec![0.0; JACOBIAN_SCRATCH * n];
+        let mut y = vec![0.0; m];
         let mut jac = DMatrix::<f64>::zeros(m, n);
-        for (o, sub) in self.subs.iter().enumerate() {
-            let mut sum_w = 0.0;
-            let mut sum_wy = 0.0;
-            for v in [&mut sum_dw, &mut sum_dw_y, &mut sum_w_g] {
-                v.iter_mut().for_each(|v| *v = 0.0);
-            }
-            for f in sub.fields.iter().filter(|f| f.trustworthy) {
-                for ((d, x), c) in dx.iter_mut().zip(&xn).zip(f.c(n)) {
-                    *d = x - c;
-                }
-                let a = activation(p.kernel, f.metric.q(&dx), BISQUARE_SUPPORT);
-                if a.w <= p.cutoff {
-                    continue;
-                }
-                let (yk, _) = f.predict::<0>(&xn, &mut z);
-                f.gradient(n, &mut g);
-                // dw/dx = dw/dq 2 D (x - c).
-                f.metric.d_times(&dx, &mut ddx);
-                sum_w += a.w;
-                sum_wy += a.w * yk;
-                for j in 0..n {
-                    let dw = 2.0 * a.dwdq * ddx[j];
-                    sum_dw[j] += dw;
-                    sum_dw_y[j] += dw * yk;
-                    sum_w_g[j] += a.w * g[j];
+        Ok(self
+            .jacobian_core(x, &mut buf, &mut y, jac.as_mut_slice())
+            .then_some((y, jac)))
+    }
+
+    fn predict_into_slice(&self, x: &[f64], y: &mut [f64]) -> Result<bool> {
+        self.check_x(x)?;
+        check_sample_len("y", y.len(), self.params.n_out)?;
+        // As predict_all, into y (the query buffers are thread-local and
+        // reused, so nothing is allocated once they have grown).
+        Ok(self.with_query(x, |xn, z, q, active| {
+            for ((sub, s), yo) in self.subs.iter().zip(&self.params.norm_out).zip(y) {
+                let blended = match self.params.n_in {
+                    1 => self.blend::<1>(sub, xn, z, (q, active), false),
+                    2 => self.blend::<2>(sub, xn, z, (q, active), false),
+                    3 => self.blend::<3>(sub, xn, z, (q, active), false),
+                    4 => self.blend::<4>(sub, xn, z, (q, active), false),
+                    _ => self.blend::<0>(sub, xn, z, (q, active), false),
+                };
+                match blended {
+                    Some((v, _)) => *yo = v * s,
+                    None => return false,
                 }
             }
-            if sum_w <= 0.0 {
-                return Ok(None);
-            }
-            // d/dx of sum w y_k / sum w, then back to user units.
-            let yhat = sum_wy / sum_w;
-            for j in 0..n {
-                let jn = (sum_dw_y[j] - yhat * sum_dw[j] + sum_w_g[j]) / sum_w;
-                jac[(o, j)] = jn * p.norm_out[o] / p.norm_in[j];
-            }
-            y.push(yhat * p.norm_out[o]);
-        }
-        Ok(Some((y, jac)))
+            true
+        }))
+    }
+
+    fn jacobian_into_slice(&self, x: &[f64], y: &mut [f64], jac: &mut [f64]) -> Result<bool> {
+        self.check_x(x)?;
+        let (n, m) = (self.params.n_in, self.params.n_out);
+        check_sample_len("y", y.len(), m)?;
+        check_sample_len("jacobian", jac.len(), m * n)?;
+        let mut stack = [0.0; JACOBIAN_SCRATCH * SMALL];
+        let mut heap = Vec::new();
+        let buf = if n <= SMALL {
+            &mut stack[..JACOBIAN_SCRATCH * n]
+        } else {
+            heap.resize(JACOBIAN_SCRATCH * n, 0.0);
+            &mut heap[..]
+        };
+        Ok(self.jacobian_core(x, buf, y, jac))
     }
 
     /// Per-output one-sigma confidence of the library's bound, user units.

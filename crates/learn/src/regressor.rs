@@ -58,8 +58,8 @@ pub trait OnlineRegressor: Send + Sync {
 
     /// [`OnlineRegressor::predict`] into `y` (length n_out): `Ok(true)` with
     /// y written, `Ok(false)` for the null output (y unspecified). The same
-    /// numbers, bit for bit. RFWR allocates nothing for n_in, n_out <= 16;
-    /// the default (LWPR) goes through `predict`.
+    /// numbers, bit for bit. RFWR and LWPR allocate nothing for small
+    /// dimensions (n_in, n_out <= 16); the default goes through `predict`.
     fn predict_into_slice(&self, x: &[f64], y: &mut [f64]) -> Result<bool> {
         check_sample_len("y", y.len(), self.n_out())?;
         Ok(match self.predict(x)? {
@@ -73,8 +73,8 @@ pub trait OnlineRegressor: Send + Sync {
 
     /// [`OnlineRegressor::predict_with_jacobian`] into `y` (n_out) and `jac`
     /// (n_out x n_in, column-major as nalgebra); `Ok(false)` for the null
-    /// output. The same numbers, bit for bit. RFWR allocates nothing for
-    /// n_in, n_out <= 16; the default (LWPR) goes through
+    /// output. The same numbers, bit for bit. RFWR and LWPR allocate
+    /// nothing for n_in, n_out <= 16; the default goes through
     /// `predict_with_jacobian`.
     fn jacobian_into_slice(&self, x: &[f64], y: &mut [f64], jac: &mut [f64]) -> Result<bool> {
         check_sample_len("y", y.len(), self.n_out())?;
