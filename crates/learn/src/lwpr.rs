@@ -1888,10 +1888,12 @@ mod reference_trace {
     /// The first 8000 updates reproduce the library's trace: counts
     /// exactly, numbers within 1e-12 (relative above 1). The two differ
     /// only in floating-point rounding (summation order, 1/W products for
-    /// divisions), measured at 2e-15 after 8000 updates; any one of the
-    /// library's rules left out moves them by 3e-11 (mean_x starting at the
-    /// centre instead of 0, after 300 updates) to 1e-4 (the meta-learning
-    /// rules) or changes a count (the error-sum rules, pruning).
+    /// divisions), measured at 2e-15 after 8000 updates. Measured before
+    /// the rules were adopted: mean_x starting at the centre moved the
+    /// prediction by 3e-11 after 300 updates, the meta-learning rules moved
+    /// alpha and h by up to 3e-4, a wrong error sum and the other pruning
+    /// rule changed the counts; so 1e-12 is far above rounding and below
+    /// the smallest departure seen.
     fn check(params: Params, trace: &str) {
         let theirs = parse(trace);
         let ours = run(params, 8000, 50);
