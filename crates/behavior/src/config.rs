@@ -194,8 +194,11 @@ pub struct ClosedLoopConfig {
     pub growth_factor: f64,
     /// Floor of the growth test (px). Default 30.
     pub min_abort_px: f64,
-    /// Failure when not reached after this long (s). Default 5 (latency adds
-    /// about 0.2 s to a reach: unchanged; so is the gaze's 8 s).
+    /// Failure when not reached after this long (s). Default 8: with K = 3
+    /// the error falls by e every 0.33 s, and reaches that creep along a
+    /// joint limit or start on a poor early map need several seconds; at 5 s
+    /// (the value for K = 5) the mirrored left-arm body timed out on 1 in 7
+    /// of trials 100-300 (success 0.86 against 0.96 at 8 s, seed 1).
     pub timeout_s: f64,
     /// Joint speed limit of the closed loop (deg/s). Default 30.
     pub max_speed_deg_s: f64,
@@ -234,7 +237,7 @@ impl Default for ClosedLoopConfig {
             success_tol_px: 3.0,
             growth_factor: 2.0,
             min_abort_px: 30.0,
-            timeout_s: 5.0,
+            timeout_s: 8.0,
             max_speed_deg_s: 30.0,
             fallback_rad_per_px: 1.0 / 257.34,
             subtract_zero_displacement: true,

@@ -17,11 +17,7 @@
 //! library (docs/learners.md, section LWPR), except:
 //! - `update` returns the prediction made *before* the update (the library
 //!   averages the fields' post-update predictions);
-//! - pruning removes the narrower field (larger trace D), as the Matlab code
-//!   and the documentation; the C code removes the wider one;
 //! - the confidence bound's denominator sum_w - SSp is kept >= 1e-10;
-//! - a new field's mean x_0 starts at its centre (the library: 0; with a
-//!   weight of 1e-10 behind it the difference is immaterial);
 //! - with several outputs, a prediction is `None` if any output has none.
 //!
 //! Speed: every field's per-projection state is one contiguous vector, and
@@ -34,16 +30,21 @@ use std::cell::RefCell;
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 
-use crate::error::{check_sample, Result};
+use crate::error::{check_sample, check_sample_len, Result};
 use crate::kernel::{activation, gaussian_q_for, weight};
 use crate::metric::{Metric, MetricStep, SafetyStyle};
 use crate::params::{Kernel, MetricKind, Params, UPDATE_THRESHOLD};
-use crate::persist::Persist;
+use crate::persist::{check_values, non_negative, unit_interval, Persist};
 use crate::regressor::OnlineRegressor;
 
 /// BiSquare support in LWPR: w = (1 - q/4)^2 for q < 4 (the library's code;
 /// its header comment says q/2, which the code does not do).
 const BISQUARE_SUPPORT: f64 = 4.0;
+/// Input dimension up to which `jacobian_into_slice` uses stack scratch
+/// (no allocation).
+const SMALL: usize = 16;
+/// Scratch vectors (of n_in each) of `Lwpr::jacobian_core`.
+const JACOBIAN_SCRATCH: usize = 8;
 /// Squared norm below which a projection direction u_r is left as it was.
 const MIN_U_NORM2: f64 = 1e-24;
 
@@ -91,6 +92,7 @@ const fn stride(n: usize) -> usize {
 /// incremental PLS state of Vijayakumar et al. (2005), Table 3, for
 /// R = n_reg projections.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 struct Field {
     /// Centre c, weighted input mean x_0 and weighted input variance, n_in each.
     x: Vec<f64>,
@@ -113,9 +115,10 @@ impl Field {
     fn new(params: &Params, c: &[f64], metric: Metric, beta0: f64, n_reg: usize) -> Self {
         let n = params.n_in;
         let mut x = Vec::with_capacity(3 * n);
+        // The weighted mean starts at 0, as the library's (behind a weight
+        // of 1e-10, the first update moves it to that sample).
         x.extend_from_slice(c);
-        x.extend_from_slice(c);
-        x.extend(std::iter::repeat_n(0.0, n));
+        x.extend(std::iter::repeat_n(0.0, 2 * n));
         let mut f = Self {
             x,
             metric,
@@ -223,6 +226,53 @@ impl Field {
         self.n_reg += 1;
     }
 
+    /// Every number of a loaded field (of consistent shape) finite and in
+    /// the range the update keeps it in.
+    fn check_values(&self, at: &str, n: usize) -> std::result::Result<(), String> {
+        check_values(at, "c", "finite", self.c(n), f64::is_finite)?;
+        check_values(at, "mean_x", "finite", &self.x[n..2 * n], f64::is_finite)?;
+        check_values(
+            at,
+            "var_x",
+            "finite and >= 0",
+            &self.x[2 * n..],
+            non_negative,
+        )?;
+        check_values(at, "beta0", "finite", &[self.beta0], f64::is_finite)?;
+        check_values(at, "ssp", "finite and >= 0", &[self.ssp], non_negative)?;
+        check_values(
+            at,
+            "sum_e2",
+            "finite and >= 0",
+            &[self.sum_e2],
+            non_negative,
+        )?;
+        let st = stride(n);
+        for r in 0..self.n_reg {
+            let rec = &self.proj[r * st..(r + 1) * st];
+            let at = format!("{at}, projection {r}");
+            check_values(&at, "u, p, statistics", "finite", rec, f64::is_finite)?;
+            for (name, k) in [
+                ("sum_w", SUM_W),
+                ("sum_e_cv2", SUM_E_CV2),
+                ("n_data", N_DATA),
+            ] {
+                check_values(&at, name, "finite and >= 0", &rec[k..=k], non_negative)?;
+            }
+            check_values(&at, "ss_s2", "in (0, inf)", &rec[SS_S2..=SS_S2], |v| {
+                v > 0.0 && v.is_finite()
+            })?;
+            check_values(
+                &at,
+                "lambda",
+                "in (0, 1]",
+                &rec[LAMBDA..=LAMBDA],
+                unit_interval,
+            )?;
+        }
+        self.metric.check_values(at)
+    }
+
     fn heap_bytes(&self) -> usize {
         let m = &self.metric;
         let lens = [
@@ -237,17 +287,11 @@ impl Field {
         8 * lens.iter().sum::<usize>() + std::mem::size_of::<Self>()
     }
 
-    /// Length and finiteness check of a decoded field.
+    /// Length check of a decoded field (the values: `check_values`).
     fn check(&self, n: usize, full: bool) -> bool {
         (1..=n).contains(&self.n_reg)
             && self.x.len() == 3 * n
             && self.proj.len() == self.n_reg * stride(n)
-            && self
-                .x
-                .iter()
-                .chain(&self.proj)
-                .chain([&self.beta0, &self.sum_e2, &self.ssp])
-                .all(|v| v.is_finite())
             && self.metric.n == n
             && self.metric.full == full
             && self.metric.is_consistent()
@@ -274,6 +318,7 @@ struct SubModel {
 
 /// What a sub-model file holds.
 #[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
 struct SubModelFile {
     fields: Vec<Field>,
 }
@@ -363,13 +408,14 @@ impl SubModel {
         self.fields.push(f);
     }
 
+    /// Removes field k; the last field takes its place (as the library).
     fn remove(&mut self, k: usize, n: usize, full: bool) {
         let len = self.fields.len();
         for j in 0..Self::scan_stride(n, full) {
             let start = j * self.cap;
-            self.scan.copy_within(start + k + 1..start + len, start + k);
+            self.scan[start + k] = self.scan[start + len - 1];
         }
-        self.fields.remove(k);
+        self.fields.swap_remove(k);
     }
 
     /// Fills `q` with every field's q and the front of `active` with the
@@ -506,7 +552,7 @@ struct Started<const N: usize> {
     q: f64,
     /// y - beta_0 after the mean update.
     y0: f64,
-    /// The leave-one-out error of the last projection.
+    /// The leave-one-out error of the last projection used for prediction.
     e_cv: f64,
     /// lambda of the last projection.
     lam_last: f64,
@@ -594,6 +640,7 @@ pub struct Lwpr {
 
 /// What a model file holds; the rest is derived.
 #[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
 struct LwprFile {
     params: Params,
     subs: Vec<SubModel>,
@@ -627,7 +674,7 @@ fn q_skips(p: &Params) -> (f64, f64) {
 impl Lwpr {
     /// A model with no receptive fields, after validating `params`.
     pub fn new(params: Params) -> Result<Self> {
-        params.validate()?;
+        params.validate_for("lwpr")?;
         let subs = vec![
             SubModel {
                 fields: Vec::new(),
@@ -736,6 +783,63 @@ impl Lwpr {
         })
     }
 
+    /// The prediction and its Jacobian (column-major n_out x n_in) at x
+    /// (checked) into y and jac, false for the null output; `buf`:
+    /// JACOBIAN_SCRATCH n_in scratch. Per output, d/dx of sum w y_k / sum w
+    /// over the trustworthy fields above the cutoff.
+    fn jacobian_core(&self, x: &[f64], buf: &mut [f64], y: &mut [f64], jac: &mut [f64]) -> bool {
+        let (n, m) = (self.params.n_in, self.params.n_out);
+        let p = &self.params;
+        buf.fill(0.0);
+        let mut parts = buf.chunks_exact_mut(n);
+        let mut next = || parts.next().expect("JACOBIAN_SCRATCH parts");
+        let (xn, dx, ddx, z) = (next(), next(), next(), next());
+        let (g, sum_dw, sum_dw_y, sum_w_g) = (next(), next(), next(), next());
+        for ((o, x), s) in xn.iter_mut().zip(x).zip(&p.norm_in) {
+            *o = x / s;
+        }
+        for (o, sub) in self.subs.iter().enumerate() {
+            let mut sum_w = 0.0;
+            let mut sum_wy = 0.0;
+            for v in [&mut *sum_dw, &mut *sum_dw_y, &mut *sum_w_g] {
+                v.iter_mut().for_each(|v| *v = 0.0);
+            }
+            for f in sub.fields.iter().filter(|f| f.trustworthy) {
+                for ((d, x), c) in dx.iter_mut().zip(xn.iter()).zip(f.c(n)) {
+                    *d = x - c;
+                }
+                let a = activation(p.kernel, f.metric.q(dx), BISQUARE_SUPPORT);
+                if a.w <= p.cutoff {
+                    continue;
+                }
+                let (yk, _) = f.predict::<0>(xn, z);
+                f.gradient(n, g);
+                // dw/dx = dw/dq 2 D (x - c).
+                f.metric.d_times(dx, ddx);
+                sum_w += a.w;
+                sum_wy += a.w * yk;
+                for j in 0..n {
+                    let dw = 2.0 * a.dwdq * ddx[j];
+                    sum_dw[j] += dw;
+                    sum_dw_y[j] += dw * yk;
+                    sum_w_g[j] += a.w * g[j];
+                }
+            }
+            if sum_w <= 0.0 {
+                return false;
+            }
+            // d/dx of sum w y_k / sum w, then back to user units; (o, j) of
+            // the m x n Jacobian is at j m + o.
+            let yhat = sum_wy / sum_w;
+            for j in 0..n {
+                let jn = (sum_dw_y[j] - yhat * sum_dw[j] + sum_w_g[j]) / sum_w;
+                jac[j * m + o] = jn * p.norm_out[o] / p.norm_in[j];
+            }
+            y[o] = yhat * p.norm_out[o];
+        }
+        true
+    }
+
     /// Prediction (and confidence) of every output, user units; None if any
     /// output has no qualifying field.
     fn predict_all(&self, x: &[f64], want_conf: bool) -> Option<(Vec<f64>, Vec<f64>)> {
@@ -832,6 +936,9 @@ impl Lwpr {
         let mut res = y0;
         let mut lev = 0.0;
         let mut e_cv = 0.0;
+        // The leave-one-out error of the metric update is that of the last
+        // projection used for prediction (as the library).
+        let cv_at = used.max(1) - 1;
         for r in 0..r_n {
             let rec = &mut proj[r * st..(r + 1) * st];
             let (sc, mats) = rec.split_at_mut(SCALARS);
@@ -845,7 +952,9 @@ impl Lwpr {
             let sr = kappa * s_old;
             let yt = res;
             res -= sc[BETA] * sr;
-            e_cv = res;
+            if r == cv_at {
+                e_cv = res;
+            }
             let lam = sc[LAMBDA];
             let slow = 0.9 + 0.1 * lam;
             sc[SUM_W] = lam * sc[SUM_W] + w;
@@ -876,7 +985,7 @@ impl Lwpr {
             }
             lev += sr * sr * k;
             if ready {
-                sc[SUM_E_CV2] = lam * sc[SUM_E_CV2] + w * e_cv * e_cv;
+                sc[SUM_E_CV2] = lam * sc[SUM_E_CV2] + w * res * res;
             }
         }
         let lam_last = proj[(r_n - 1) * st + LAMBDA];
@@ -984,8 +1093,8 @@ impl Lwpr {
     /// library): dJ1/dw = (-E/W + e_cv^2 - sum_r (2 Pse_r H_r + 2 Ps_r^2 r_r))
     /// / W with Ps_r = s_r / SSs2_r, Pse_r = Ps_r e, and the transient
     /// multiplier (sum_e2 / E)^4 clipped to 1. Projections with too little
-    /// data (n_data_r (1 - lambda_r) <= 0.1) are left out. e is the fitted
-    /// error, `started.e_cv` the leave-one-out error of the last projection.
+    /// data (n_data_r (1 - lambda_1) <= 0.1, the library's test) are left out. e is the fitted
+    /// error, `started.e_cv` the leave-one-out error of the last projection used for prediction.
     #[inline(always)]
     fn update_metric<const N: usize, const R: usize, const F: bool>(
         params: &Params,
@@ -1013,21 +1122,45 @@ impl Lwpr {
         let proj = &mut f.proj[..r_n * st];
         let e_cv2 = e_cv * e_cv;
         let sum_w = proj[SUM_W];
-        let big_e = proj[(r_n - 1) * st + SUM_E_CV2];
+        // E: the last projection's error sum once it is trusted (n_data >
+        // 2 n_in, as for prediction), else the one before (as the library).
+        let trusted = r_n == 1 || proj[(r_n - 1) * st + N_DATA] > 2.0 * n as f64;
+        let big_e = proj[(r_n - 1 - usize::from(!trusted)) * st + SUM_E_CV2];
         let transient = ((f.sum_e2 / (big_e + 1e-10)).powi(4)).min(1.0);
+        // A projection's derivatives count once it has enough data, judged
+        // with projection 1's forgetting factor (as the library).
+        let one_m_lam0 = 1.0 - proj[LAMBDA];
         let mut lev = 0.0;
         let mut trace_terms = 0.0;
+        let mut s_pse = 0.0;
         for r in 0..r_n {
             let sc = &proj[r * st..r * st + SCALARS];
-            if sc[N_DATA] * (1.0 - sc[LAMBDA]) > 0.1 {
+            if sc[N_DATA] * one_m_lam0 > 0.1 {
                 let ps = s_new[r] * inv_s2[r];
                 lev += s_new[r] * ps;
+                s_pse += s_new[r] * (e * ps);
                 trace_terms += 2.0 * ps * (e * sc[H_TR] + ps * sc[R_TR]);
             }
         }
         let h = w * lev;
         let inv_w = 1.0 / sum_w;
         let dj1dw = (-big_e * inv_w + e_cv2 - trace_terms) * inv_w;
+        // d2J1/dw2 for meta learning (the library's): (2 (e^2 h / w -
+        // e_cv^2 / W) + E / W^2 + sum_r 4 (Pse_r / W + Ps_r sum_k s_k Pse_k)
+        // H_r) / W, with the H_r before this update.
+        let d2j1dw2 = if params.meta {
+            let mut dd = 2.0 * (e * e * h / w - e_cv2 / sum_w) + big_e / (sum_w * sum_w);
+            for r in 0..r_n {
+                let sc = &proj[r * st..r * st + SCALARS];
+                if sc[N_DATA] * one_m_lam0 > 0.1 {
+                    let ps = s_new[r] * inv_s2[r];
+                    dd += 4.0 * (e * ps / sum_w + ps * s_pse) * sc[H_TR];
+                }
+            }
+            dd / sum_w
+        } else {
+            0.0
+        };
         let (dwdq, d2wdq2) = derivatives(params.kernel, w, q);
         let c = &f.x[..n];
         for i in 0..n {
@@ -1037,6 +1170,7 @@ impl Lwpr {
             dwdq,
             d2wdq2,
             dj1dw,
+            d2j1dw2,
             w_over_sum_w: w * inv_w,
             penalty: params.penalty / n as f64,
             transient,
@@ -1054,7 +1188,7 @@ impl Lwpr {
         let rk = w * w * e_cv2 * inv_1mh;
         for r in 0..r_n {
             let sc = &mut proj[r * st..r * st + SCALARS];
-            if sc[N_DATA] * (1.0 - sc[LAMBDA]) > 0.1 {
+            if sc[N_DATA] * one_m_lam0 > 0.1 {
                 let s = s_new[r];
                 sc[H_TR] = sc[LAMBDA] * sc[H_TR] + hk * s;
                 sc[R_TR] = sc[LAMBDA] * sc[R_TR] + rk * s * s;
@@ -1228,16 +1362,18 @@ impl Lwpr {
                 sub.push(field, n);
             }
         } else if second.0 > params.w_prune {
-            // Two fields overlap too much: remove the narrower (larger trace
-            // D), as the Matlab code and the documentation; the C library
-            // removes the wider one, flagged in its source as possibly reversed.
+            // Two fields overlap too much: remove the wider (smaller trace
+            // D; of equal ones the second), the last field taking its place,
+            // as the library's C code. (Its Matlab code and documentation
+            // remove the narrower; the C source flags its choice as possibly
+            // reversed. We follow the C code, which a trace reproduces.)
             let (a, b) = (best.1, second.1);
-            let narrower = if sub.fields[a].metric.trace() > sub.fields[b].metric.trace() {
+            let wider = if sub.fields[a].metric.trace() < sub.fields[b].metric.trace() {
                 a
             } else {
                 b
             };
-            sub.remove(narrower, n, full);
+            sub.remove(wider, n, full);
         }
         before
     }
@@ -1319,56 +1455,51 @@ impl OnlineRegressor for Lwpr {
     fn predict_with_jacobian(&self, x: &[f64]) -> Result<Option<(Vec<f64>, DMatrix<f64>)>> {
         self.check_x(x)?;
         let (n, m) = (self.params.n_in, self.params.n_out);
-        let p = &self.params;
-        let xn: Vec<f64> = x.iter().zip(&p.norm_in).map(|(x, s)| x / s).collect();
-        let mut dx = vec![0.0; n];
-        let mut ddx = vec![0.0; n];
-        let mut z = vec![0.0; n];
-        let mut g = vec![0.0; n];
-        let mut sum_dw = vec![0.0; n];
-        let mut sum_dw_y = vec![0.0; n];
-        let mut sum_w_g = vec![0.0; n];
-        let mut y = Vec::with_capacity(m);
+        let mut buf = vec![0.0; JACOBIAN_SCRATCH * n];
+        let mut y = vec![0.0; m];
         let mut jac = DMatrix::<f64>::zeros(m, n);
-        for (o, sub) in self.subs.iter().enumerate() {
-            let mut sum_w = 0.0;
-            let mut sum_wy = 0.0;
-            for v in [&mut sum_dw, &mut sum_dw_y, &mut sum_w_g] {
-                v.iter_mut().for_each(|v| *v = 0.0);
-            }
-            for f in sub.fields.iter().filter(|f| f.trustworthy) {
-                for ((d, x), c) in dx.iter_mut().zip(&xn).zip(f.c(n)) {
-                    *d = x - c;
-                }
-                let a = activation(p.kernel, f.metric.q(&dx), BISQUARE_SUPPORT);
-                if a.w <= p.cutoff {
-                    continue;
-                }
-                let (yk, _) = f.predict::<0>(&xn, &mut z);
-                f.gradient(n, &mut g);
-                // dw/dx = dw/dq 2 D (x - c).
-                f.metric.d_times(&dx, &mut ddx);
-                sum_w += a.w;
-                sum_wy += a.w * yk;
-                for j in 0..n {
-                    let dw = 2.0 * a.dwdq * ddx[j];
-                    sum_dw[j] += dw;
-                    sum_dw_y[j] += dw * yk;
-                    sum_w_g[j] += a.w * g[j];
+        Ok(self
+            .jacobian_core(x, &mut buf, &mut y, jac.as_mut_slice())
+            .then_some((y, jac)))
+    }
+
+    fn predict_into_slice(&self, x: &[f64], y: &mut [f64]) -> Result<bool> {
+        self.check_x(x)?;
+        check_sample_len("y", y.len(), self.params.n_out)?;
+        // As predict_all, into y (the query buffers are thread-local and
+        // reused, so nothing is allocated once they have grown).
+        Ok(self.with_query(x, |xn, z, q, active| {
+            for ((sub, s), yo) in self.subs.iter().zip(&self.params.norm_out).zip(y) {
+                let blended = match self.params.n_in {
+                    1 => self.blend::<1>(sub, xn, z, (q, active), false),
+                    2 => self.blend::<2>(sub, xn, z, (q, active), false),
+                    3 => self.blend::<3>(sub, xn, z, (q, active), false),
+                    4 => self.blend::<4>(sub, xn, z, (q, active), false),
+                    _ => self.blend::<0>(sub, xn, z, (q, active), false),
+                };
+                match blended {
+                    Some((v, _)) => *yo = v * s,
+                    None => return false,
                 }
             }
-            if sum_w <= 0.0 {
-                return Ok(None);
-            }
-            // d/dx of sum w y_k / sum w, then back to user units.
-            let yhat = sum_wy / sum_w;
-            for j in 0..n {
-                let jn = (sum_dw_y[j] - yhat * sum_dw[j] + sum_w_g[j]) / sum_w;
-                jac[(o, j)] = jn * p.norm_out[o] / p.norm_in[j];
-            }
-            y.push(yhat * p.norm_out[o]);
-        }
-        Ok(Some((y, jac)))
+            true
+        }))
+    }
+
+    fn jacobian_into_slice(&self, x: &[f64], y: &mut [f64], jac: &mut [f64]) -> Result<bool> {
+        self.check_x(x)?;
+        let (n, m) = (self.params.n_in, self.params.n_out);
+        check_sample_len("y", y.len(), m)?;
+        check_sample_len("jacobian", jac.len(), m * n)?;
+        let mut stack = [0.0; JACOBIAN_SCRATCH * SMALL];
+        let mut heap = Vec::new();
+        let buf = if n <= SMALL {
+            &mut stack[..JACOBIAN_SCRATCH * n]
+        } else {
+            heap.resize(JACOBIAN_SCRATCH * n, 0.0);
+            &mut heap[..]
+        };
+        Ok(self.jacobian_core(x, buf, y, jac))
     }
 
     /// Per-output one-sigma confidence of the library's bound, user units.
@@ -1390,7 +1521,9 @@ impl Persist for Lwpr {
     const LEARNER: &'static str = "lwpr";
 
     fn check(&self) -> std::result::Result<(), String> {
-        self.params.validate().map_err(|e| e.to_string())?;
+        self.params
+            .validate_for("lwpr")
+            .map_err(|e| e.to_string())?;
         let (n, m) = (self.params.n_in, self.params.n_out);
         if self.subs.len() != m {
             return Err(format!(
@@ -1408,6 +1541,7 @@ impl Persist for Lwpr {
                         f.n_reg
                     ));
                 }
+                f.check_values(&format!("receptive field {k} of output {o}"), n)?;
             }
             if sub.cap < sub.fields.len()
                 || sub.scan.len() != sub.cap * SubModel::scan_stride(n, full)
@@ -1447,7 +1581,8 @@ mod tests {
 
     fn trained_cross(seed: u64) -> (Lwpr, workloads::Workload) {
         let wl = workloads::cross2d_c(seed);
-        let mut model = Lwpr::new((wl.tune)(Params::lwpr(2, 1))).expect("valid params");
+        let mut model = Lwpr::new((wl.tune)(crate::LearnerKind::Lwpr, Params::lwpr(2, 1)))
+            .expect("valid params");
         train(&wl, &mut model);
         (model, wl)
     }
@@ -1552,7 +1687,7 @@ mod tests {
             let p = Params {
                 norm_in: vec![2.0, 0.5],
                 norm_out: vec![3.0, 0.25],
-                ..(wl.tune)(Params::lwpr(2, 2))
+                ..(wl.tune)(crate::LearnerKind::Lwpr, Params::lwpr(2, 2))
             };
             let mut m = Lwpr::new(p).expect("valid params");
             for (x, y) in wl.train.iter().take(6000) {
@@ -1609,7 +1744,8 @@ mod tests {
     #[test]
     fn clone_and_save_load_give_identical_predictions() {
         let wl = workloads::cross2d_m(1);
-        let mut model = Lwpr::new((wl.tune)(Params::lwpr(2, 1))).expect("valid params");
+        let mut model = Lwpr::new((wl.tune)(crate::LearnerKind::Lwpr, Params::lwpr(2, 1)))
+            .expect("valid params");
         for (x, y) in wl.train.iter().take(3000) {
             model.update(x, y).expect("valid sample");
         }
@@ -1639,7 +1775,8 @@ mod tests {
         // The update computes it from the projections it needs anyway; it
         // must equal what predict said just before, exactly.
         let wl = workloads::cross2d_c(4);
-        let mut model = Lwpr::new((wl.tune)(Params::lwpr(2, 1))).expect("valid params");
+        let mut model = Lwpr::new((wl.tune)(crate::LearnerKind::Lwpr, Params::lwpr(2, 1)))
+            .expect("valid params");
         let mut seen = 0;
         for (x, y) in wl.train.iter().take(5000) {
             let want = model.predict(x).expect("valid x");
@@ -1681,12 +1818,176 @@ mod tests {
         let wl = workloads::cross2d_c(1);
         let p = Params {
             max_rfs: Some(10),
-            ..(wl.tune)(Params::lwpr(2, 1))
+            ..(wl.tune)(crate::LearnerKind::Lwpr, Params::lwpr(2, 1))
         };
         let mut model = Lwpr::new(p).expect("valid params");
         for (x, y) in wl.train.iter().take(4000) {
             model.update(x, y).expect("valid sample");
         }
         assert_eq!(model.n_receptive_fields(), 10);
+    }
+}
+
+/// The update against traces recorded from the reference LWPR library.
+#[cfg(test)]
+mod reference_trace {
+    use super::*;
+    use crate::workloads::SplitMix64;
+
+    /// One trace row: update count, fields, projections summed over fields,
+    /// the prediction at (0.1, -0.2, 0.3) (0 for none, as the library), and
+    /// field 1's M_11, alpha_11, h_11 and M_22.
+    type Row = [f64; 8];
+
+    /// Feeds the 3-input stream (splitmix64 seed 42; per sample x_1, x_2,
+    /// x_3 = range(-1, 1), then y = x_1 - x_2 x_3 + x_3 / 2 + 0.3 x_1^2 +
+    /// 0.01 (uniform() - 1/2)) and records a row every `every` updates.
+    fn run(params: Params, steps: usize, every: usize) -> Vec<Row> {
+        let mut model = Lwpr::new(params).expect("valid params");
+        let mut rng = SplitMix64::new(42);
+        let mut rows = Vec::new();
+        for t in 1..=steps {
+            let x: Vec<f64> = (0..3).map(|_| rng.range(-1.0, 1.0)).collect();
+            let y =
+                x[0] - x[1] * x[2] + 0.5 * x[2] + 0.3 * x[0] * x[0] + 0.01 * (rng.uniform() - 0.5);
+            model.update(&x, &[y]).expect("valid sample");
+            if t % every != 0 {
+                continue;
+            }
+            let sub = &model.subs[0];
+            let pred = model
+                .predict(&[0.1, -0.2, 0.3])
+                .expect("valid x")
+                .map_or(0.0, |v| v[0]);
+            let m = &sub.fields[0].metric;
+            let k22 = if m.full { m.n + 1 } else { 1 };
+            rows.push([
+                t as f64,
+                sub.fields.len() as f64,
+                sub.fields.iter().map(|f| f.n_reg).sum::<usize>() as f64,
+                pred,
+                m.m[0],
+                m.alpha[0],
+                m.h[0],
+                m.m[k22],
+            ]);
+        }
+        rows
+    }
+
+    fn parse(text: &str) -> Vec<Row> {
+        text.lines()
+            .filter(|l| !l.starts_with('#') && !l.is_empty())
+            .map(|l| {
+                let v: Vec<f64> = l.split(',').map(|s| s.parse().expect("a number")).collect();
+                v.try_into().expect("8 columns")
+            })
+            .collect()
+    }
+
+    /// The first 8000 updates reproduce the library's trace: counts
+    /// exactly, numbers within 1e-12 (relative above 1). The two differ
+    /// only in floating-point rounding (summation order, 1/W products for
+    /// divisions), measured at 2e-15 after 8000 updates. Measured before
+    /// the rules were adopted: mean_x starting at the centre moved the
+    /// prediction by 3e-11 after 300 updates, the meta-learning rules moved
+    /// alpha and h by up to 3e-4, a wrong error sum and the other pruning
+    /// rule changed the counts; so 1e-12 is far above rounding and below
+    /// the smallest departure seen.
+    fn check(params: Params, trace: &str) {
+        let theirs = parse(trace);
+        let ours = run(params, 8000, 50);
+        assert_eq!(ours.len(), theirs.len());
+        // The stream must exercise what the test is about.
+        let last = theirs[theirs.len() - 1];
+        assert!(last[2] > 2.0 * last[1], "no third projection was added");
+        assert!(last[6] != 0.0, "meta learning did not run");
+        for (a, b) in ours.iter().zip(&theirs) {
+            assert_eq!(a[..3], b[..3], "update {}: counts", b[0]);
+            for i in 3..8 {
+                let tol = 1e-12 * b[i].abs().max(1.0);
+                assert!(
+                    (a[i] - b[i]).abs() <= tol,
+                    "update {}, column {i}: {} vs the library's {}",
+                    b[0],
+                    a[i],
+                    b[i]
+                );
+            }
+        }
+    }
+
+    fn meta() -> Params {
+        Params {
+            meta: true,
+            ..Params::lwpr(3, 1)
+        }
+    }
+
+    #[test]
+    fn diagonal_metric_with_meta_learning_follows_the_reference_library() {
+        check(
+            meta(),
+            include_str!("../tests/data/lwpr_reference_meta_diagonal.csv"),
+        );
+    }
+
+    #[test]
+    fn full_metric_with_meta_learning_follows_the_reference_library() {
+        let p = Params {
+            metric: MetricKind::Full,
+            ..meta()
+        };
+        check(
+            p,
+            include_str!("../tests/data/lwpr_reference_meta_full.csv"),
+        );
+    }
+
+    #[test]
+    fn pruning_follows_the_reference_library() {
+        // w_prune 0.5 prunes 4 fields of 90 in this stream (the library's
+        // field count 86 against 90 without pruning).
+        let p = Params {
+            w_prune: 0.5,
+            ..meta()
+        };
+        check(
+            p,
+            include_str!("../tests/data/lwpr_reference_meta_prune.csv"),
+        );
+    }
+}
+
+#[cfg(test)]
+mod file_values {
+    use super::*;
+
+    #[test]
+    fn a_non_finite_number_in_a_file_is_an_error_naming_it() {
+        let mut base = Lwpr::new(Params::lwpr(1, 1).with_init_d(10.0)).expect("params");
+        for i in 0..400 {
+            let x = (i % 100) as f64 / 50.0 - 1.0;
+            base.update(&[x], &[x.sin()]).expect("sample");
+        }
+        // JSON cannot carry NaN; postcard can.
+        for (item, set) in [
+            ("c", (|f: &mut Field| f.x[0] = f64::NAN) as fn(&mut Field)),
+            ("beta0", |f| f.beta0 = f64::INFINITY),
+            ("alpha", |f| f.metric.alpha[0] = f64::NAN),
+            ("statistics", |f| f.proj[BETA] = f64::NAN),
+            ("ss_s2", |f| f.proj[SS_S2] = 0.0),
+        ] {
+            let mut m = base.clone();
+            set(&mut m.subs[0].fields[0]);
+            let bytes = m.to_postcard().expect("encode");
+            let e = Lwpr::from_postcard(&bytes)
+                .expect_err("bad number")
+                .to_string();
+            assert!(
+                e.contains(item) && e.contains("receptive field 0"),
+                "{item}: {e}"
+            );
+        }
     }
 }

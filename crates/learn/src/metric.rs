@@ -5,13 +5,29 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::persist::check_values;
+
 /// How an element whose step is too large is treated (the references differ).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(crate) enum SafetyStyle {
-    /// `rfwr.m`: halve that rate and still take the (halved) step.
+    /// `rfwr.m`: a step with |delta M| > 0.1 max|M| halves that rate and
+    /// is still taken (halved).
     HalveAndStep,
-    /// LWPR library: halve that rate and skip the element this time.
+    /// LWPR library: a step with delta M > 0.1 max|M| (one-sided: only a
+    /// step that shrinks M) halves that rate and is skipped this time.
     HalveAndSkip,
+}
+
+impl SafetyStyle {
+    /// Whether the step `delta` (M -= delta) is too large for `limit` =
+    /// 0.1 max|M|.
+    #[inline(always)]
+    fn too_large(self, delta: f64, limit: f64) -> bool {
+        match self {
+            Self::HalveAndStep => delta.abs() > limit,
+            Self::HalveAndSkip => delta > limit,
+        }
+    }
 }
 
 /// One gradient step's inputs, computed by the learner from its local
@@ -23,6 +39,9 @@ pub(crate) struct MetricStep {
     pub d2wdq2: f64,
     /// dJ1/dw, the derivative of the leave-one-out cost by the activation.
     pub dj1dw: f64,
+    /// d2J1/dw2, for the (dw/dM)^2 term of the meta learning's second
+    /// derivative (the LWPR library's; 0 leaves the term out, as `rfwr.m`).
+    pub d2j1dw2: f64,
     /// w / W, weight of the penalty term.
     pub w_over_sum_w: f64,
     /// penalty / n_in.
@@ -33,12 +52,29 @@ pub(crate) struct MetricStep {
     pub safety: SafetyStyle,
 }
 
+impl MetricStep {
+    /// When the IDBD memory h is updated, if at all: (before the safety
+    /// rule, after it). The LWPR library updates h first, with the rate
+    /// before any halving, and leaves b = ln(alpha) as it was, so that a
+    /// halving lasts one step; RFWR halves first, sets b = ln(alpha) and
+    /// updates h with the halved rate.
+    #[inline(always)]
+    fn h_update(&self) -> (bool, bool) {
+        let meta = self.meta.is_some();
+        match self.safety {
+            SafetyStyle::HalveAndSkip => (meta, false),
+            SafetyStyle::HalveAndStep => (false, meta),
+        }
+    }
+}
+
 /// Distance metric: M (upper triangular), D = M^T M, and per-element
 /// learning rates alpha, with IDBD state (b = ln alpha, h).
 ///
 /// Diagonal metrics store n elements; full ones n*n row-major, of which only
 /// the upper triangle of M is used.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub(crate) struct Metric {
     pub full: bool,
     pub n: usize,
@@ -82,12 +118,39 @@ impl Metric {
         }
     }
 
-    /// True when all arrays have the length the shape asks for.
+    /// True when all arrays have the length the shape asks for (the
+    /// values: `check_values`).
     pub fn is_consistent(&self) -> bool {
         let len = self.len();
         [&self.m, &self.d, &self.alpha, &self.b, &self.h]
             .iter()
-            .all(|v| v.len() == len && v.iter().all(|x| x.is_finite()))
+            .all(|v| v.len() == len)
+    }
+
+    /// The numbers of a loaded metric (of consistent shape): all finite,
+    /// the rates > 0, D's diagonal >= 0 (D = M^T M).
+    pub fn check_values(&self, at: &str) -> std::result::Result<(), String> {
+        for (name, v) in [
+            ("m", &self.m),
+            ("d", &self.d),
+            ("b", &self.b),
+            ("h", &self.h),
+        ] {
+            check_values(at, name, "finite", v, f64::is_finite)?;
+        }
+        check_values(at, "alpha", "in (0, inf)", &self.alpha, |v| {
+            v > 0.0 && v.is_finite()
+        })?;
+        let diag: Vec<f64> = (0..self.n)
+            .map(|i| self.d[if self.full { i * self.n + i } else { i }])
+            .collect();
+        check_values(
+            at,
+            "diagonal of d",
+            "finite and >= 0",
+            &diag,
+            crate::persist::non_negative,
+        )
     }
 
     /// q = dx^T D dx. O(n) for a diagonal metric.
@@ -203,14 +266,18 @@ impl Metric {
                 }
             }
         }
+        let (h_first, h_last) = s.h_update();
         for r in 0..N {
             for l in r..N {
                 let (djdm, d2jdm2) = g[r][l];
                 let a = &mut alpha[r][l];
+                if h_first {
+                    h[r][l] = h[r][l] * (1.0 - *a * d2jdm2 * tm).max(0.0) - *a * djdm * tm;
+                }
                 let mut delta = *a * tm * djdm;
-                if delta.abs() > limit {
+                if s.safety.too_large(delta, limit) {
                     *a *= 0.5;
-                    if s.meta.is_some() {
+                    if h_last {
                         b[r][l] = a.ln();
                     }
                     delta = match s.safety {
@@ -219,7 +286,7 @@ impl Metric {
                     };
                 }
                 m[r][l] -= delta;
-                if s.meta.is_some() {
+                if h_last {
                     h[r][l] = h[r][l] * (1.0 - *a * d2jdm2 * tm).max(0.0) - *a * djdm * tm;
                 }
             }
@@ -264,7 +331,7 @@ impl Metric {
             let (mk, x) = (m[i], dx[i]);
             let djdm = k_w * mk * x * x + k_pen * mk * d[i];
             let mut delta = alpha[i] * tm * djdm;
-            if delta.abs() > limit {
+            if s.safety.too_large(delta, limit) {
                 alpha[i] *= 0.5;
                 delta = match s.safety {
                     SafetyStyle::HalveAndStep => alpha[i] * tm * djdm,
@@ -366,15 +433,19 @@ struct Elem<'a> {
 #[inline(always)]
 fn apply_elem(e: Elem<'_>, (djdm, d2jdm2): (f64, f64), limit: f64, s: &MetricStep) {
     let tm = s.transient;
+    let (h_first, h_last) = s.h_update();
     if let Some(rate) = s.meta {
         let step = (rate * tm * djdm * *e.h).clamp(-0.1, 0.1);
         *e.b = (*e.b - step).clamp(-10.0, 10.0);
         *e.alpha = e.b.exp();
     }
+    if h_first {
+        *e.h = *e.h * (1.0 - *e.alpha * d2jdm2 * tm).max(0.0) - *e.alpha * djdm * tm;
+    }
     let mut delta = *e.alpha * tm * djdm;
-    if delta.abs() > limit {
+    if s.safety.too_large(delta, limit) {
         *e.alpha *= 0.5;
-        if s.meta.is_some() {
+        if h_last {
             *e.b = e.alpha.ln();
         }
         delta = match s.safety {
@@ -383,20 +454,21 @@ fn apply_elem(e: Elem<'_>, (djdm, d2jdm2): (f64, f64), limit: f64, s: &MetricSte
         };
     }
     *e.m -= delta;
-    if s.meta.is_some() {
+    if h_last {
         *e.h = *e.h * (1.0 - *e.alpha * d2jdm2 * tm).max(0.0) - *e.alpha * djdm * tm;
     }
 }
 
 /// dJ/dM and its diagonal second derivative for one element, from
-/// dq/dM, d2q/dM2 and the penalty term's derivatives.
+/// dq/dM, d2q/dM2 and the penalty term's derivatives: d2J/dM2 = (w/W)
+/// d2J2/dM2 + d2w/dM2 dJ1/dw + (dw/dM)^2 d2J1/dw2.
 #[inline]
 fn grad(s: &MetricStep, dq: f64, d2q: f64, dj2: f64, d2j2: f64) -> (f64, f64) {
     let dwdm = s.dwdq * dq;
     let d2wdm2 = s.d2wdq2 * dq * dq + s.dwdq * d2q;
     (
         dwdm * s.dj1dw + s.w_over_sum_w * dj2,
-        d2wdm2 * s.dj1dw + s.w_over_sum_w * d2j2,
+        s.w_over_sum_w * d2j2 + d2wdm2 * s.dj1dw + dwdm * dwdm * s.d2j1dw2,
     )
 }
 
@@ -439,6 +511,7 @@ mod tests {
                 dwdq: -0.3 - 1e-3 * case as f64,
                 d2wdq2: 0.15,
                 dj1dw: 0.02 * (case as f64 - 100.0),
+                d2j1dw2: 0.003 * (case % 7) as f64,
                 w_over_sum_w: 0.01,
                 penalty: 1e-6 / N as f64,
                 transient: 0.9,

@@ -1011,7 +1011,12 @@ mod tests {
         assert!((b.control_dt - 0.005).abs() < 1e-15);
         assert!((b.arm_limits[0].range.min() - (-95.5f64).to_radians()).abs() < 1e-12);
         assert!((b.head_encoders[0].offset - (-20.0f64).to_radians()).abs() < 1e-12);
-        assert_eq!(b.vision_mode, VisionMode::Oracle);
+        // the realistic world is the default; the ideal one is named
+        assert_eq!(b.vision_mode, VisionMode::Render);
+        assert!(b.sensing.is_some() && b.actuators.is_some());
+        let i = BodyDescription::james_ideal();
+        assert_eq!(i.vision_mode, VisionMode::Oracle);
+        assert!(i.sensing.is_none() && i.actuators.is_none());
     }
 
     /// James's file with `from` replaced by `to` (which must occur).

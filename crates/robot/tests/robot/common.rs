@@ -6,7 +6,7 @@ use nalgebra::Vector3;
 
 /// James with noiseless vision in `mode`.
 pub fn noiseless(mode: VisionMode) -> BodyDescription {
-    let mut b = BodyDescription::james();
+    let mut b = BodyDescription::james_ideal();
     b.pixel_noise = 0.0;
     b.vision_mode = mode;
     b

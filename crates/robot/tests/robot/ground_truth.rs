@@ -11,7 +11,7 @@ use rand_chacha::ChaCha8Rng;
 
 #[test]
 fn hand_positions_of_random_postures_are_reachable() {
-    let body = BodyDescription::james();
+    let body = BodyDescription::james_ideal();
     let reacher = Reacher::new(&body, ReachOptions::default());
     let r = body.arm_physical_ranges();
     let mut rng = ChaCha8Rng::seed_from_u64(2);
@@ -34,7 +34,7 @@ fn hand_positions_of_random_postures_are_reachable() {
 
 #[test]
 fn far_points_are_unreachable() {
-    let body = BodyDescription::james();
+    let body = BodyDescription::james_ideal();
     let reacher = Reacher::new(&body, ReachOptions::default());
     let s = body.arm.shoulder_centre();
     assert!(!reacher.reach(&(s + Vector3::new(-0.4, 0.0, 0.0))).reachable);
@@ -44,7 +44,7 @@ fn far_points_are_unreachable() {
 
 #[test]
 fn paper_boxes_are_mostly_reachable_and_table1_fully() {
-    let body = BodyDescription::james();
+    let body = BodyDescription::james_ideal();
     let reacher = Reacher::new(&body, ReachOptions::default());
     let (a, b) = (body.task.reaching_box.min, body.task.reaching_box.max);
     let f = reacher.box_fraction(&a, &b, [9, 21, 21]);
@@ -67,9 +67,9 @@ fn paper_boxes_are_mostly_reachable_and_table1_fully() {
 #[test]
 fn fixation_round_trip_is_exact() {
     // closed form both ways: only float rounding remains
-    assert!(fixation_roundtrip_max_error(&BodyDescription::james(), 12) < 1e-9);
+    assert!(fixation_roundtrip_max_error(&BodyDescription::james_ideal(), 12) < 1e-9);
     // the simulator's cameras triangulate onto the closed-form point
-    assert!(camera_triangulation_max_error(&BodyDescription::james(), 12) < 1e-9);
+    assert!(camera_triangulation_max_error(&BodyDescription::james_ideal(), 12) < 1e-9);
 }
 
 #[test]

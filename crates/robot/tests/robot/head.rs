@@ -83,7 +83,7 @@ fn random_head(rng: &mut ChaCha8Rng, body: &BodyDescription) -> HeadAngles {
 
 #[test]
 fn closed_form_matches_dh_chains_and_triangulation() {
-    let body = BodyDescription::james();
+    let body = BodyDescription::james_ideal();
     let mut rng = ChaCha8Rng::seed_from_u64(7);
     let mut worst = [0.0f64; 4];
     for _ in 0..500 {
@@ -113,7 +113,7 @@ fn closed_form_matches_dh_chains_and_triangulation() {
 
 #[test]
 fn fixation_rejects_impossible_points_without_panic() {
-    let body = BodyDescription::james();
+    let body = BodyDescription::james_ideal();
     let g = &body.head;
     assert!(g.fixate(&Vector3::new(f64::NAN, 0.0, 0.0)).is_err());
     // on the pitch axis
@@ -137,7 +137,7 @@ fn fixation_rejects_impossible_points_without_panic() {
 #[test]
 fn james_encoding_signs() {
     // docs/design.md, section Encodings: q_head = [v - 20 deg, -psi, theta + 30 deg]
-    let body = BodyDescription::james();
+    let body = BodyDescription::james_ideal();
     let h = HeadAngles {
         vergence: 25f64.to_radians(),
         yaw: -40f64.to_radians(),

@@ -41,7 +41,8 @@ fn james_is_the_realistic_world_and_james_ideal_the_ideal_one() {
 
 #[test]
 fn bad_sensing_and_actuator_values_name_the_field() {
-    let base = autoreach_robot::JAMES_TOML;
+    // the ideal james has neither section, so each can be added once
+    let base = autoreach_robot::JAMES_IDEAL_TOML;
     let with = |extra: &str| BodyDescription::from_toml(&format!("{base}\n{extra}"));
     let e = with("[actuators]\narm_time_constant_ms = [60.0, 55.0, -1.0, 35.0]\nhead_time_constant_ms = [15.0, 25.0, 25.0]\nvelocity_noise = 0.03\nvelocity_noise_correlation_ms = 150.0\n")
         .expect_err("negative time constant");

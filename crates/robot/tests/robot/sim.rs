@@ -22,7 +22,7 @@ proptest! {
     fn joints_never_exceed_ranges_or_velocity_limits(
         cmds in prop::collection::vec(prop::collection::vec(velocity(), 7), 1..300),
     ) {
-        let mut sim = SimHumanoid::james(3);
+        let mut sim = SimHumanoid::james_ideal(3);
         let info = sim.info();
         let mut prev = sim.sense();
         for c in &cmds {
@@ -51,7 +51,7 @@ proptest! {
 }
 
 fn run(seed: u64, mode: VisionMode) -> Vec<autoreach_robot::Observation> {
-    let mut body = BodyDescription::james();
+    let mut body = BodyDescription::james_ideal();
     body.vision_mode = mode;
     let mut sim = scene(body, 3, Vector3::new(0.0, 0.03, -0.02), seed);
     (0..200)
@@ -78,7 +78,7 @@ fn same_seed_same_observations_other_seed_other_noise() {
 
 #[test]
 fn frames_come_at_the_vision_rate_with_the_configured_noise() {
-    let mut body = BodyDescription::james();
+    let mut body = BodyDescription::james_ideal();
     body.pixel_noise = 2.0;
     let mut sim = scene(body, 2, Vector3::zeros(), 5);
     fixate_hand(&mut sim);
@@ -140,7 +140,7 @@ fn points_behind_or_outside_the_image_are_not_detected() {
 
 #[test]
 fn elasticity_deflects_links_by_one_to_two_degrees_smoothly() {
-    let mut body = BodyDescription::james();
+    let mut body = BodyDescription::james_ideal();
     body.elasticity = Some(1.5f64.to_radians());
     let r = body.arm_physical_ranges();
     let mut max_dev = 0.0f64;
@@ -165,7 +165,7 @@ fn elasticity_deflects_links_by_one_to_two_degrees_smoothly() {
     assert!(max_jump < 2e-4, "{max_jump}");
     // the hand moves by millimetres to a centimetre: a nominal model is wrong
     let m = Vector4::from_fn(|i, _| r[i].mid());
-    let rigid = BodyDescription::james().marker_position(&m);
+    let rigid = BodyDescription::james_ideal().marker_position(&m);
     let shift = (body.marker_position(&m) - rigid).norm();
     assert!(shift > 1e-3 && shift < 0.02, "{shift}");
 }

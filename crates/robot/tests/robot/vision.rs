@@ -88,7 +88,7 @@ fn render_detections_match_oracle_within_one_pixel() {
 
 /// A textured background frame of the james cameras.
 fn background() -> autoreach_robot::vision::RgbImage {
-    let body = autoreach_robot::BodyDescription::james();
+    let body = autoreach_robot::BodyDescription::james_ideal();
     autoreach_robot::vision::StereoRenderer::new(&body.cameras).frames()[0].clone()
 }
 
