@@ -43,7 +43,7 @@ impl RotationSettings {
         Self {
             train_trials: 1200,
             angle_deg: 45.0,
-            iterations: 8,
+            iterations: 12,
             recover_factor: 1.1,
             setup: Setup::default(),
         }
