@@ -246,7 +246,10 @@ pub fn servo_to<B: Body + ?Sized>(
         let obs = body.sense();
         let (cmd, x) = agent.servo_step(&obs, goal, learn);
         let seq = obs.vision.map(|f| f.seq);
-        if seq != last_seq {
+        // a frame exposed before the movement began says nothing about it:
+        // with sensing latency the first frames of a movement are older
+        let fresh = obs.vision.is_some_and(|f| f.time >= t0);
+        if seq != last_seq && fresh {
             last_seq = seq;
             // hand lost: the movement ends there (unreached)
             let Some(x) = x else { break };
