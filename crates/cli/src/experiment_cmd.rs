@@ -2,6 +2,7 @@
 //! set up progress bars, dispatch to `autoreach_experiments::reproduce`.
 
 use std::collections::HashMap;
+use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::sync::Mutex;
 
@@ -174,12 +175,18 @@ fn go(opts: Options, quiet: bool, resume: bool) -> Result<()> {
         }
     }
     let bars = Mutex::new(bars);
+    // without a terminal the bars are invisible: a line per finished job
+    // tells a log that the run is alive
+    let lines = !quiet && !std::io::stderr().is_terminal();
     let on_progress = |p: Progress| {
         if let Ok(b) = bars.lock() {
             if let Some(bar) = b.get(&(p.experiment.name(), p.seed)) {
                 bar.set_position(p.done);
-                if p.done == p.total {
+                if p.done == p.total && !bar.is_finished() {
                     bar.finish();
+                    if lines {
+                        eprintln!("finished {} seed {}", p.experiment.name(), p.seed);
+                    }
                 }
             }
         }

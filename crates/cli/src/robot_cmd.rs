@@ -227,8 +227,12 @@ fn check(path: Option<&Path>, json: bool) -> Result<()> {
     );
     let _ = writeln!(
         text,
-        "  elasticity: {:?}",
-        body.elasticity.map(f64::to_degrees)
+        "  elasticity: {}",
+        body.elasticity
+            .map_or("none (rigid arm)".to_string(), |a| format!(
+                "up to {:.2} deg",
+                a.to_degrees()
+            ))
     );
     let _ = writeln!(
         text,
