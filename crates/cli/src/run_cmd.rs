@@ -20,6 +20,8 @@ use indicatif::{ProgressBar, ProgressStyle};
 use serde::{Deserialize, Serialize};
 use std::io::Write;
 use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 
 /// Target distribution on the command line.
 #[derive(Debug, Clone, Copy, ValueEnum)]
@@ -158,6 +160,13 @@ pub fn run(args: RunArgs) -> Result<()> {
         ProgressStyle::with_template("{bar:40} {pos}/{len} trials {msg} [{elapsed_precise}]")
             .context("progress template")?,
     );
+    // Ctrl-C ends the run after the current trial with a checkpoint
+    let stop = Arc::new(AtomicBool::new(false));
+    {
+        let stop = Arc::clone(&stop);
+        ctrlc::set_handler(move || stop.store(true, Ordering::Relaxed))
+            .context("installing the Ctrl-C handler")?;
+    }
     let ending = session::run_in_dir(
         &mut sim,
         &mut agent,
@@ -165,18 +174,20 @@ pub fn run(args: RunArgs) -> Result<()> {
         &out,
         resume,
         every,
-        None,
+        Some(&stop),
         |_, totals| {
             bar.set_message(format!("success {:.3}", totals.success_rate()));
             bar.inc(1);
         },
     )?;
     bar.finish();
-    let Ending::Finished(summary) = ending else {
-        anyhow::bail!(
-            "the run stopped before its last trial; resume it with --resume {}",
+    let summary = match ending {
+        Ending::Finished(s) => s,
+        Ending::Stopped { trials } => anyhow::bail!(
+            "interrupted after {trials} of {} trials, checkpoint written: continue with `autoreach run --resume {}`",
+            progress.settings.trials,
             out.display()
-        );
+        ),
     };
     let blocks = |v: &[Option<f64>]| {
         v.iter()

@@ -600,3 +600,58 @@ fn bench_learners_refuses_a_run_too_long_to_count_without_allocating_it() {
     assert!(!out.status.success());
     assert!(stderr.contains("--prequential"), "stderr: {stderr}");
 }
+
+#[test]
+fn ctrl_c_stops_a_run_with_a_checkpoint_and_the_resumed_run_matches() {
+    let dir = temp_dir("ctrl-c");
+    let (a, b) = (dir.join("a"), dir.join("b"));
+    let (a_s, b_s) = (
+        a.to_string_lossy().into_owned(),
+        b.to_string_lossy().into_owned(),
+    );
+    let common = ["run", "--trials", "300", "--seed", "4", "--quiet"];
+    let out = autoreach(&[&common[..], &["--out", &a_s]].concat());
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let child = Command::new(env!("CARGO_BIN_EXE_autoreach"))
+        .args([&common[..], &["--out", &b_s]].concat())
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("spawn autoreach");
+    // interrupt once some rows are written (300 trials take about 2 s)
+    let csv = b.join("trials.csv");
+    let t0 = std::time::Instant::now();
+    while std::fs::read_to_string(&csv).map_or(0, |t| t.lines().count()) < 20 {
+        assert!(t0.elapsed().as_secs() < 60, "no rows written");
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    let pid = child.id().to_string();
+    let kill = Command::new("kill")
+        .args(["-INT", &pid])
+        .status()
+        .expect("kill -INT");
+    assert!(kill.success());
+    let out = child.wait_with_output().expect("reap");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "an interrupted run is not a success");
+    assert!(
+        err.contains("interrupted after") && err.contains("--resume"),
+        "{err}"
+    );
+    assert!(b.join("checkpoint.bin").exists() && !b.join("summary.json").exists());
+    let out = autoreach(&["run", "--resume", &b_s, "--quiet"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let (csv_a, sum_a) = run_outputs(&a);
+    let (csv_b, sum_b) = run_outputs(&b);
+    assert!(csv_a == csv_b, "trials.csv differs after Ctrl-C and resume");
+    assert_eq!(sum_a, sum_b);
+    let _ = std::fs::remove_dir_all(&dir);
+}
