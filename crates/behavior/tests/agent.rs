@@ -67,6 +67,24 @@ fn run_trials(sim: &mut SimHumanoid, agent: &mut Agent, n: usize) -> Vec<TrialOu
     out
 }
 
+/// What 24 trials over the Table 1 targets must show, in either world:
+/// the gaze finds each target where it was placed (fixation tolerance 2 px
+/// ~ 0.5 deg, plus noise: 0.6 deg), and the paper's failures only among
+/// the first trials: over trials 16-24 the closed loop (inverse map by
+/// then) reaches every Table 1 target but the 8th, which is 3.4 mm beyond
+/// the folded arm, so 7 of 8; and the maps have learned.
+fn assert_fixates_and_learns(out: &[TrialOutcome], agent: &Agent) {
+    for (k, o) in out.iter().enumerate() {
+        let q = o.target_q_head.expect("fixated");
+        let err = (q - table1()[k % 8]).amax().to_degrees();
+        assert!(err < 0.6, "trial {k}: gaze off by {err} deg");
+    }
+    let late = out[16..].iter().filter(|o| o.success).count();
+    assert!(late >= 7, "late successes {late}/8: {out:#?}");
+    let s = agent.map_stats();
+    assert!(s.forward.samples >= 20 && s.inverse.samples > 100 && s.init.samples > 50);
+}
+
 #[test]
 fn the_agent_fixates_reaches_and_learns_from_the_first_trials() {
     let mut sim = SimHumanoid::james_ideal(3);
@@ -75,20 +93,8 @@ fn the_agent_fixates_reaches_and_learns_from_the_first_trials() {
     let out = run_trials(&mut sim, &mut agent, 24);
     // each trial ends with the target fixated and a ballistic motion
     assert!(out.iter().all(|o| o.target_q_head.is_some()));
-    // the target configuration found by the gaze is the one the target was
-    // placed at (fixation tolerance 2 px ~ 0.5 deg)
-    for (k, o) in out.iter().enumerate() {
-        let q = o.target_q_head.expect("fixated");
-        let err = (q - table1()[k % 8]).amax().to_degrees();
-        assert!(err < 0.6, "trial {k}: gaze off by {err} deg");
-    }
-    // the paper: failures only among the first trials; over trials 16-24
-    // the closed loop (inverse map by then) reaches every Table 1 target
-    // but the 8th, which is 3.4 mm beyond the folded arm: ask 7 of 8
-    let late = out[16..].iter().filter(|o| o.success).count();
-    assert!(late >= 7, "late successes {late}/8: {out:#?}");
+    assert_fixates_and_learns(&out, &agent);
     let s = agent.map_stats();
-    assert!(s.forward.samples >= 20 && s.inverse.samples > 100 && s.init.samples > 50);
     assert_eq!(
         s.reachable.samples,
         out.iter()
@@ -112,20 +118,10 @@ fn the_agent_copes_with_latency_and_actuator_dynamics() {
     let mut agent = Agent::new(AgentConfig::default(), &sim.info(), 3).expect("agent");
     let out = run_trials(&mut sim, &mut agent, 24);
     // the target's head configuration is the one at the exposure of the
-    // fixating frame: as accurate as in the ideal world (0.6 deg, the
-    // 2 px fixation tolerance plus noise), although the frame is 75 ms old
-    // when it arrives and the encoders a tick late
-    for (k, o) in out.iter().enumerate() {
-        let q = o.target_q_head.expect("fixated");
-        let err = (q - table1()[k % 8]).amax().to_degrees();
-        assert!(err < 0.6, "trial {k}: gaze off by {err} deg");
-    }
-    // and it learns to reach as in the ideal world: 7 of the last 8
-    // (the 8th Table 1 target is 3.4 mm beyond the folded arm)
-    let late = out[16..].iter().filter(|o| o.success).count();
-    assert!(late >= 7, "late successes {late}/8: {out:#?}");
-    let s = agent.map_stats();
-    assert!(s.forward.samples >= 20 && s.inverse.samples > 100 && s.init.samples > 50);
+    // fixating frame: as accurate as in the ideal world, although the frame
+    // is 75 ms old when it arrives and the encoders a tick late; and it
+    // learns to reach as in the ideal world
+    assert_fixates_and_learns(&out, &agent);
     // deterministic: the same seed gives the same trials
     let mut sim2 = realistic_sim(3);
     let mut agent2 = Agent::new(AgentConfig::default(), &sim2.info(), 3).expect("agent");

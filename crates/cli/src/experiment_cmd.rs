@@ -7,10 +7,10 @@ use std::path::PathBuf;
 use std::sync::Mutex;
 
 use anyhow::{Context, Result};
+
+use crate::files;
 use autoreach_experiments::reproduce::{self, ExperimentName, Options, Progress};
 use autoreach_experiments::setup::Setup;
-use autoreach_robot::BodyDescription;
-use autoreach_runtime::RunConfig;
 use clap::Args;
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 
@@ -119,18 +119,11 @@ pub fn experiment(args: ExperimentArgs) -> Result<()> {
 
 /// The body, agent and schedule of `--robot` and `--config`.
 fn setup(args: &RunArgs) -> Result<Setup> {
-    let mut s = Setup::default();
-    if let Some(p) = &args.robot {
-        let text = std::fs::read_to_string(p)
-            .with_context(|| format!("reading body file {}", p.display()))?;
-        s.body = BodyDescription::from_toml(&text)
-            .with_context(|| format!("invalid body file {}", p.display()))?;
-    }
-    if let Some(p) = &args.config {
-        let text = std::fs::read_to_string(p)
-            .with_context(|| format!("reading config {}", p.display()))?;
-        let c = RunConfig::from_toml(&text)
-            .with_context(|| format!("invalid config {}", p.display()))?;
+    let mut s = Setup {
+        body: files::body(args.robot.as_deref())?,
+        ..Setup::default()
+    };
+    if let Some(c) = files::config(args.config.as_deref())? {
         s.agent = c.agent;
         s.schedule_toml = c.schedule_toml;
     }

@@ -6,6 +6,7 @@ use clap::{Parser, Subcommand};
 
 mod bench;
 mod experiment_cmd;
+mod files;
 mod robot_cmd;
 mod run_cmd;
 

@@ -8,13 +8,14 @@
 //! as an uninterrupted run, wall-clock fields of the summary excepted.
 
 use anyhow::{Context, Result};
+
+use crate::files;
 use autoreach_behavior::{Agent, AgentConfig};
 use autoreach_learn::LearnerKind;
-use autoreach_robot::{Body, BodyDescription, SimHumanoid, JAMES_TOML};
+use autoreach_robot::{Body, SimHumanoid};
 use autoreach_runtime::checkpoint::Checkpointer;
 use autoreach_runtime::lifelong::{RunCheckpoint, RunProgress, RunSettings, Targets};
 use autoreach_runtime::session::{self, Ending};
-use autoreach_runtime::RunConfig;
 use clap::{Args, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::{Deserialize, Serialize};
@@ -85,19 +86,10 @@ struct Meta {
 
 /// A fresh run from the arguments: body, agent and loop state.
 fn fresh(args: &RunArgs) -> Result<(SimHumanoid, Agent, RunProgress)> {
-    let text = match &args.robot {
-        None => JAMES_TOML.to_string(),
-        Some(p) => std::fs::read_to_string(p)
-            .with_context(|| format!("reading body file {}", p.display()))?,
-    };
-    let body = BodyDescription::from_toml(&text).context("invalid body file")?;
-    let (mut config, perturbations) = match &args.config {
+    let body = files::body(args.robot.as_deref())?;
+    let (mut config, perturbations) = match files::config(args.config.as_deref())? {
         None => (AgentConfig::default(), Vec::new()),
-        Some(p) => {
-            let t = std::fs::read_to_string(p)
-                .with_context(|| format!("reading config {}", p.display()))?;
-            let c = RunConfig::from_toml(&t)
-                .with_context(|| format!("invalid config {}", p.display()))?;
+        Some(c) => {
             let s = c.schedule(args.seed);
             (c.agent, s)
         }
