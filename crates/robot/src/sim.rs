@@ -670,6 +670,31 @@ impl World for SimHumanoid {
         self.target.is_some()
     }
 
+    /// Render mode only (oracle balls are points and never hide each
+    /// other): the balls do not touch, and from each eye of the fixating
+    /// head the hand marker's disc is clear of the target's.
+    fn in_clear_view(&self, q_head: &Vector3<f64>) -> bool {
+        if self.body.vision_mode == VisionMode::Oracle {
+            return true;
+        }
+        let h = self.body.decode_head(q_head);
+        let Ok(frames) = self.body.head.frames(&h) else {
+            return true;
+        };
+        let hand = self.hand_position();
+        let (rh, rt) = (self.body.marker_radius, self.body.target_radius);
+        if (hand - frames.fixation).norm() < rh + rt {
+            return false;
+        }
+        frames.eyes.iter().all(|eye| {
+            let at = |p: &Vector3<f64>| p - eye.translation.vector;
+            let (a, b) = (at(&hand), at(&frames.fixation));
+            // angular radii and separation of the two balls seen from the eye
+            let half = |r: f64, d: &Vector3<f64>| (r / d.norm()).clamp(-1.0, 1.0).asin();
+            a.angle(&b) > half(rh, &a) + half(rt, &b)
+        })
+    }
+
     fn visual_error_at(&self, q_head: &Vector3<f64>, q_arm: &Vector4<f64>) -> Option<f64> {
         let mut b = self.clone();
         b.set_head(q_head);

@@ -29,6 +29,14 @@ pub trait World {
     /// Ground truth: the hand can be brought to the point fixated by
     /// `q_head`, for the body as it is now (perturbations included).
     fn reachable(&self, q_head: &Vector3<f64>) -> bool;
+    /// Whether a target at the point fixated by `q_head` would be in clear
+    /// view of both eyes (fixating it) with the body as it is now: an
+    /// experimenter shows the robot an object it can see, not one behind
+    /// or touching its hand. Worlds without occlusion answer true.
+    fn in_clear_view(&self, q_head: &Vector3<f64>) -> bool {
+        let _ = q_head;
+        true
+    }
     /// Put the target object at the point fixated by `q_head`; false (and
     /// no target) when those angles fixate no point.
     fn place_target(&mut self, q_head: &Vector3<f64>) -> bool;

@@ -249,12 +249,16 @@ impl TargetSampler {
         }
     }
 
-    /// Next target head configuration and whether it is reachable for the
+    /// Next target head configuration in clear view of the robot
+    /// ([`World::in_clear_view`]) and whether it is reachable for the
     /// world's current body.
     pub fn draw(&mut self, world: &dyn World) -> Result<(Vector3<f64>, bool), RunError> {
         let (lo, hi) = world.target_region(self.targets.region());
         for _ in 0..MAX_DRAWS {
             let q = Vector3::from_fn(|i, _| lo[i] + (hi[i] - lo[i]) * self.rng.random::<f64>());
+            if !world.in_clear_view(&q) {
+                continue;
+            }
             let reachable = world.reachable(&q);
             if reachable || self.targets == Targets::ReachableSpace {
                 return Ok((q, reachable));

@@ -230,3 +230,41 @@ fn the_hand_pushes_the_target_and_the_balls_never_interpenetrate() {
         }
     }
 }
+
+#[test]
+fn a_target_hidden_by_or_touching_the_hand_is_not_in_clear_view() {
+    let in_view = |sim: &autoreach_robot::SimHumanoid, p: &Vector3<f64>| {
+        let b = sim.description();
+        let q = b.encode_head(&b.head.fixate(p).expect("fixatable"));
+        sim.world().expect("a simulator world").in_clear_view(&q)
+    };
+    for mode in [VisionMode::Render, VisionMode::Oracle] {
+        let mut sim = scene(noiseless(mode), 2, Vector3::zeros(), 1);
+        let hand = sim.hand_position();
+        let eyes = sim.head_frames().expect("head frames").cyclopean;
+        let away = (hand - eyes).normalize();
+        // 6 cm behind the hand on the line of sight: hidden from both eyes;
+        // 3 cm beside it: touching the hand marker (radii 2 + 2 cm)
+        let behind = hand + away * 0.06;
+        let touching = hand + away.cross(&Vector3::z()).normalize() * 0.03;
+        // 8 cm to the side at the same depth: clear, and both in both images
+        let beside = hand + away.cross(&Vector3::z()).normalize() * 0.08;
+        let render = mode == VisionMode::Render;
+        assert_eq!(in_view(&sim, &behind), !render, "{mode:?} behind");
+        assert_eq!(in_view(&sim, &touching), !render, "{mode:?} touching");
+        assert!(in_view(&sim, &beside), "{mode:?} beside");
+        if render {
+            // what the geometry calls clear, the segmenter sees in both eyes
+            let b = sim.description();
+            let q = b.encode_head(&b.head.fixate(&beside).expect("fixatable"));
+            sim.set_head(&q);
+            sim.set_target(Some(beside));
+            for _ in 0..14 {
+                sim.act(&Command::default()).expect("finite");
+            }
+            let f = sim.sense().vision.expect("a frame");
+            assert!(f.target.left.is_some() && f.target.right.is_some());
+            assert!(f.hand.left.is_some() && f.hand.right.is_some());
+        }
+    }
+}
