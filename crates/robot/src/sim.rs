@@ -335,8 +335,13 @@ impl SimHumanoid {
                 let r = self
                     .renderer
                     .get_or_insert_with(|| StereoRenderer::new(&self.body.cameras));
-                r.render(&self.body.cameras, &frames, &hb, tb.as_ref());
-                r.segment(&self.nominal_pp)
+                r.render_and_segment(
+                    &self.body.cameras,
+                    &frames,
+                    &hb,
+                    tb.as_ref(),
+                    &self.nominal_pp,
+                )
             }
         }
     }

@@ -203,6 +203,18 @@ pub struct Rect {
 /// Returns the rectangle of rows and columns it may have painted (None when
 /// nothing lies in the image), so a renderer can undo it cheaply.
 pub fn draw_ball(img: &mut RgbImage, c: Vector2<f64>, r: f64, colour: BallColour) -> Option<Rect> {
+    draw_ball_rows(img, c, r, colour, 1)
+}
+
+/// [`draw_ball`] painting only the rows whose index is a multiple of
+/// `row_step` (the rectangle returned still spans every row).
+fn draw_ball_rows(
+    img: &mut RgbImage,
+    c: Vector2<f64>,
+    r: f64,
+    colour: BallColour,
+    row_step: usize,
+) -> Option<Rect> {
     if !(r.is_finite() && r > 0.0 && c.x.is_finite() && c.y.is_finite()) {
         return None;
     }
@@ -223,7 +235,7 @@ pub fn draw_ball(img: &mut RgbImage, c: Vector2<f64>, r: f64, colour: BallColour
     let table = &shade_table()[colour.index()];
     let (r2, inv_r2) = (r * r, 1.0 / (r * r));
     let stride = img.width as usize * 3;
-    for y in rect.y0..rect.y1 {
+    for y in (rect.y0.next_multiple_of(row_step)..rect.y1).step_by(row_step) {
         let dy = y as f64 + 0.5 - c.y;
         let rem = r2 - dy * dy;
         if rem < 0.0 {
@@ -336,13 +348,40 @@ impl StereoRenderer {
     /// a shaded disc of its apparent radius at its projected centre (the
     /// perspective ellipse of a sphere is ignored: the paper's detector
     /// locates the ball centre "with pixel precision").
-    #[allow(clippy::needless_range_loop)] // i indexes cameras, eyes and frames
     pub fn render(
         &mut self,
         cameras: &[Camera; 2],
         frames: &HeadFrames,
         hand: &Ball,
         target: Option<&Ball>,
+    ) {
+        self.render_rows(cameras, frames, hand, target, 1);
+    }
+
+    /// Render the rows the segmenter reads ([`READ_ROW_STEP`]) and detect
+    /// the balls in them ([`Self::segment`]): what the attention system
+    /// needs, at half the painting. [`Self::frames`] then holds the balls in
+    /// those rows only; [`Self::render`] paints whole images.
+    pub fn render_and_segment(
+        &mut self,
+        cameras: &[Camera; 2],
+        frames: &HeadFrames,
+        hand: &Ball,
+        target: Option<&Ball>,
+        pp: &[Vector2<f64>; 2],
+    ) -> (StereoPoint, StereoPoint) {
+        self.render_rows(cameras, frames, hand, target, READ_ROW_STEP);
+        self.segment(pp)
+    }
+
+    #[allow(clippy::needless_range_loop)] // i indexes cameras, eyes and frames
+    fn render_rows(
+        &mut self,
+        cameras: &[Camera; 2],
+        frames: &HeadFrames,
+        hand: &Ball,
+        target: Option<&Ball>,
+        row_step: usize,
     ) {
         let images = Arc::make_mut(&mut self.frames);
         for i in 0..2 {
@@ -367,7 +406,7 @@ impl StereoRenderer {
             for (k, (_, pc, radius, colour)) in balls.into_iter().flatten().enumerate() {
                 if let Some(uv) = cameras[i].project(&pc) {
                     let r = cameras[i].apparent_radius(radius, &pc);
-                    self.drawn[i][k] = draw_ball(img, uv, r, colour);
+                    self.drawn[i][k] = draw_ball_rows(img, uv, r, colour, row_step);
                 }
             }
         }
@@ -427,6 +466,13 @@ const WINDOW_MARGIN: usize = GRID_X + 2;
 /// Rows traced per rim row: every other row gives ~2 r rim points for a
 /// ball of radius r, plenty to average the pixel quantisation.
 const ROW_STEP: isize = 2;
+/// The segmenter reads only the image rows whose index is a multiple of
+/// this: its coarse rows (from row `GRID_Y / 2`, every `GRID_Y`), the rows
+/// it traces (`ROW_STEP` apart from a coarse row) and the points it checks
+/// inside a fitted circle. A renderer feeding it need paint no other row.
+pub const READ_ROW_STEP: usize = ROW_STEP as usize;
+const _: () =
+    assert!(GRID_Y.is_multiple_of(READ_ROW_STEP) && (GRID_Y / 2).is_multiple_of(READ_ROW_STEP));
 /// Fewest pixels a blob needs to count as a detection (rejects specks).
 const MIN_BLOB_PIXELS: u32 = 4;
 /// Fewest rim points for a circle fit (3 determine a circle; more
@@ -490,19 +536,32 @@ impl Segmenter {
         }
         let (gw, gh) = (w.div_ceil(GRID_X), h.div_ceil(GRID_Y));
         let sample_x = |g: usize| (g * GRID_X + GRID_X / 2).min(w - 1);
-        let sample_y = |g: usize| (g * GRID_Y + GRID_Y / 2).min(h - 1);
+        // the last read row, for images shorter than a grid row
+        let last_row = (h - 1) / READ_ROW_STEP * READ_ROW_STEP;
+        let sample_y = |g: usize| (g * GRID_Y + GRID_Y / 2).min(last_row);
         self.grid.clear();
+        self.grid.resize(gw * gh, BACKGROUND);
         self.hits.clear();
-        for gy in 0..gh {
+        // whole grid cells of a row, then the last (clamped) sample
+        let full = w / GRID_X;
+        for (gy, cells) in self.grid.chunks_exact_mut(gw).enumerate() {
             let y = sample_y(gy);
             let row = &img.data[y * w * 3..(y + 1) * w * 3];
-            for gx in 0..gw {
+            let samples = row
+                .chunks_exact(GRID_X * 3)
+                .map(|cell| &cell[GRID_X / 2 * 3..GRID_X / 2 * 3 + 3]);
+            for (c, px) in cells[..full].iter_mut().zip(samples) {
+                *c = classify(px);
+            }
+            for (gx, c) in cells.iter_mut().enumerate().skip(full) {
                 let x = sample_x(gx) * 3;
-                let c = classify(&row[x..x + 3]);
+                *c = classify(&row[x..x + 3]);
+            }
+            let base = gy * gw;
+            for (gx, &c) in cells.iter().enumerate() {
                 if c != BACKGROUND {
-                    self.hits.push((gy * gw + gx) as u32);
+                    self.hits.push((base + gx) as u32);
                 }
-                self.grid.push(c);
             }
         }
         let blobs = self.grid_blobs(gw, gh, w, h);
@@ -533,7 +592,7 @@ impl Segmenter {
                 samples: 0,
                 seed: (
                     (sx * GRID_X + GRID_X / 2).min(w - 1),
-                    (sy * GRID_Y + GRID_Y / 2).min(h - 1),
+                    (sy * GRID_Y + GRID_Y / 2).min((h - 1) / READ_ROW_STEP * READ_ROW_STEP),
                 ),
                 gx0: sx,
                 gx1: sx,
@@ -666,7 +725,8 @@ fn background_inside(img: &RgbImage, c: &Vector2<f64>, r: f64) -> bool {
         if x < 0.0 || y < 0.0 || x >= w as f64 || y >= h as f64 {
             return false;
         }
-        let (x, y) = (x as usize, y as usize);
+        // the nearest read row at or above
+        let (x, y) = (x as usize, y as usize / READ_ROW_STEP * READ_ROW_STEP);
         classify(&img.data[(y * w + x) * 3..(y * w + x) * 3 + 3]) == BACKGROUND
     })
 }

@@ -268,3 +268,41 @@ fn a_target_hidden_by_or_touching_the_hand_is_not_in_clear_view() {
         }
     }
 }
+
+#[test]
+fn painting_only_the_rows_the_segmenter_reads_changes_no_detection() {
+    use autoreach_robot::vision::{Ball, StereoRenderer};
+    let body = noiseless(VisionMode::Render);
+    let pp = [Vector2::zeros(); 2];
+    let (mut full, mut rows) = (
+        StereoRenderer::new(&body.cameras),
+        StereoRenderer::new(&body.cameras),
+    );
+    let mut compared = 0;
+    for k in 0..body.task.ballistic_probes.len() {
+        let sim = scene(body.clone(), k, Vector3::zeros(), 1);
+        let frames = sim.head_frames().expect("head frames");
+        let hand = Ball {
+            centre: sim.hand_position(),
+            radius: body.marker_radius,
+        };
+        // the target beside, touching, half in front of and behind the hand
+        for d in [
+            Vector3::new(0.0, 0.08, 0.0),
+            Vector3::new(0.0, 0.04, 0.0),
+            Vector3::new(-0.02, 0.02, 0.01),
+            Vector3::new(0.03, 0.01, -0.02),
+        ] {
+            let target = Ball {
+                centre: hand.centre + d,
+                radius: body.target_radius,
+            };
+            full.render(&body.cameras, &frames, &hand, Some(&target));
+            let want = full.segment(&pp);
+            let got = rows.render_and_segment(&body.cameras, &frames, &hand, Some(&target), &pp);
+            assert_eq!(got, want, "probe {k}, target offset {d:?}");
+            compared += 1;
+        }
+    }
+    assert!(compared >= 32);
+}
