@@ -92,13 +92,34 @@ impl InverseMap {
 /// The initialization map `q_arm -> J_init` (4x3, rad/px, stored row-major
 /// as 12 outputs), with the Broyden-style incremental least-squares update
 /// `J <- J + (dq - J dx) dx^T / (dx^T dx)` (section 5.3, steps 1-4).
+///
+/// Where the learner has no trusted field yet, the latest Broyden estimate
+/// stands in before the all-ones matrix, as in Broyden's method itself: a
+/// learner field needs more than 2 x 4 samples and inputs that vary in
+/// every joint direction to be trusted, while under the all-ones matrix
+/// every joint moves alike, so without it the update would never act
+/// within a movement (Fig. 3).
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct InitMap {
     /// The learner (4 -> 12).
     pub model: Learner,
     /// Entries of the all-ones fall-back (rad/px).
     pub ones: f64,
+    /// The latest Broyden estimate, row-major (rad/px), and the posture
+    /// it was made at.
+    pub latest: Option<([f64; 12], Vector4<f64>)>,
 }
+
+/// The latest Broyden estimate stands in within this distance (rad, largest
+/// joint) of where it was made: a Jacobian is local, and farther away the
+/// all-ones matrix (or a trusted field) is the better guess (a wider reach
+/// made seeds 1-2's closed-loop test movements after 1200 trials less
+/// straight, 1.12 -> 1.18 median).
+pub const LATEST_REACH_RAD: f64 = 0.2;
+
+/// The latest estimate stands in only while the map has fewer samples
+/// than this: the newborn's bootstrap.
+pub const NEWBORN_SAMPLES: u64 = 200;
 
 impl InitMap {
     /// An empty map with fall-back entries `ones`.
@@ -111,6 +132,7 @@ impl InitMap {
                 }
             })?,
             ones,
+            latest: None,
         })
     }
 
@@ -124,11 +146,17 @@ impl InitMap {
         }
     }
 
-    /// `J_init(q_arm)` or the all-ones matrix, with its source.
+    /// `J_init(q_arm)`, else the latest Broyden estimate if made within
+    /// [`LATEST_REACH_RAD`] (both [`Source::Init`]), else the all-ones
+    /// matrix ([`Source::Ones`]).
     pub fn matrix(&self, q_arm: &Vector4<f64>) -> (Matrix4x3<f64>, Source) {
-        match self.query(q_arm) {
-            Some(j) => (j, Source::Init),
-            None => (Matrix4x3::from_element(self.ones), Source::Ones),
+        let near = |q: &Vector4<f64>| {
+            (q_arm - q).amax() <= LATEST_REACH_RAD && self.model.n_updates() < NEWBORN_SAMPLES
+        };
+        match (self.query(q_arm), &self.latest) {
+            (Some(j), _) => (j, Source::Init),
+            (None, Some((y, q))) if near(q) => (Matrix4x3::from_row_slice(y), Source::Init),
+            _ => (Matrix4x3::from_element(self.ones), Source::Ones),
         }
     }
 
@@ -154,11 +182,13 @@ impl InitMap {
         }
         self.model
             .update(q_arm.as_slice(), &y)
-            .map(|_| ())
             .map_err(|source| BehaviorError::Learner {
                 map: "init",
                 source,
-            })
+            })?;
+        // the learner accepted it, so every entry is finite
+        self.latest = Some((y, *q_arm));
+        Ok(())
     }
 }
 

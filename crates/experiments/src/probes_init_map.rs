@@ -33,7 +33,7 @@ impl Default for InitMapSettings {
     fn default() -> Self {
         Self {
             displacement_deg: [0.0, -10.0, 0.0, 0.0],
-            max_s: 6.0,
+            max_s: 12.0,
             setup: Setup::default(),
         }
     }

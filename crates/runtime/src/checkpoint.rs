@@ -40,8 +40,9 @@ pub const MAGIC: &[u8; 16] = b"autoreach-ckpt\0\0";
 /// History: 1, the first; 2, the agent holds the analytic baseline's model;
 /// 3, run checkpoints hold the body's state as bytes of its own and rows
 /// with optional ground truth.
-/// 4, sensing latency and actuator dynamics (body, simulator and agent).
-pub const FORMAT_VERSION: u32 = 4;
+/// 4, sensing latency and actuator dynamics (body, simulator and agent);
+/// 5, the initialization map keeps its latest Broyden estimate.
+pub const FORMAT_VERSION: u32 = 5;
 
 /// Header bytes before the kind text.
 const FIXED_HEAD: usize = 16 + 4 + 2;
