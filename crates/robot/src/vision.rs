@@ -479,6 +479,29 @@ const MIN_BLOB_PIXELS: u32 = 4;
 /// average the pixel quantisation).
 const MIN_RIM_POINTS: usize = 8;
 
+/// A grid cell's coordinates packed into one word (x low, y high).
+#[inline]
+fn pack(x: usize, y: usize) -> u32 {
+    (x as u32) | ((y as u32) << 16)
+}
+
+#[inline]
+fn unpack(p: u32) -> (usize, usize) {
+    ((p & 0xffff) as usize, (p >> 16) as usize)
+}
+
+/// Offsets (plus one) of the 8 neighbours of a grid cell.
+const NEIGHBOURS: [(usize, usize); 8] = [
+    (0, 0),
+    (1, 0),
+    (2, 0),
+    (0, 1),
+    (2, 1),
+    (0, 2),
+    (1, 2),
+    (2, 2),
+];
+
 /// The attention system's ball finder. A coarse scan of the whole image
 /// (every `GRID_X`-th pixel of every `GRID_Y`-th row) finds the blobs of each
 /// colour; then, from a sample of the largest blob of each colour, the blob
@@ -539,14 +562,19 @@ impl Segmenter {
         // the last read row, for images shorter than a grid row
         let last_row = (h - 1) / READ_ROW_STEP * READ_ROW_STEP;
         let sample_y = |g: usize| (g * GRID_Y + GRID_Y / 2).min(last_row);
+        // the grid has a one-cell background border, so that the flood
+        // fill's neighbours need no bounds checks
+        let pw = gw + 2;
         self.grid.clear();
-        self.grid.resize(gw * gh, BACKGROUND);
+        self.grid.resize(pw * (gh + 2), BACKGROUND);
         self.hits.clear();
         // whole grid cells of a row, then the last (clamped) sample
         let full = w / GRID_X;
-        for (gy, cells) in self.grid.chunks_exact_mut(gw).enumerate() {
+        for gy in 0..gh {
             let y = sample_y(gy);
             let row = &img.data[y * w * 3..(y + 1) * w * 3];
+            let base = (gy + 1) * pw + 1;
+            let cells = &mut self.grid[base..base + gw];
             let samples = row
                 .chunks_exact(GRID_X * 3)
                 .map(|cell| &cell[GRID_X / 2 * 3..GRID_X / 2 * 3 + 3]);
@@ -557,14 +585,13 @@ impl Segmenter {
                 let x = sample_x(gx) * 3;
                 *c = classify(&row[x..x + 3]);
             }
-            let base = gy * gw;
             for (gx, &c) in cells.iter().enumerate() {
                 if c != BACKGROUND {
-                    self.hits.push((base + gx) as u32);
+                    self.hits.push(pack(gx, gy));
                 }
             }
         }
-        let blobs = self.grid_blobs(gw, gh, w, h);
+        let blobs = self.grid_blobs(gw, w, h);
         let mut out = [None, None];
         for (k, blob) in blobs.iter().enumerate() {
             if let Some(b) = blob {
@@ -579,15 +606,20 @@ impl Segmenter {
     }
 
     /// The largest 8-connected blob of coarse samples of each colour.
-    fn grid_blobs(&mut self, gw: usize, gh: usize, w: usize, h: usize) -> [Option<GridBlob>; 2] {
+    fn grid_blobs(&mut self, gw: usize, w: usize, h: usize) -> [Option<GridBlob>; 2] {
+        let pw = gw + 2;
+        let at = |p: u32| {
+            let (x, y) = unpack(p);
+            (y + 1) * pw + x + 1
+        };
         let mut best: [Option<GridBlob>; 2] = [None, None];
-        for &start in &self.hits {
-            let start = start as usize;
-            let class = self.grid[start];
+        for i in 0..self.hits.len() {
+            let start = self.hits[i];
+            let class = self.grid[at(start)];
             if class & VISITED != 0 {
                 continue;
             }
-            let (sx, sy) = (start % gw, start / gw);
+            let (sx, sy) = unpack(start);
             let mut b = GridBlob {
                 samples: 0,
                 seed: (
@@ -597,22 +629,22 @@ impl Segmenter {
                 gx0: sx,
                 gx1: sx,
             };
-            self.grid[start] |= VISITED;
+            self.grid[at(start)] |= VISITED;
             self.stack.clear();
-            self.stack.push(start as u32);
+            self.stack.push(start);
             while let Some(g) = self.stack.pop() {
-                let (x, y) = (g as usize % gw, g as usize / gw);
+                let (x, y) = unpack(g);
                 b.samples += 1;
                 b.gx0 = b.gx0.min(x);
                 b.gx1 = b.gx1.max(x);
-                for ny in y.saturating_sub(1)..=(y + 1).min(gh - 1) {
-                    for nx in x.saturating_sub(1)..=(x + 1).min(gw - 1) {
-                        let n = ny * gw + nx;
-                        // a visited sample no longer equals its class
-                        if self.grid[n] == class {
-                            self.grid[n] |= VISITED;
-                            self.stack.push(n as u32);
-                        }
+                // the 8 neighbours: padded coordinates (x + dx, y + dy)
+                for (dx, dy) in NEIGHBOURS {
+                    let n = (y + dy) * pw + x + dx;
+                    // a visited sample no longer equals its class; the
+                    // border is background, so a match is inside the grid
+                    if self.grid[n] == class {
+                        self.grid[n] |= VISITED;
+                        self.stack.push(pack(x + dx - 1, y + dy - 1));
                     }
                 }
             }
