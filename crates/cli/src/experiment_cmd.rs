@@ -191,7 +191,7 @@ fn go(opts: Options, quiet: bool, resume: bool) -> Result<()> {
     }
     .with_context(|| format!("experiments into {}", opts.out.display()))?;
     for (k, v) in &outcome.metrics {
-        println!("{k} = {v:.4}");
+        println!("{k} = {}", reproduce::fmt_value(*v));
     }
     for k in &outcome.not_measured {
         println!("{k}: not yet measured");

@@ -341,12 +341,11 @@ fn reproduce_outputs(dir: &std::path::Path) -> (Vec<(String, Vec<u8>)>, serde_js
         .collect();
     files.sort();
     let text = std::fs::read_to_string(dir.join("metrics.json")).expect("metrics.json");
-    let mut m: serde_json::Value = serde_json::from_str(&text).expect("metrics JSON");
-    assert!(m
-        .as_object_mut()
-        .expect("object")
-        .remove("wall_s")
-        .is_some());
+    let m: serde_json::Value = serde_json::from_str(&text).expect("metrics JSON");
+    assert!(
+        m["metrics"].get("wall_s").is_none(),
+        "no wall time in metrics.json"
+    );
     (files, m)
 }
 

@@ -98,8 +98,9 @@ pub fn html(page: &Page) -> String {
     for k in page.headline {
         if let Some(v) = page.metrics.get(*k) {
             h.push_str(&format!(
-                "<tr><td><code>{}</code></td><td>{v:.4}</td></tr>\n",
-                esc(k)
+                "<tr><td><code>{}</code></td><td>{}</td></tr>\n",
+                esc(k),
+                crate::reproduce::fmt_value(*v)
             ));
         }
     }
@@ -135,8 +136,9 @@ pub fn html(page: &Page) -> String {
     );
     for (k, v) in page.metrics {
         h.push_str(&format!(
-            "<tr><td><code>{}</code></td><td>{v:.4}</td></tr>\n",
-            esc(k)
+            "<tr><td><code>{}</code></td><td>{}</td></tr>\n",
+            esc(k),
+            crate::reproduce::fmt_value(*v)
         ));
     }
     h.push_str("</table></section>\n</body></html>\n");

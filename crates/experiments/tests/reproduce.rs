@@ -45,11 +45,10 @@ fn quick_reproduce_is_complete_deterministic_and_learns() {
         let y = std::fs::read(b.join("data").join(f)).expect("csv b");
         assert!(x == y, "{f:?} differs between two runs of seed 1");
     }
-    let mut ma = oa.metrics.clone();
-    let mut mb = ob.metrics.clone();
-    ma.remove("wall_s");
-    mb.remove("wall_s");
-    assert_eq!(ma, mb);
+    assert_eq!(oa.metrics, ob.metrics);
+    // metrics.json holds no wall time: same options, same bytes
+    let mj = |d: &std::path::Path| std::fs::read(d.join("metrics.json")).expect("metrics.json");
+    assert!(mj(&a) == mj(&b), "metrics.json differs between two runs");
 
     // Every figure as PNG and SVG; the report inlines SVG; every headline
     // metric is measured.
@@ -73,9 +72,20 @@ fn quick_reproduce_is_complete_deterministic_and_learns() {
     }
     let html = std::fs::read_to_string(a.join("report.html")).expect("report");
     assert!(html.contains("<svg") && html.contains("Headline metrics"));
-    let metrics: serde_json::Value =
+    let file: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(a.join("metrics.json")).expect("metrics"))
             .expect("json");
+    // what was run, beside the numbers
+    assert_eq!(file["seeds"], serde_json::json!([1]));
+    assert_eq!(file["quick"], serde_json::json!(true));
+    assert_eq!(file["trial_scale"], serde_json::json!(0.25));
+    assert_eq!(file["vision"], serde_json::json!("render"));
+    assert_eq!(
+        file["autoreach_version"],
+        serde_json::json!(env!("CARGO_PKG_VERSION"))
+    );
+    let metrics = &file["metrics"];
+    assert!(metrics.get("wall_s").is_none(), "wall time is not a metric");
     for k in [
         "reaching.success_rate_after_25",
         "ballistic.rmse_px_at_500",
@@ -86,7 +96,7 @@ fn quick_reproduce_is_complete_deterministic_and_learns() {
         "reachable.accuracy",
         "reachable.auc",
         "babbling.movements_ratio",
-        "wall_s",
+        "forward.error_deg_last_100",
     ] {
         // in the realistic world the quick rotation protocol (300 training
         // trials, 8 iterations) need not recover on every seed (seed 1 does

@@ -380,9 +380,11 @@ pub struct Outcome {
 }
 
 /// The headline metrics, each with the experiment that measures it: one per
-/// quantitative claim of the paper's section 6, the babbling ratio and the
-/// wall time (docs/design.md, section Experiments).
-pub const METRIC_KEYS: [(&str, &str); 10] = [
+/// quantitative claim of the paper's section 6 and the babbling ratio
+/// (docs/design.md, section Experiments). The wall time is not a result:
+/// it is printed and shown in the report, never written to `metrics.json`
+/// (whose bytes depend only on the options).
+pub const METRIC_KEYS: [(&str, &str); 9] = [
     ("reaching.success_rate_after_25", "reaching"),
     ("ballistic.rmse_px_at_500", "reaching"),
     ("ballistic.rmse_px_after_shift", "reaching"),
@@ -392,8 +394,40 @@ pub const METRIC_KEYS: [(&str, &str); 10] = [
     ("reachable.accuracy", "reachable-space"),
     ("reachable.auc", "reachable-space"),
     ("babbling.movements_ratio", "babbling"),
-    ("wall_s", "all"),
 ];
+
+/// The contents of `metrics.json`: what was run, then the numbers (with
+/// several seeds, each the mean over seeds, and `KEY.sd` beside it).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MetricsFile {
+    /// Version of autoreach that wrote it.
+    pub autoreach_version: String,
+    /// The seeds.
+    pub seeds: Vec<u64>,
+    /// The shrunken protocols: every trial number scaled by `trial_scale`,
+    /// keys still named by the full protocol's trial numbers.
+    pub quick: bool,
+    /// 1 for the full protocols, 0.25 with `quick`.
+    pub trial_scale: f64,
+    /// The experiments run.
+    pub experiments: Vec<String>,
+    /// The body's name and vision mode (`render` or `oracle`).
+    pub body: String,
+    /// See [`MetricsFile::body`].
+    pub vision: String,
+    /// The metrics.
+    pub metrics: BTreeMap<String, f64>,
+}
+
+/// A metric value as text: counts (integral values) without decimals,
+/// the rest with four.
+pub fn fmt_value(v: f64) -> String {
+    if v.fract() == 0.0 && v.abs() < 1e15 {
+        format!("{v:.0}")
+    } else {
+        format!("{v:.4}")
+    }
+}
 
 pub(crate) fn io(p: &Path, e: impl std::fmt::Display) -> ExperimentError {
     ExperimentError::Io {
@@ -534,7 +568,6 @@ fn run_all(
         }
     }
     let wall_s = wall.elapsed().as_secs_f64();
-    metrics.insert("wall_s".to_string(), wall_s);
     let not_measured: Vec<String> = METRIC_KEYS
         .iter()
         .filter(|(k, _)| !metrics.contains_key(*k))
@@ -546,7 +579,25 @@ fn run_all(
         wall_s,
     };
     let mpath = opts.out.join("metrics.json");
-    let text = serde_json::to_string_pretty(&outcome.metrics).map_err(|e| io(&mpath, e))?;
+    let file = MetricsFile {
+        autoreach_version: env!("CARGO_PKG_VERSION").to_string(),
+        seeds: opts.seeds.clone(),
+        quick: opts.quick,
+        trial_scale: if opts.quick { 0.25 } else { 1.0 },
+        experiments: opts
+            .experiments
+            .iter()
+            .map(|e| e.name().to_string())
+            .collect(),
+        body: opts.setup.body.name.clone(),
+        vision: match opts.setup.body.vision_mode {
+            autoreach_robot::VisionMode::Render => "render",
+            autoreach_robot::VisionMode::Oracle => "oracle",
+        }
+        .to_string(),
+        metrics: outcome.metrics.clone(),
+    };
+    let text = serde_json::to_string_pretty(&file).map_err(|e| io(&mpath, e))?;
     std::fs::write(&mpath, text + "\n").map_err(|e| io(&mpath, e))?;
     let html = report::html(&report::Page {
         version: env!("CARGO_PKG_VERSION"),

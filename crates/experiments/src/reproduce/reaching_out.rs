@@ -153,6 +153,12 @@ pub(super) fn reaching_outputs(
         "closed_loop.straightness_at_1200",
         recs.iter().map(|r| r.straightness_at_end()).collect(),
     );
+    // the RFWR twin of the comparisons' `lwpr.` / `analytic.` key
+    put(
+        metrics,
+        "forward.error_deg_last_100",
+        recs.iter().map(|r| r.forward_error_last(100)).collect(),
+    );
     let early_fail: Vec<Option<f64>> = recs
         .iter()
         .map(|r| Some(r.trials.iter().take(25).filter(|t| !t.success).count() as f64))
