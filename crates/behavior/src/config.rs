@@ -6,6 +6,7 @@
 //! seconds for times; radians inside the agent.
 
 use autoreach_learn::{LearnerKind, Params};
+use autoreach_robot::body_file::toml_error;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{BehaviorError, Result};
@@ -62,8 +63,8 @@ pub struct GazeConfig {
     pub fixation_tol_px: f64,
     /// Consecutive frames under the tolerance to call it fixated. Default 2.
     pub fixation_frames: u32,
-    /// Give up fixating after this long (s). Default 8: time for the
-    /// search pattern to sweep the reachable-space box.
+    /// Give up fixating after this long (s), in (0, 600]. Default 8: time
+    /// for the search pattern to sweep the reachable-space box.
     pub timeout_s: f64,
     /// Search pattern: neck (yaw, pitch) way-points in encoder degrees,
     /// visited in turn while the object is not seen (section 5.1). Default
@@ -143,7 +144,8 @@ pub struct OpenLoopConfig {
     pub max_inner_iterations: usize,
     /// Damped-least-squares warm-start iterations. Default 30.
     pub warm_start_iterations: usize,
-    /// Peak joint speed of the minimum-jerk ballistic motion (deg/s). Default 40.
+    /// Peak joint speed of the minimum-jerk ballistic motion (deg/s), in
+    /// [1, 10000]. Default 40.
     pub peak_speed_deg_s: f64,
     /// Shortest ballistic motion (s). Default 0.6.
     pub min_duration_s: f64,
@@ -198,7 +200,8 @@ pub struct ClosedLoopConfig {
     /// the error falls by e every 0.33 s, and reaches that creep along a
     /// joint limit or start on a poor early map need several seconds; at 5 s
     /// (the value for K = 5) the mirrored left-arm body timed out on 1 in 7
-    /// of trials 100-300 (success 0.86 against 0.96 at 8 s, seed 1).
+    /// of trials 100-300 (success 0.86 against 0.96 at 8 s, seed 1). In
+    /// (0, 600].
     pub timeout_s: f64,
     /// Joint speed limit of the closed loop (deg/s). Default 30.
     pub max_speed_deg_s: f64,
@@ -448,6 +451,19 @@ fn positive(name: &str, v: f64) -> Result<()> {
     }
 }
 
+/// A phase timeout: bounded, so that every trial a valid configuration
+/// allows ends in finite body time ([`AgentConfig::max_trial_s`]).
+fn timeout(name: &str, v: f64) -> Result<()> {
+    if v > 0.0 && v <= MAX_TIMEOUT_S {
+        Ok(())
+    } else {
+        Err(range_err(name, "in (0, 600] s", v))
+    }
+}
+
+/// Largest phase timeout a configuration accepts (s).
+pub const MAX_TIMEOUT_S: f64 = 600.0;
+
 fn within(name: &str, v: f64, lo: f64, hi: f64, range: &'static str) -> Result<()> {
     if v >= lo && v <= hi {
         Ok(())
@@ -459,7 +475,8 @@ fn within(name: &str, v: f64, lo: f64, hi: f64, range: &'static str) -> Result<(
 impl AgentConfig {
     /// Parses TOML (unknown fields are errors) and validates it.
     pub fn from_toml(text: &str) -> Result<Self> {
-        let c: Self = toml::from_str(text).map_err(|e| BehaviorError::Toml(e.to_string()))?;
+        let c: Self =
+            toml::from_str(text).map_err(|e| BehaviorError::Toml(toml_error(&e, text)))?;
         c.validate()?;
         Ok(c)
     }
@@ -467,6 +484,37 @@ impl AgentConfig {
     /// The configuration as TOML.
     pub fn to_toml(&self) -> Result<String> {
         toml::to_string(self).map_err(|e| BehaviorError::Toml(e.to_string()))
+    }
+
+    /// The longest body time (s) one trial can take under this
+    /// configuration, on an arm whose widest joint range is `arm_span`
+    /// rad: fixating the target and then the hand (`gaze.timeout_s`
+    /// each), the ballistic motion (the longer of
+    /// `open_loop.min_duration_s` and a minimum-jerk move across
+    /// `arm_span` at `open_loop.peak_speed_deg_s`) and the closed loop
+    /// (`closed_loop.timeout_s`). The wait for a fresh frame before the
+    /// trial and the frame latency at each phase change are not included.
+    pub fn max_trial_s(&self, arm_span: f64) -> f64 {
+        let o = &self.open_loop;
+        let ballistic = (1.875 * arm_span / o.peak_speed_deg_s.to_radians()).max(o.min_duration_s);
+        2.0 * self.gaze.timeout_s + ballistic + self.closed_loop.timeout_s
+    }
+
+    /// The maps' learners as a label (checkpoints name it): one name when
+    /// all four agree (`rfwr`), else each map's (`forward rfwr, inverse
+    /// lwpr, init rfwr, reachable rfwr`).
+    pub fn learner_label(&self) -> String {
+        let m = &self.maps;
+        let maps = [
+            ("forward", m.forward.learner),
+            ("inverse", m.inverse.learner),
+            ("init", m.init.learner),
+            ("reachable", m.reachable.learner),
+        ];
+        if maps.iter().all(|(_, k)| *k == maps[0].1) {
+            return maps[0].1.name().to_string();
+        }
+        maps.map(|(n, k)| format!("{n} {}", k.name())).join(", ")
     }
 
     /// Uses `kind` for all four maps, keeping their parameters.
@@ -504,7 +552,7 @@ impl AgentConfig {
         if g.fixation_frames == 0 {
             return Err(range_err("gaze.fixation_frames", ">= 1", 0.0));
         }
-        positive("gaze.timeout_s", g.timeout_s)?;
+        timeout("gaze.timeout_s", g.timeout_s)?;
         // none: the body's pattern, validated with the body
         let search = g.search_points_deg.as_deref().unwrap_or(&[]);
         if g.search_points_deg.is_some() && search.is_empty() {
@@ -594,7 +642,13 @@ impl AgentConfig {
                 o.warm_start_iterations as f64,
             ));
         }
-        positive("open_loop.peak_speed_deg_s", o.peak_speed_deg_s)?;
+        within(
+            "open_loop.peak_speed_deg_s",
+            o.peak_speed_deg_s,
+            1.0,
+            1e4,
+            "in [1, 10000] deg/s",
+        )?;
         within(
             "open_loop.min_duration_s",
             o.min_duration_s,
@@ -615,7 +669,7 @@ impl AgentConfig {
             "in [1, 100]",
         )?;
         positive("closed_loop.min_abort_px", c.min_abort_px)?;
-        positive("closed_loop.timeout_s", c.timeout_s)?;
+        timeout("closed_loop.timeout_s", c.timeout_s)?;
         positive("closed_loop.max_speed_deg_s", c.max_speed_deg_s)?;
         positive("closed_loop.fallback_rad_per_px", c.fallback_rad_per_px)?;
         within(
@@ -676,6 +730,25 @@ impl AgentConfig {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn timeouts_are_bounded_and_bound_the_trial() {
+        let c = AgentConfig::default();
+        // defaults: 8 + 8 + 8 s of fixations and closed loop, and a move
+        // across a 1.5 rad joint range at 40 deg/s (4.0 s, above 0.6 s)
+        let want = 24.0 + 1.875 * 1.5 / 40f64.to_radians();
+        assert!((c.max_trial_s(1.5) - want).abs() < 1e-9);
+        // the top of the range is accepted, one step above it refused
+        let top = AgentConfig::from_toml("[closed_loop]\ntimeout_s = 600.0\n").expect("top");
+        assert!(top.max_trial_s(1.5) > 600.0);
+        let e = AgentConfig::from_toml("[gaze]\ntimeout_s = 600.5\n").expect_err("over");
+        assert_eq!(
+            e.to_string(),
+            "gaze.timeout_s must be in (0, 600] s, got 600.5"
+        );
+        let e = AgentConfig::from_toml("[open_loop]\npeak_speed_deg_s = 0.5\n").expect_err("slow");
+        assert!(e.to_string().contains("[1, 10000]"), "{e}");
+    }
 
     #[test]
     fn defaults_validate_and_round_trip_through_toml() {

@@ -28,8 +28,9 @@ pub enum BehaviorError {
     /// The TOML text does not parse or has unknown fields.
     #[error("agent config: {0}")]
     Toml(String),
-    /// A learner refused its parameters or a sample.
-    #[error("learner of the {map} map: {source}")]
+    /// A learner refused its parameters or a sample (the learner's error
+    /// is the cause, printed after this message in a chain of causes).
+    #[error("learner of the {map} map")]
     Learner {
         /// Which map (`forward`, `inverse`, `init`, `reachable`).
         map: &'static str,

@@ -23,10 +23,10 @@ pub struct ExperimentArgs {
     #[arg(required_unless_present = "resume")]
     name: Option<String>,
     /// Output folder (created if missing).
-    #[arg(long, default_value = "experiment-out")]
+    #[arg(long, default_value = "experiment-out", conflicts_with = "resume")]
     out: PathBuf,
     /// Seed of the body, the agent and the targets.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, conflicts_with = "resume")]
     seed: u64,
     #[command(flatten)]
     run: RunArgs,
@@ -44,20 +44,23 @@ pub struct RunArgs {
     #[arg(long, value_name = "FILE", conflicts_with = "resume")]
     config: Option<PathBuf>,
     /// The shrunken protocols (CI): every trial number scaled by 1/4.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "resume")]
     quick: bool,
     /// No progress bars.
     #[arg(long)]
     quiet: bool,
     /// Checkpoint every experiment after every N units (trials, test
-    /// iterations) into OUT/checkpoints/ (0: never); removed once the
-    /// outputs are written.
-    #[arg(long, value_name = "N", default_value_t = 0)]
-    checkpoint_every: u64,
-    /// Continue the checkpointed run in DIR (its options are taken from the
-    /// checkpoint; outputs go to DIR): the outputs are the same as an
-    /// uninterrupted run's.
-    #[arg(long, value_name = "DIR", conflicts_with = "checkpoint_every")]
+    /// iterations) into OUT/checkpoints/ (0: never, the default); removed
+    /// once the outputs are written. With --resume: the new period, kept
+    /// by later resumes (default: the checkpointed run's).
+    #[arg(long, value_name = "N")]
+    checkpoint_every: Option<u64>,
+    /// Continue the checkpointed run in DIR, outputs to DIR: the outputs
+    /// are the same as an uninterrupted run's. Its options come from the
+    /// checkpoint, so the flags that would set them (--out, --seed,
+    /// --seeds, --quick, --robot, --config) are refused; --checkpoint-every
+    /// and --quiet apply.
+    #[arg(long, value_name = "DIR")]
     resume: Option<PathBuf>,
 }
 
@@ -65,11 +68,12 @@ pub struct RunArgs {
 #[derive(Debug, Args)]
 pub struct ReproduceArgs {
     /// Output folder (created if missing).
-    #[arg(long, default_value = "reproduce-out")]
+    #[arg(long, default_value = "reproduce-out", conflicts_with = "resume")]
     out: PathBuf,
     /// Number of seeds (1..=K), run in parallel; figures show mean and
     /// s.d. bands over them.
-    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..=1000))]
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..=1000),
+          conflicts_with = "resume")]
     seeds: u64,
     #[command(flatten)]
     run: RunArgs,
@@ -83,7 +87,7 @@ pub fn experiment(args: ExperimentArgs) -> Result<()> {
         .map(ExperimentName::parse)
         .transpose()?;
     if let Some(dir) = &args.run.resume {
-        let opts = reproduce::checkpointed_options(dir)?;
+        let opts = resumed_options(dir, args.run.checkpoint_every)?;
         if let Some(n) = name {
             if opts.experiments != [n] {
                 anyhow::bail!(
@@ -109,12 +113,22 @@ pub fn experiment(args: ExperimentArgs) -> Result<()> {
             experiments: vec![name],
             seeds: vec![args.seed],
             quick: args.run.quick,
-            checkpoint_every: args.run.checkpoint_every,
+            checkpoint_every: args.run.checkpoint_every.unwrap_or(0),
             setup: setup(&args.run)?,
         },
         args.run.quiet,
         false,
     )
+}
+
+/// The options of the run checkpointed in `dir`, with a new checkpoint
+/// period if one was given.
+fn resumed_options(dir: &std::path::Path, every: Option<u64>) -> Result<Options> {
+    let mut opts = reproduce::checkpointed_options(dir)?;
+    if let Some(n) = every {
+        opts.checkpoint_every = n;
+    }
+    Ok(opts)
 }
 
 /// The body, agent and schedule of `--robot` and `--config`.
@@ -133,7 +147,8 @@ fn setup(args: &RunArgs) -> Result<Setup> {
 /// Runs `autoreach reproduce`.
 pub fn reproduce(args: ReproduceArgs) -> Result<()> {
     if let Some(dir) = &args.run.resume {
-        return go(reproduce::checkpointed_options(dir)?, args.run.quiet, true);
+        let opts = resumed_options(dir, args.run.checkpoint_every)?;
+        return go(opts, args.run.quiet, true);
     }
     go(
         Options {
@@ -141,7 +156,7 @@ pub fn reproduce(args: ReproduceArgs) -> Result<()> {
             experiments: ExperimentName::ALL.to_vec(),
             seeds: (1..=args.seeds).collect(),
             quick: args.run.quick,
-            checkpoint_every: args.run.checkpoint_every,
+            checkpoint_every: args.run.checkpoint_every.unwrap_or(0),
             setup: setup(&args.run)?,
         },
         args.run.quiet,
@@ -185,7 +200,7 @@ fn go(opts: Options, quiet: bool, resume: bool) -> Result<()> {
         }
     };
     let outcome = if resume {
-        reproduce::resume(&opts.out, &on_progress)
+        reproduce::resume_with(&opts.out, Some(opts.checkpoint_every), &on_progress)
     } else {
         reproduce::reproduce(&opts, &on_progress)
     }

@@ -51,8 +51,7 @@ pub fn run(args: RobotArgs) -> Result<()> {
 fn load(path: Option<&Path>) -> Result<BodyDescription> {
     let text = match path {
         None => JAMES_TOML.to_string(),
-        Some(p) => std::fs::read_to_string(p)
-            .with_context(|| format!("reading body file {}", p.display()))?,
+        Some(p) => crate::files::read_text(p, "body file")?,
     };
     let name = path.map_or_else(|| "embedded james".to_string(), |p| p.display().to_string());
     BodyDescription::from_toml(&text).with_context(|| format!("invalid body file {name}"))

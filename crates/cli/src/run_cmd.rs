@@ -62,11 +62,15 @@ pub struct RunArgs {
     /// No progress bar.
     #[arg(long)]
     quiet: bool,
-    /// Write a checkpoint to OUT/checkpoint.bin after every N trials (0: never).
+    /// Write a checkpoint to OUT/checkpoint.bin after every N trials (0:
+    /// never, the default). With --resume: the new period, kept by later
+    /// resumes (default: the checkpointed run's).
     #[arg(long, value_name = "N")]
     checkpoint_every: Option<u64>,
-    /// Continue the run checkpointed in DIR (its arguments are taken from
-    /// the checkpoint; outputs go to DIR).
+    /// Continue the run checkpointed in DIR, outputs to DIR. Its arguments
+    /// come from the checkpoint, so the flags that would set them (--robot,
+    /// --config, --learner, --trials, --seed, --targets, --out) are
+    /// refused; --checkpoint-every and --quiet apply.
     #[arg(
         long,
         value_name = "DIR",
@@ -141,6 +145,11 @@ pub fn run(args: RunArgs) -> Result<()> {
         }
     };
     let every = args.checkpoint_every.unwrap_or(meta.checkpoint_every);
+    // a new period is kept by the checkpoints this run writes
+    progress.meta = serde_json::to_string(&Meta {
+        checkpoint_every: every,
+        ..meta
+    })?;
     let trials = progress.settings.trials;
     let bar = if args.quiet {
         ProgressBar::hidden()

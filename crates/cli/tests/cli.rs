@@ -655,3 +655,286 @@ fn ctrl_c_stops_a_run_with_a_checkpoint_and_the_resumed_run_matches() {
     assert_eq!(sum_a, sum_b);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+// ---- inputs refused up front ----
+
+/// stderr of a run that must fail, checked to be a one-line user error.
+fn refused(args: &[&str]) -> String {
+    let out = autoreach(args);
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(!out.status.success(), "{args:?} succeeded");
+    assert!(!err.contains("panicked"), "{args:?}: {err}");
+    err
+}
+
+#[test]
+fn resume_refuses_every_flag_it_would_ignore_the_same_way_in_all_three_commands() {
+    let dir = temp_dir("resume-flags");
+    let d = dir.join("none");
+    let d = d.to_str().expect("utf-8 path");
+    // (command, flag and value): each would be silently ignored by a
+    // resumed run, whose settings come from the checkpoint
+    let file = "f.toml";
+    let cases: &[(&[&str], &[&str])] = &[
+        (&["run"], &["--seed", "3"]),
+        (&["run"], &["--trials", "5"]),
+        (&["run"], &["--out", "x"]),
+        (&["run"], &["--robot", file]),
+        (&["run"], &["--config", file]),
+        (&["run"], &["--learner", "lwpr"]),
+        (&["run"], &["--targets", "reaching"]),
+        (&["experiment", "reaching"], &["--seed", "3"]),
+        (&["experiment"], &["--seed", "3"]),
+        (&["experiment"], &["--quick"]),
+        (&["experiment"], &["--out", "x"]),
+        (&["experiment"], &["--robot", file]),
+        (&["experiment"], &["--config", file]),
+        (&["reproduce"], &["--seeds", "3"]),
+        (&["reproduce"], &["--quick"]),
+        (&["reproduce"], &["--out", "x"]),
+        (&["reproduce"], &["--robot", file]),
+        (&["reproduce"], &["--config", file]),
+    ];
+    for (cmd, flag) in cases {
+        let args = [*cmd, &["--resume", d, "--quiet"], *flag].concat();
+        let err = refused(&args);
+        assert!(
+            err.contains("cannot be used with") && err.contains(flag[0]),
+            "{args:?}: {err}"
+        );
+    }
+    // --checkpoint-every is honoured on resume (tested below), so it is
+    // accepted by all three: the error is the missing checkpoint
+    for cmd in ["run", "experiment", "reproduce"] {
+        let err = refused(&[cmd, "--resume", d, "--checkpoint-every", "5"]);
+        assert!(err.contains("no checkpoint"), "{cmd}: {err}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_checkpoint_period_given_on_resume_is_honoured_and_kept() {
+    use autoreach_runtime::checkpoint::Checkpointer;
+    use autoreach_runtime::lifelong::RunCheckpoint;
+    let dir = temp_dir("resume-period");
+    let (a, b) = (dir.join("a"), dir.join("b"));
+    let (a_s, b_s) = (
+        a.to_string_lossy().into_owned(),
+        b.to_string_lossy().into_owned(),
+    );
+    // 400 trials take about 0.7 s: the kills land mid-run (asserted)
+    let common = ["run", "--trials", "400", "--seed", "2", "--quiet"];
+    let out = autoreach(&[&common[..], &["--out", &a_s]].concat());
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let ckpt = b.join("checkpoint.bin");
+    let first = kill_after_checkpoint(
+        &[&common[..], &["--out", &b_s, "--checkpoint-every", "10"]].concat(),
+        &ckpt,
+        &[],
+    );
+    let resume = ["run", "--resume", &b_s, "--quiet"];
+    kill_after_checkpoint(
+        &[&resume[..], &["--checkpoint-every", "7"]].concat(),
+        &ckpt,
+        &first,
+    );
+    assert!(
+        !b.join("summary.json").exists(),
+        "the second kill came too late"
+    );
+    // the checkpoint after 10 was followed by one at a multiple of 7, which
+    // records the new period for later resumes
+    let c = RunCheckpoint::load(&Checkpointer::in_dir(&b, 0)).expect("checkpoint");
+    let done = c.progress.trials_done();
+    assert!(
+        done > 10 && done.is_multiple_of(7),
+        "checkpoint after {done} trials"
+    );
+    let meta: serde_json::Value = serde_json::from_str(&c.progress.meta).expect("meta");
+    assert_eq!(meta["checkpoint_every"], 7, "{meta}");
+    let out = autoreach(&resume);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        run_outputs(&a).0 == run_outputs(&b).0,
+        "trials.csv differs from the uninterrupted run's"
+    );
+
+    // experiment: the new period is stored with the checkpointed options
+    let e = dir.join("e");
+    let e_s = e.to_string_lossy().into_owned();
+    let job = e.join("checkpoints").join("reaching-seed1.bin");
+    let args = [
+        "experiment",
+        "reaching",
+        "--quick",
+        "--quiet",
+        "--out",
+        &e_s,
+        "--checkpoint-every",
+        "10",
+    ];
+    let first = kill_after_checkpoint(&args, &job, &[]);
+    kill_after_checkpoint(
+        &[
+            "experiment",
+            "--resume",
+            &e_s,
+            "--quiet",
+            "--checkpoint-every",
+            "25",
+        ],
+        &job,
+        &first,
+    );
+    let opts = autoreach_experiments::reproduce::checkpointed_options(&e).expect("options");
+    assert_eq!(opts.checkpoint_every, 25);
+    let out = autoreach(&["experiment", "--resume", &e_s, "--quiet"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_checkpoint_of_another_job_is_refused_naming_both_jobs() {
+    let dir = temp_dir("other-job");
+    let start = |name: &str| {
+        let out = dir.join(name);
+        let out_s = out.to_string_lossy().into_owned();
+        let ckpt = out.join("checkpoints").join(format!("{name}-seed1.bin"));
+        let args = [
+            "experiment",
+            name,
+            "--quick",
+            "--quiet",
+            "--out",
+            &out_s,
+            "--checkpoint-every",
+            "10",
+        ];
+        kill_after_checkpoint(&args, &ckpt, &[]);
+        (out_s, ckpt)
+    };
+    let (_, rfwr) = start("reaching");
+    let (lwpr_dir, lwpr) = start("reaching-lwpr");
+    // the RFWR reaching state where the LWPR comparison's is expected
+    std::fs::copy(&rfwr, &lwpr).expect("copy the checkpoint");
+    let err = refused(&["experiment", "--resume", &lwpr_dir, "--quiet"]);
+    assert!(
+        err.contains("experiment reaching seed 1, quick, learner rfwr")
+            && err.contains("experiment reaching-lwpr seed 1, quick, learner lwpr")
+            && err.contains(&*lwpr.to_string_lossy()),
+        "{err}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn phase_timeouts_at_the_top_of_their_range_run_to_the_end() {
+    let dir = temp_dir("timeouts");
+    let top = dir.join("top.toml");
+    // 600 s, the largest value the config accepts for either timeout
+    std::fs::write(
+        &top,
+        "[gaze]\ntimeout_s = 600.0\n[closed_loop]\ntimeout_s = 600.0\n",
+    )
+    .expect("config");
+    let out = dir.join("run");
+    let o = autoreach(&[
+        "run",
+        "--trials",
+        "10",
+        "--quiet",
+        "--config",
+        top.to_str().expect("utf-8 path"),
+        "--out",
+        out.to_str().expect("utf-8 path"),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let mut rows = csv::Reader::from_path(out.join("trials.csv")).expect("trials.csv");
+    let durations: Vec<f64> = rows
+        .deserialize::<std::collections::HashMap<String, String>>()
+        .map(|r| r.expect("row")["duration_s"].parse().expect("duration"))
+        .collect();
+    assert_eq!(durations.len(), 10);
+    // (10 trials: the first ones fail, and a run without a success is an
+    // error) the early trials time out after their 600 s of closed loop:
+    // far beyond the fixed 60 s limit that used to stop such a run
+    assert!(durations.iter().any(|&d| d > 600.0), "{durations:?}");
+    // one step above the range is refused, naming field, range and value
+    let over = dir.join("over.toml");
+    std::fs::write(&over, "[closed_loop]\ntimeout_s = 601.0\n").expect("config");
+    let err = refused(&["run", "--config", over.to_str().expect("utf-8"), "--quiet"]);
+    assert!(
+        err.contains("closed_loop.timeout_s must be in (0, 600] s, got 601"),
+        "{err}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn errors_print_each_cause_once_and_quote_no_binary() {
+    let dir = temp_dir("errors");
+    let once = |err: &str, cause: &str| {
+        assert_eq!(
+            err.matches(cause).count(),
+            1,
+            "{cause:?} not exactly once: {err}"
+        );
+        // one line: the chain of causes, no excerpt of any file
+        assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    };
+    // an --out that cannot be created (under a file: also as root)
+    let file = dir.join("a-file");
+    std::fs::write(&file, "x").expect("file");
+    let under = file.join("out");
+    let under = under.to_str().expect("utf-8");
+    for cmd in [&["run", "--trials", "2"][..], &["experiment", "init-map"]] {
+        let err = refused(&[cmd, &["--quiet", "--out", under]].concat());
+        once(&err, "Not a directory (os error 20)");
+    }
+    // an image that cannot be written (its name taken by a folder)
+    let render = dir.join("render");
+    std::fs::create_dir_all(render.join("left.png")).expect("folder");
+    let err = refused(&["robot", "render", "--out", render.to_str().expect("utf-8")]);
+    once(&err, "Is a directory (os error 21)");
+    // an unreadable --config (a folder)
+    let err = refused(&["run", "--config", dir.to_str().expect("utf-8"), "--quiet"]);
+    once(&err, "Is a directory (os error 21)");
+    // binary files as --robot and --config: named, never quoted
+    let zeros = dir.join("zeros.bin");
+    std::fs::write(&zeros, vec![0u8; 5000]).expect("binary");
+    let zeros = zeros.to_str().expect("utf-8");
+    for flag in ["--robot", "--config"] {
+        let err = refused(&["run", flag, zeros, "--quiet"]);
+        assert!(
+            err.contains("is not a text file") && err.len() < 300,
+            "{err}"
+        );
+        once(&err, zeros);
+    }
+    let err = refused(&["robot", "check", "--robot", zeros]);
+    assert!(
+        err.contains("is not a text file") && err.len() < 300,
+        "{err}"
+    );
+    // a text file with a 5000-character line: the parser's position, not the line
+    let long = dir.join("long.toml");
+    std::fs::write(&long, "x".repeat(5000)).expect("long line");
+    let err = refused(&["run", "--config", long.to_str().expect("utf-8"), "--quiet"]);
+    assert!(
+        err.contains("line 1, column 5001") && err.len() < 300,
+        "{err}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

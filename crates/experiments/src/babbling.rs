@@ -21,7 +21,7 @@
 //! stages) / `budget`; a lower bound `babble_factor` when babbling never
 //! gets there.
 
-use autoreach_behavior::Agent;
+use autoreach_behavior::{Agent, BehaviorError};
 
 use crate::setup::Setup;
 use autoreach_learn::OnlineRegressor;
@@ -78,8 +78,8 @@ pub enum BabblingError {
     #[error(transparent)]
     Run(#[from] RunError),
     /// The agent could not be built.
-    #[error("building the agent: {0}")]
-    Agent(String),
+    #[error("building the agent")]
+    Agent(#[source] BehaviorError),
     /// Writing an output failed.
     #[error("writing {}: {reason}", path.display())]
     Io {
@@ -189,7 +189,7 @@ fn fresh(settings: &BabblingSettings, seed: u64) -> Result<(SimHumanoid, Agent),
     }
     let sim = SimHumanoid::new(settings.setup.body.clone(), seed);
     let agent = Agent::new(settings.setup.agent.clone(), &sim.info(), seed)
-        .map_err(|e| BabblingError::Agent(e.to_string()))?;
+        .map_err(BabblingError::Agent)?;
     Ok((sim, agent))
 }
 

@@ -214,10 +214,11 @@ impl Job for RotationJob {
                     reason: e.to_string(),
                 })?;
         }
+        let max_s = run::trial_limit_s(&self.sim, &self.agent);
         run::run_trial(
             &mut self.sim,
             &mut self.agent,
-            60.0,
+            max_s,
             &mut Default::default(),
         )?;
         self.probe(phase, iteration);

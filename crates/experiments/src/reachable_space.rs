@@ -30,7 +30,7 @@
 use std::path::{Path, PathBuf};
 
 use autoreach_behavior::reachable::ReachableMap;
-use autoreach_behavior::Agent;
+use autoreach_behavior::{Agent, BehaviorError};
 use autoreach_robot::ground_truth::{ReachOptions, Reacher};
 use autoreach_robot::{Body, SimHumanoid};
 use nalgebra::Vector3;
@@ -110,8 +110,8 @@ pub enum ReachableSpaceError {
     #[error(transparent)]
     Run(#[from] RunError),
     /// The agent could not be built.
-    #[error("building the agent: {0}")]
-    Agent(String),
+    #[error("building the agent")]
+    Agent(#[source] BehaviorError),
     /// Writing or reading the checkpoint failed.
     #[error(transparent)]
     Checkpoint(#[from] CheckpointError),
@@ -352,7 +352,7 @@ impl ReachableSpaceJob {
         validate(settings)?;
         let sim = SimHumanoid::new(settings.setup.body.clone(), seed);
         let agent = Agent::new(settings.setup.agent.clone(), &sim.info(), seed)
-            .map_err(|e| ReachableSpaceError::Agent(e.to_string()))?;
+            .map_err(ReachableSpaceError::Agent)?;
         let rs = RunSettings {
             trials: settings.trials,
             seed,

@@ -51,8 +51,9 @@ pub struct ReachingSettings {
     pub closed_loop_stages: Vec<u64>,
     /// Trials whose hand trajectory is captured (Fig. 4).
     pub capture_trials: Vec<u64>,
-    /// A trial longer than this (body s) aborts the run.
-    pub max_trial_s: f64,
+    /// A trial longer than this (body s) aborts the run; none (the
+    /// default): the agent's own limit, [`run::trial_limit_s`].
+    pub max_trial_s: Option<f64>,
     /// The learner of all four maps, replacing the agent config's choices
     /// (LWPR for the learner comparison); none: as `agent` says per map
     /// (by default RFWR, the paper's).
@@ -87,7 +88,7 @@ impl ReachingSettings {
             ballistic_stages: ballistic,
             closed_loop_stages: vec![25, 100, 500, 1200],
             capture_trials: vec![0, 2, 5, 10, 25, 50, 200, 499],
-            max_trial_s: 60.0,
+            max_trial_s: None,
             learner: None,
             analytic: false,
             setup: Setup::default(),
@@ -292,7 +293,9 @@ impl Job for ReachingJob {
         let s = &self.rec.settings;
         let probe_after = s.ballistic_stages.contains(&t);
         let capture = s.capture_trials.contains(&t);
-        let max_trial_s = s.max_trial_s;
+        let max_trial_s = s
+            .max_trial_s
+            .unwrap_or_else(|| run::trial_limit_s(&self.sim, &self.agent));
         run::apply_scheduled(&mut self.sim, &self.schedule, t)?;
         let due = self.schedule.iter().filter(|p| p.before_trial == t);
         let mut perturbed = false;

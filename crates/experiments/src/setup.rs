@@ -65,10 +65,7 @@ impl Setup {
         } else {
             Agent::new(config, &sim.info(), seed)
         }
-        .map_err(|e| RunError::Io {
-            path: "agent".into(),
-            reason: e.to_string(),
-        })?;
+        .map_err(RunError::Agent)?;
         Ok((sim, agent))
     }
 }

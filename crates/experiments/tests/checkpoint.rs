@@ -142,8 +142,13 @@ fn damaged_checkpoints_are_typed_errors_naming_the_file() {
             other => panic!("prefix of {n} bytes: {other:?}"),
         }
     }
-    // any single flipped payload byte is caught (checksum), spread over the file
-    for i in (40..good.len()).step_by(97) {
+    // any single flipped byte of the checksum or the payload is caught,
+    // spread over the file (the header's kind and job tags are checked by
+    // name where a reader expects them)
+    let u16_at = |i: usize| usize::from(u16::from_le_bytes([good[i], good[i + 1]]));
+    let kind_end = 22 + u16_at(20);
+    let checksum_end = kind_end + 2 + u16_at(kind_end) + 16;
+    for i in (checksum_end - 1..good.len()).step_by(97) {
         let mut b = good.clone();
         b[i] ^= 0x01;
         match decode(&b) {

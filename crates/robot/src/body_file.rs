@@ -60,6 +60,37 @@ pub enum BodyFileError {
     },
 }
 
+/// Longest part of a TOML error's message that an error quotes.
+const TOML_MESSAGE_MAX: usize = 200;
+
+/// A TOML parse error of `text` as one short line: `line L, column C:
+/// message`, without the excerpt of the offending line the parser quotes
+/// (a binary or minified file makes that kilobytes long), control
+/// characters escaped and the message cut at 200 characters. Shared by
+/// every reader of a TOML file (body, agent configuration, schedule).
+pub fn toml_error(e: &toml::de::Error, text: &str) -> String {
+    let mut out = String::new();
+    if let Some(span) = e.span() {
+        let before = text.get(..span.start).unwrap_or(text);
+        let line = before.matches('\n').count() + 1;
+        let column = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+        out.push_str(&format!("line {line}, column {column}: "));
+    }
+    let message = e.message().trim();
+    for (i, c) in message.chars().enumerate() {
+        if i == TOML_MESSAGE_MAX {
+            out.push_str("...");
+            break;
+        }
+        if c == '\n' {
+            out.push_str("; ");
+        } else {
+            out.extend(c.escape_debug());
+        }
+    }
+    out
+}
+
 fn invalid(
     field: impl Into<String>,
     requirement: impl Into<String>,
@@ -461,7 +492,8 @@ impl BodyDescription {
 
     /// Parse and validate a body file.
     pub fn from_toml(text: &str) -> Result<Self, BodyFileError> {
-        let raw: RawBody = toml::from_str(text).map_err(|e| BodyFileError::Parse(e.to_string()))?;
+        let raw: RawBody =
+            toml::from_str(text).map_err(|e| BodyFileError::Parse(toml_error(&e, text)))?;
         Self::from_raw(raw)
     }
 

@@ -87,7 +87,7 @@ pub struct RgbImage {
 #[derive(Debug, thiserror::Error)]
 pub enum ImageError {
     /// File system error.
-    #[error("writing {path}: {source}")]
+    #[error("writing {path}")]
     Io {
         /// The file.
         path: String,

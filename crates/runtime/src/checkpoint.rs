@@ -10,6 +10,7 @@
 //! | 16 | magic `autoreach-ckpt\0\0` ([`MAGIC`]) |
 //! | 4 | format version ([`FORMAT_VERSION`]) |
 //! | 2 + n | length and UTF-8 text of the *kind* tag (what state this is, e.g. `run`) |
+//! | 2 + m | length and UTF-8 text of the *job* label (whose state: e.g. `experiment reaching-lwpr seed 1, learner lwpr`; empty: none) |
 //! | 8 | payload length |
 //! | 8 | FNV-1a 64 checksum of the payload |
 //! | rest | the state, postcard-encoded |
@@ -17,8 +18,9 @@
 //! Writing goes to a temporary file in the same directory, which is synced,
 //! renamed over the target and the directory synced: a reader sees the old
 //! checkpoint or the new one, never a mixture, whenever the writer is
-//! killed. A foreign file, another version, a different kind, a truncated
-//! or corrupted file is a [`CheckpointError`], never a panic.
+//! killed. A foreign file, another version, a different kind or job, a
+//! truncated or corrupted file is a [`CheckpointError`], never a panic;
+//! no error quotes more than a short, escaped excerpt of the file.
 //!
 //! The run loop ([`crate::lifelong::run_resumable`]) checkpoints through
 //! [`Checkpointer`]; experiments with state of their own can do the same
@@ -41,7 +43,27 @@ pub const MAGIC: &[u8; 16] = b"autoreach-ckpt\0\0";
 /// 3, run checkpoints hold the body's state as bytes of its own and rows
 /// with optional ground truth.
 /// 4, sensing latency and actuator dynamics (body, simulator and agent).
-pub const FORMAT_VERSION: u32 = 4;
+/// 5, the header names the job (experiment, seed, learner) the state
+/// belongs to, and run settings derive the trial time limit.
+pub const FORMAT_VERSION: u32 = 5;
+
+/// Longest excerpt of a file's own bytes an error quotes.
+const EXCERPT: usize = 60;
+
+/// `bytes` as text for an error: lossy UTF-8, control characters escaped,
+/// at most [`EXCERPT`] characters (an ellipsis marks a cut).
+pub fn excerpt(bytes: &[u8]) -> String {
+    let text = String::from_utf8_lossy(bytes);
+    let mut out = String::new();
+    for (i, c) in text.chars().enumerate() {
+        if i == EXCERPT {
+            out.push_str("...");
+            break;
+        }
+        out.extend(c.escape_debug());
+    }
+    out
+}
 
 /// Header bytes before the kind text.
 const FIXED_HEAD: usize = 16 + 4 + 2;
@@ -55,13 +77,14 @@ pub enum CheckpointError {
         /// The file looked for.
         path: PathBuf,
     },
-    /// Reading or writing failed.
-    #[error("checkpoint {}: {source}", path.display())]
+    /// Reading or writing failed (the system error is part of the
+    /// message, not a separate cause: it is printed once).
+    #[error("checkpoint {}: {error}", path.display())]
     Io {
         /// The file.
         path: PathBuf,
         /// The system error.
-        source: std::io::Error,
+        error: std::io::Error,
     },
     /// Not an autoreach checkpoint (wrong magic bytes).
     #[error("{} is not an autoreach checkpoint (unknown file header)", path.display())]
@@ -71,7 +94,7 @@ pub enum CheckpointError {
     },
     /// Written by another format version.
     #[error(
-        "checkpoint {} has format version {found}; this build reads version {expected} only",
+        "checkpoint {} was written by format version {found}; this build reads format version {expected} only",
         path.display()
     )]
     Version {
@@ -90,6 +113,20 @@ pub enum CheckpointError {
         /// Its kind tag.
         found: String,
         /// The kind asked for.
+        expected: String,
+    },
+    /// Holds the state of another job (another experiment, seed or
+    /// learner): continuing it here would mix two runs.
+    #[error(
+        "checkpoint {} holds the state of job `{found}`, not of `{expected}` expected here",
+        path.display()
+    )]
+    Job {
+        /// The file.
+        path: PathBuf,
+        /// Its job label (an escaped excerpt).
+        found: String,
+        /// The job asked for.
         expected: String,
     },
     /// Shorter than its header says.
@@ -128,11 +165,21 @@ fn fnv1a64(bytes: &[u8]) -> u64 {
     h
 }
 
-/// Encodes `state` as a checkpoint of kind `kind` (the file's bytes);
-/// `path` only names the file in errors.
+/// Encodes `state` as a checkpoint of kind `kind` with no job label (the
+/// file's bytes); `path` only names the file in errors.
 pub fn encode<T: Serialize + ?Sized>(
     path: &Path,
     kind: &str,
+    state: &T,
+) -> Result<Vec<u8>, CheckpointError> {
+    encode_for(path, kind, "", state)
+}
+
+/// Encodes `state` as a checkpoint of kind `kind` belonging to job `job`.
+pub fn encode_for<T: Serialize + ?Sized>(
+    path: &Path,
+    kind: &str,
+    job: &str,
     state: &T,
 ) -> Result<Vec<u8>, CheckpointError> {
     let enc = |detail: String| CheckpointError::Encode {
@@ -141,21 +188,44 @@ pub fn encode<T: Serialize + ?Sized>(
     };
     let payload = postcard::to_allocvec(state).map_err(|e| enc(e.to_string()))?;
     let kind_len = u16::try_from(kind.len()).map_err(|_| enc("kind tag too long".into()))?;
-    let mut out = Vec::with_capacity(FIXED_HEAD + kind.len() + 16 + payload.len());
+    let job_len = u16::try_from(job.len()).map_err(|_| enc("job label too long".into()))?;
+    let mut out = Vec::with_capacity(FIXED_HEAD + kind.len() + 2 + job.len() + 16 + payload.len());
     out.extend_from_slice(MAGIC);
     out.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
     out.extend_from_slice(&kind_len.to_le_bytes());
     out.extend_from_slice(kind.as_bytes());
+    out.extend_from_slice(&job_len.to_le_bytes());
+    out.extend_from_slice(job.as_bytes());
     out.extend_from_slice(&(payload.len() as u64).to_le_bytes());
     out.extend_from_slice(&fnv1a64(&payload).to_le_bytes());
     out.extend_from_slice(&payload);
     Ok(out)
 }
 
-/// Decodes checkpoint bytes of kind `kind`; `path` names the file in errors.
+/// Decodes checkpoint bytes of kind `kind`, whatever job they belong to;
+/// `path` names the file in errors.
 pub fn decode<T: DeserializeOwned>(
     path: &Path,
     kind: &str,
+    bytes: &[u8],
+) -> Result<T, CheckpointError> {
+    decode_inner(path, kind, None, bytes)
+}
+
+/// Decodes checkpoint bytes of kind `kind` that must belong to job `job`.
+pub fn decode_for<T: DeserializeOwned>(
+    path: &Path,
+    kind: &str,
+    job: &str,
+    bytes: &[u8],
+) -> Result<T, CheckpointError> {
+    decode_inner(path, kind, Some(job), bytes)
+}
+
+fn decode_inner<T: DeserializeOwned>(
+    path: &Path,
+    kind: &str,
+    job: Option<&str>,
     bytes: &[u8],
 ) -> Result<T, CheckpointError> {
     let p = || path.to_path_buf();
@@ -190,17 +260,32 @@ pub fn decode<T: DeserializeOwned>(
         });
     }
     let kind_len = usize::from(u16_at(20));
-    let body = FIXED_HEAD + kind_len;
+    let kind_end = FIXED_HEAD + kind_len;
+    if bytes.len() < kind_end + 2 {
+        return Err(truncated("header cut short"));
+    }
+    let found = &bytes[FIXED_HEAD..kind_end];
+    if found != kind.as_bytes() {
+        return Err(CheckpointError::Kind {
+            path: p(),
+            found: excerpt(found),
+            expected: kind.to_string(),
+        });
+    }
+    let job_len = usize::from(u16_at(kind_end));
+    let body = kind_end + 2 + job_len;
     if bytes.len() < body + 16 {
         return Err(truncated("header cut short"));
     }
-    let found = String::from_utf8_lossy(&bytes[FIXED_HEAD..body]).into_owned();
-    if found != kind {
-        return Err(CheckpointError::Kind {
-            path: p(),
-            found,
-            expected: kind.to_string(),
-        });
+    let found = &bytes[kind_end + 2..body];
+    if let Some(job) = job {
+        if found != job.as_bytes() {
+            return Err(CheckpointError::Job {
+                path: p(),
+                found: excerpt(found),
+                expected: job.to_string(),
+            });
+        }
     }
     let len = u64_at(body);
     let sum = u64_at(body + 8);
@@ -235,9 +320,9 @@ pub fn decode<T: DeserializeOwned>(
 /// Writes `bytes` to `path` atomically: a temporary file in the same
 /// directory, fsync, rename over `path`, fsync of the directory.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), CheckpointError> {
-    let io = |source| CheckpointError::Io {
+    let io = |error| CheckpointError::Io {
         path: path.to_path_buf(),
-        source,
+        error,
     };
     let dir = match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
@@ -276,29 +361,55 @@ pub fn save<T: Serialize + ?Sized>(
     write_atomic(path, &encode(path, kind, state)?)
 }
 
-/// Reads the checkpoint of kind `kind` at `path`.
-pub fn load<T: DeserializeOwned>(path: &Path, kind: &str) -> Result<T, CheckpointError> {
-    let bytes = std::fs::read(path).map_err(|source| {
-        if source.kind() == std::io::ErrorKind::NotFound {
+/// Encodes `state` as job `job`'s and writes it atomically to `path`.
+pub fn save_for<T: Serialize + ?Sized>(
+    path: &Path,
+    kind: &str,
+    job: &str,
+    state: &T,
+) -> Result<(), CheckpointError> {
+    write_atomic(path, &encode_for(path, kind, job, state)?)
+}
+
+fn read(path: &Path) -> Result<Vec<u8>, CheckpointError> {
+    std::fs::read(path).map_err(|error| {
+        if error.kind() == std::io::ErrorKind::NotFound {
             CheckpointError::Missing {
                 path: path.to_path_buf(),
             }
         } else {
             CheckpointError::Io {
                 path: path.to_path_buf(),
-                source,
+                error,
             }
         }
-    })?;
-    decode(path, kind, &bytes)
+    })
+}
+
+/// Reads the checkpoint of kind `kind` at `path`, whatever its job.
+pub fn load<T: DeserializeOwned>(path: &Path, kind: &str) -> Result<T, CheckpointError> {
+    decode(path, kind, &read(path)?)
+}
+
+/// Reads the checkpoint of kind `kind` at `path`, refusing one that does
+/// not belong to job `job`.
+pub fn load_for<T: DeserializeOwned>(
+    path: &Path,
+    kind: &str,
+    job: &str,
+) -> Result<T, CheckpointError> {
+    decode_for(path, kind, job, &read(path)?)
 }
 
 /// Where and how often a loop checkpoints: one file, replaced every
-/// `every` units of progress (trials for the run loop).
+/// `every` units of progress (trials for the run loop), optionally
+/// labelled with the job it belongs to (then a file of another job is
+/// refused on load).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Checkpointer {
     path: PathBuf,
     every: u64,
+    job: Option<String>,
 }
 
 /// File name of a run's checkpoint in its output directory.
@@ -310,7 +421,20 @@ impl Checkpointer {
         Self {
             path: path.into(),
             every,
+            job: None,
         }
+    }
+
+    /// The same checkpointer for job `job`: saves carry the label, loads
+    /// refuse a file with another.
+    pub fn for_job(mut self, job: impl Into<String>) -> Self {
+        self.job = Some(job.into());
+        self
+    }
+
+    /// The job label, if any.
+    pub fn job(&self) -> Option<&str> {
+        self.job.as_deref()
     }
 
     /// Checkpoints to `dir/`[`CHECKPOINT_FILE`] every `every` units.
@@ -339,11 +463,15 @@ impl Checkpointer {
         kind: &str,
         state: &T,
     ) -> Result<(), CheckpointError> {
-        save(&self.path, kind, state)
+        save_for(&self.path, kind, self.job().unwrap_or(""), state)
     }
 
-    /// Reads the state of kind `kind`.
+    /// Reads the state of kind `kind` (of this checkpointer's job, if it
+    /// has one).
     pub fn load<T: DeserializeOwned>(&self, kind: &str) -> Result<T, CheckpointError> {
-        load(&self.path, kind)
+        match self.job() {
+            Some(job) => load_for(&self.path, kind, job),
+            None => load(&self.path, kind),
+        }
     }
 }

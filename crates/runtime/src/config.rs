@@ -3,6 +3,7 @@
 //! [`crate::schedule`]), in one TOML document.
 
 use autoreach_behavior::{AgentConfig, BehaviorError};
+use autoreach_robot::body_file::toml_error;
 
 use crate::schedule::{self, ScheduleError, ScheduledPerturbation};
 
@@ -36,7 +37,7 @@ impl RunConfig {
     /// here, so [`RunConfig::schedule`] cannot fail later).
     pub fn from_toml(text: &str) -> Result<Self, ConfigError> {
         let mut table: toml::Table =
-            toml::from_str(text).map_err(|e| ConfigError::Parse(e.to_string()))?;
+            toml::from_str(text).map_err(|e| ConfigError::Parse(toml_error(&e, text)))?;
         let schedule_toml = match table.remove("perturbations") {
             None => String::new(),
             Some(v) => {

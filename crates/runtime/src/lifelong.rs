@@ -22,7 +22,7 @@
 
 use std::time::Instant;
 
-use autoreach_behavior::{Agent, TrialOutcome};
+use autoreach_behavior::{Agent, BehaviorError, TrialOutcome};
 use autoreach_robot::{Body, TargetRegion, World};
 use nalgebra::Vector3;
 use rand::{Rng, SeedableRng};
@@ -67,9 +67,11 @@ pub struct RunSettings {
     /// paper's 1200 trials, fine enough to show the first 25 trials'
     /// failures and the recovery after a perturbation.
     pub block: usize,
-    /// A trial longer than this (body clock, s) aborts the run: the agent's
-    /// own timeouts should end every trial far sooner.
-    pub max_trial_s: f64,
+    /// A trial longer than this (body clock, s) aborts the run: the agent
+    /// is stuck. None (the default): [`trial_limit_s`], derived from the
+    /// agent's own timeouts, so that every valid configuration fits.
+    #[serde(default)]
+    pub max_trial_s: Option<f64>,
     /// Perturbation schedule, applied in order before their trials.
     #[serde(default)]
     pub perturbations: Vec<ScheduledPerturbation>,
@@ -82,7 +84,7 @@ impl Default for RunSettings {
             seed: 1,
             targets: Targets::Reaching,
             block: 50,
-            max_trial_s: 60.0,
+            max_trial_s: None,
             perturbations: Vec::new(),
         }
     }
@@ -97,8 +99,8 @@ pub enum RunError {
         /// Draws tried.
         draws: usize,
     },
-    /// A trial ran past `max_trial_s`.
-    #[error("trial {trial} did not end within {max_s} s of body time")]
+    /// A trial ran past its time limit.
+    #[error("trial {trial} did not end within {max_s} s of body time (the agent is stuck)")]
     Stuck {
         /// Trial index.
         trial: u64,
@@ -120,6 +122,9 @@ pub enum RunError {
     /// Writing or reading a checkpoint failed.
     #[error(transparent)]
     Checkpoint(#[from] CheckpointError),
+    /// The agent could not be built from its configuration.
+    #[error("building the agent")]
+    Agent(#[source] BehaviorError),
     /// The body could not save or restore its state.
     #[error("body state: {0}")]
     BodyState(String),
@@ -293,6 +298,27 @@ pub fn run_trial<B: Body + ?Sized>(
             });
         }
     }
+}
+
+/// Body time (s) added to [`AgentConfig::max_trial_s`] for what it
+/// leaves out: the wait for a fresh frame before a trial and a frame's
+/// latency at each phase change (a few tenths of a second in all on the
+/// simulated body; 10 s leaves room for slow cameras).
+///
+/// [`AgentConfig::max_trial_s`]: autoreach_behavior::AgentConfig::max_trial_s
+pub const TRIAL_MARGIN_S: f64 = 10.0;
+
+/// The time limit of one trial of `agent` on `body` (body clock, s): the
+/// longest trial its configuration allows plus [`TRIAL_MARGIN_S`]. Only a
+/// stuck agent reaches it.
+pub fn trial_limit_s<B: Body + ?Sized>(body: &B, agent: &Agent) -> f64 {
+    let span = body
+        .info()
+        .arm_ranges
+        .iter()
+        .map(|r| r.span())
+        .fold(0.0, f64::max);
+    agent.config().max_trial_s(span) + TRIAL_MARGIN_S
 }
 
 /// The row of one trial. `target` is the drawn target and its ground-truth
@@ -597,13 +623,26 @@ pub fn save_checkpoint<B: Body + ?Sized>(
     agent: &Agent,
     progress: &RunProgress,
 ) -> Result<(), CheckpointError> {
-    ckpt.save(
-        RunCheckpoint::KIND,
-        &RunCheckpointRef {
-            agent,
-            body_state: body.save_state(),
-            progress,
-        },
+    let state = RunCheckpointRef {
+        agent,
+        body_state: body.save_state(),
+        progress,
+    };
+    match ckpt.job() {
+        Some(_) => ckpt.save(RunCheckpoint::KIND, &state),
+        // unlabelled: the run's own seed and learner name it
+        None => ckpt
+            .clone()
+            .for_job(run_label(progress.settings.seed, agent))
+            .save(RunCheckpoint::KIND, &state),
+    }
+}
+
+/// The job label of a run checkpoint: `run seed S, learner L`.
+pub fn run_label(seed: u64, agent: &Agent) -> String {
+    format!(
+        "run seed {seed}, learner {}",
+        agent.config().learner_label()
     )
 }
 
@@ -677,7 +716,11 @@ pub fn next_trial<B: Body + ?Sized>(
         None => None,
     };
     let before = ticks.total();
-    let o = run_trial(body, agent, progress.settings.max_trial_s, ticks)?;
+    let max_s = progress
+        .settings
+        .max_trial_s
+        .unwrap_or_else(|| trial_limit_s(body, agent));
+    let o = run_trial(body, agent, max_s, ticks)?;
     progress.control_ticks += ticks.total() - before;
     let r = row(body, &o, target);
     progress.record(r.clone());

@@ -35,6 +35,7 @@
 //! Every error names the entry (`perturbations[2] (trial 800,
 //! recalibration)`), the field, the allowed range and the value.
 
+use autoreach_robot::body_file::toml_error;
 use autoreach_robot::{Link, Perturbation};
 use nalgebra::{Vector2, Vector3};
 use serde::{Deserialize, Serialize};
@@ -106,7 +107,7 @@ pub fn recalibration_seed(run_seed: u64, trial: u64) -> u64 {
 /// order).
 pub fn from_toml(text: &str, run_seed: u64) -> Result<Vec<ScheduledPerturbation>, ScheduleError> {
     let table: toml::Table =
-        toml::from_str(text).map_err(|e| ScheduleError::Parse(e.to_string()))?;
+        toml::from_str(text).map_err(|e| ScheduleError::Parse(toml_error(&e, text)))?;
     match table.get("perturbations") {
         None => Ok(Vec::new()),
         Some(v) => from_value(v.clone(), run_seed),

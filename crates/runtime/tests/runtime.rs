@@ -317,3 +317,56 @@ mod session_files {
         let _ = std::fs::remove_dir_all(&d);
     }
 }
+
+#[test]
+fn a_checkpoint_of_another_job_or_format_version_is_refused_naming_both() {
+    use autoreach_runtime::checkpoint::{self, CheckpointError, Checkpointer, FORMAT_VERSION};
+    let dir = std::env::temp_dir().join(format!("autoreach-rt-job-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let ckpt =
+        Checkpointer::new(dir.join("c.bin"), 1).for_job("experiment reaching seed 1, learner rfwr");
+    ckpt.save("state", &[1u32, 2, 3][..]).expect("save");
+    // the same file where another job's state is expected
+    let other =
+        Checkpointer::new(ckpt.path(), 1).for_job("experiment reaching-lwpr seed 1, learner lwpr");
+    match other.load::<Vec<u32>>("state") {
+        Err(e @ CheckpointError::Job { .. }) => {
+            let m = e.to_string();
+            assert!(
+                m.contains("`experiment reaching seed 1, learner rfwr`")
+                    && m.contains("`experiment reaching-lwpr seed 1, learner lwpr`"),
+                "{m}"
+            );
+        }
+        other => panic!("{other:?}"),
+    }
+    // its own job, or a reader that asks for none, gets the state back
+    assert_eq!(
+        ckpt.load::<Vec<u32>>("state").expect("own job"),
+        vec![1, 2, 3]
+    );
+    assert!(checkpoint::load::<Vec<u32>>(ckpt.path(), "state").is_ok());
+    // a file of the previous format version (no job label) names both versions
+    let mut old = std::fs::read(ckpt.path()).expect("read");
+    old[16..20].copy_from_slice(&(FORMAT_VERSION - 1).to_le_bytes());
+    let e = checkpoint::decode::<Vec<u32>>(ckpt.path(), "state", &old).expect_err("old");
+    assert!(
+        e.to_string().contains(&format!(
+            "written by format version {}; this build reads format version {FORMAT_VERSION}",
+            FORMAT_VERSION - 1
+        )),
+        "{e}"
+    );
+    // a damaged kind tag of 64 KiB of binary is quoted as a short escaped excerpt
+    let mut junk = old[..16].to_vec();
+    junk.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
+    junk.extend_from_slice(&u16::MAX.to_le_bytes());
+    junk.extend((0..u16::MAX as usize + 20).map(|i| (i % 251) as u8));
+    let e = checkpoint::decode::<Vec<u32>>(ckpt.path(), "state", &junk).expect_err("junk");
+    assert!(matches!(e, CheckpointError::Kind { .. }), "{e}");
+    // the path, the excerpt (60 characters, each at most a 10-byte escape)
+    // and the words: well under 1000 bytes
+    assert!(e.to_string().len() < 1000, "{} bytes", e.to_string().len());
+    assert!(!e.to_string().contains('\0'));
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -223,20 +223,39 @@ fn reaching_settings(quick: bool) -> ReachingSettings {
 }
 
 /// Where the checkpoints of one (experiment, seed) job live and how often
-/// they are written; `resume`: continue from what is there.
+/// they are written; `resume`: continue from what is there. `quick` and
+/// `learner` (the setup's maps) go into each job's label, so a file of
+/// another job (copied, or left by another run) is refused, not continued.
 #[derive(Debug, Clone)]
 struct JobCheckpoints {
     dir: PathBuf,
     every: u64,
     resume: bool,
+    quick: bool,
+    learner: String,
 }
 
 impl JobCheckpoints {
+    /// The label of job (e, seed): `experiment reaching-lwpr seed 1, learner lwpr`.
+    fn label(&self, e: ExperimentName, seed: u64) -> String {
+        let learner = match e {
+            ExperimentName::ReachingLwpr => LearnerKind::Lwpr.name(),
+            ExperimentName::Analytic => "none (nominal model)",
+            _ => &self.learner,
+        };
+        let quick = if self.quick { ", quick" } else { "" };
+        format!(
+            "experiment {} seed {seed}{quick}, learner {learner}",
+            e.name()
+        )
+    }
+
     fn state(&self, e: ExperimentName, seed: u64) -> Checkpointer {
         Checkpointer::new(
             self.dir.join(format!("{}-seed{seed}.bin", e.name())),
             self.every,
         )
+        .for_job(self.label(e, seed))
     }
 
     fn done(&self, e: ExperimentName, seed: u64) -> PathBuf {
@@ -283,7 +302,7 @@ fn run_job(
     if let Some(c) = ckpt {
         let done = c.done(e, seed);
         if c.resume && done.exists() {
-            let r: Records = checkpoint::load(&done, RECORDS_KIND)?;
+            let r: Records = checkpoint::load_for(&done, RECORDS_KIND, &c.label(e, seed))?;
             let total = total_units(e, quick);
             progress(Progress {
                 experiment: e,
@@ -359,7 +378,7 @@ fn run_job(
         }
     };
     if let Some(c) = ckpt {
-        checkpoint::save(&c.done(e, seed), RECORDS_KIND, &records)?;
+        checkpoint::save_for(&c.done(e, seed), RECORDS_KIND, &c.label(e, seed), &records)?;
         let state = c.state(e, seed);
         if state.path().exists() {
             std::fs::remove_file(state.path()).map_err(|err| io(state.path(), err))?;
@@ -441,6 +460,22 @@ pub fn resume(
     run_all(&checkpointed_options(dir)?, true, progress)
 }
 
+/// [`resume`] with a new checkpoint period `every` (None: the
+/// checkpointed run's), kept for later resumes.
+pub fn resume_with(
+    dir: &Path,
+    every: Option<u64>,
+    progress: &(dyn Fn(Progress) + Sync),
+) -> Result<Outcome, ExperimentError> {
+    let mut opts = checkpointed_options(dir)?;
+    if let Some(n) = every.filter(|&n| n != opts.checkpoint_every) {
+        opts.checkpoint_every = n;
+        let path = dir.join(CHECKPOINT_DIR).join("options.bin");
+        checkpoint::save(&path, OPTIONS_KIND, &opts)?;
+    }
+    run_all(&opts, true, progress)
+}
+
 fn run_all(
     opts: &Options,
     resuming: bool,
@@ -461,6 +496,8 @@ fn run_all(
         dir: opts.out.join(CHECKPOINT_DIR),
         every: opts.checkpoint_every,
         resume: resuming,
+        quick: opts.quick,
+        learner: opts.setup.agent.learner_label(),
     });
     if let Some(c) = &ckpt {
         std::fs::create_dir_all(&c.dir).map_err(|e| io(&c.dir, e))?;

@@ -81,3 +81,18 @@ proptest! {
         }
     }
 }
+
+#[test]
+fn a_toml_error_gives_the_position_not_the_offending_line() {
+    // a 5000-character line (a minified or binary-ish file): the parser's
+    // own message would quote it whole, twice (line and marker)
+    let text = format!("name = \"x\"\n{}", "y".repeat(5000));
+    let e = autoreach_robot::BodyDescription::from_toml(&text).expect_err("not TOML");
+    let msg = e.to_string();
+    assert!(msg.contains("line 2, column 5001"), "{msg}");
+    // 300 characters hold the file's name, position and parser message
+    assert!(msg.len() < 300 && !msg.contains("yyyy"), "{msg}");
+    // control characters in a message are escaped, never printed raw
+    let e = autoreach_robot::BodyDescription::from_toml("name = \"a\u{1b}[2J\"").expect_err("bad");
+    assert!(!e.to_string().contains('\u{1b}'), "{e}");
+}
