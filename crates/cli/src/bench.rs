@@ -84,7 +84,13 @@ pub struct LearnersArgs {
     #[arg(long, value_name = "S", requires = "train")]
     shuffle_seed: Option<u64>,
     /// Custom mode: TOML file whose keys override the learner's default
-    /// parameters (`n_in`, `n_out` come from the data).
+    /// parameters (`n_in`, `n_out` come from the data). Without a
+    /// `norm_in` key, norm_in comes from the training data: each input
+    /// column's standard deviation times sqrt(3 n_in / 2), so that the
+    /// default init_d (25) spans the data as it spans the references' 2-D
+    /// examples on [-1, 1] in any dimension and unit (docs/learners.md,
+    /// section Scoring; the JSON output gives `norm_in` and
+    /// `norm_in_from`).
     #[arg(long, value_name = "FILE.toml", requires = "train")]
     params: Option<PathBuf>,
 }
@@ -181,6 +187,13 @@ struct Record {
     seed: Option<u64>,
     /// Mean over outputs of the per-output nMSE.
     nmse: f64,
+    /// Custom mode: the input scales used.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    norm_in: Option<Vec<f64>>,
+    /// Custom mode: where `norm_in` came from, `data` (the training
+    /// columns' spread, [`data_norm_in`]) or `params` (the --params file).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    norm_in_from: Option<&'static str>,
     #[serde(flatten)]
     measured: Measured,
 }
@@ -261,6 +274,8 @@ struct Measured {
     bytes_per_rf: usize,
     n_updates: u64,
     n_predictions: usize,
+    /// Scored predictions that were null (no field active enough; scored as 0).
+    null_predictions: usize,
     prequential: bool,
     /// Prequential custom mode: the number of last samples scored.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -275,6 +290,8 @@ impl Measured {
             learner: kind.name(),
             seed,
             nmse: self.nmse_outputs.iter().sum::<f64>() / n,
+            norm_in: None,
+            norm_in_from: None,
             measured: self,
         }
     }
@@ -425,6 +442,7 @@ fn measure(
             (preds, targets, update_total, predict_total)
         };
     let n_rfs = model.n_receptive_fields();
+    let null_predictions = preds.iter().filter(|p| p.is_none()).count();
     Ok(Measured {
         nmse_outputs: nmse(&preds, &targets, model.n_out()),
         n_rfs,
@@ -433,6 +451,7 @@ fn measure(
         bytes_per_rf: model.rf_bytes().checked_div(n_rfs).unwrap_or(0),
         n_updates: stream.len(),
         n_predictions: preds.len(),
+        null_predictions,
         prequential: test.is_empty(),
         window,
     })
@@ -514,17 +533,69 @@ fn run_custom(
         || train_path.display().to_string(),
         |n| n.to_string_lossy().into_owned(),
     );
+    let norm_in = data_norm_in(&train.samples, n_in);
     for &kind in kinds {
-        let defaults = kind.default_params(n_in, n_out);
+        let defaults = Params {
+            norm_in: norm_in.clone(),
+            ..kind.default_params(n_in, n_out)
+        };
         let params = match &args.params {
             Some(path) => load_params(path, defaults)?,
             None => defaults,
         };
         let m = measure_fastest(args.repeat, kind, &params, &stream, &test, window)
             .with_context(|| format!("{name} {}", kind.name()))?;
-        report.add(m.into_record(name.clone(), kind, args.shuffle_seed))?;
+        if m.n_predictions > 0 && m.null_predictions == m.n_predictions {
+            // a silent nMSE of the zero predictor would read as a bad learner
+            eprintln!(
+                "warning: {name} {}: every one of the {} scored predictions was null (no \
+                 trusted receptive field near the inputs; scored as 0). Widen the fields \
+                 (--params: a smaller init_d or a larger norm_in){}",
+                kind.name(),
+                m.n_predictions,
+                match kind {
+                    LearnerKind::Rfwr => {
+                        ", or let RFWR trust its fields sooner (init_p = 1e3, as the \
+                         robot10x4 workload does)"
+                    }
+                    LearnerKind::Lwpr => "",
+                }
+            );
+        }
+        let mut r = m.into_record(name.clone(), kind, args.shuffle_seed);
+        r.norm_in_from = Some(if params.norm_in == norm_in {
+            "data"
+        } else {
+            "params"
+        });
+        r.norm_in = Some(params.norm_in);
+        report.add(r)?;
     }
     Ok(())
+}
+
+/// The default input scales of custom mode: each input column's
+/// population standard deviation times sqrt(3 n_in / 2) (1 for a constant
+/// column). The references' default init_d (25) is set for 2-D inputs
+/// uniform on [-1, 1] with norm_in 1 (s.d. 1 / sqrt(3)), where the expected
+/// kernel distance q between two samples is 2 n_in d s.d.^2 / norm_in^2 =
+/// 4 d / 3; this scale gives that same q for any dimension and unit, so a
+/// field covers as much of the data in 10-D as in 2-D.
+fn data_norm_in(samples: &[Sample], n_in: usize) -> Vec<f64> {
+    let n = samples.len().max(1) as f64;
+    let scale = (1.5 * n_in as f64).sqrt();
+    (0..n_in)
+        .map(|i| {
+            let mean = samples.iter().map(|s| s.0[i]).sum::<f64>() / n;
+            let var = samples.iter().map(|s| (s.0[i] - mean).powi(2)).sum::<f64>() / n;
+            let sd = var.sqrt();
+            if sd > 0.0 && sd.is_finite() {
+                sd * scale
+            } else {
+                1.0
+            }
+        })
+        .collect()
 }
 
 /// A parsed CSV data file.

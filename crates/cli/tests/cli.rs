@@ -938,3 +938,81 @@ fn errors_print_each_cause_once_and_quote_no_binary() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn bench_learners_scales_a_users_10_input_data_by_its_spread() {
+    let dir = temp_dir("bench-scale");
+    // the robot10x4 stream in a user's units: joints in degrees, the
+    // displacement command in pixels (50 px per unit), outputs in degrees
+    let wl = autoreach_learn::workloads::robot_stream(1);
+    let mut text = String::from("q1,q2,q3,q4,h1,h2,h3,dx1,dx2,dx3,dq1,dq2,dq3,dq4\n");
+    for (x, y) in wl.train.iter().take(3000) {
+        let cells: Vec<String> = x
+            .iter()
+            .enumerate()
+            .map(|(i, v)| v * if i < 7 { 57.2958 } else { 50.0 })
+            .chain(y.iter().map(|v| v * 57.2958))
+            .map(|v| format!("{v:.5}"))
+            .collect();
+        text.push_str(&cells.join(","));
+        text.push('\n');
+    }
+    let data = dir.join("a.csv");
+    std::fs::write(&data, text).expect("csv");
+    let data = data.to_str().expect("utf-8");
+    let base = [
+        "bench", "learners", "--train", data, "--test", data, "--inputs", "10", "--json",
+    ];
+    let out = autoreach(&base);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let lines = stdout_json_lines(&out);
+    let rec = |l: &str| {
+        lines
+            .iter()
+            .find(|r| r["learner"] == l)
+            .unwrap_or_else(|| panic!("no {l} record"))
+            .clone()
+    };
+    let lwpr = rec("lwpr");
+    assert_eq!(lwpr["norm_in_from"], "data", "{lwpr}");
+    assert_eq!(lwpr["norm_in"].as_array().map(Vec::len), Some(10));
+    let nmse = lwpr["nmse"].as_f64().unwrap_or(f64::NAN);
+    // measured 0.024; the mean predictor and all-null predictions score
+    // about 1, so 0.1 fails any return of the scale problem with margin
+    assert!(nmse.is_finite() && nmse < 0.1, "lwpr nmse {nmse}");
+    assert_eq!(lwpr["null_predictions"], 0, "{lwpr}");
+    // RFWR's reference prior (init_p 1e10) trusts no field on 10 inputs in
+    // 3000 samples: the bench says so and what to set, rather than a bare 1
+    let rfwr = rec("rfwr");
+    assert_eq!(rfwr["null_predictions"], rfwr["n_predictions"], "{rfwr}");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("rfwr") && err.contains("init_p = 1e3"),
+        "{err}"
+    );
+    // with the library's norm_in of ones the same run predicts nothing:
+    // the data's scale is what makes the difference
+    let ones = dir.join("ones.toml");
+    std::fs::write(&ones, "norm_in = 1.0\n").expect("params");
+    let mut args = base.to_vec();
+    args.extend([
+        "--learner",
+        "lwpr",
+        "--params",
+        ones.to_str().expect("utf-8"),
+    ]);
+    let out = autoreach(&args);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let r = &stdout_json_lines(&out)[0];
+    assert_eq!(r["norm_in_from"], "params");
+    assert_eq!(r["null_predictions"], r["n_predictions"], "{r}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
