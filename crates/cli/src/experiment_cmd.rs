@@ -17,9 +17,10 @@ use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 /// Arguments of `autoreach experiment`.
 #[derive(Debug, Args)]
 pub struct ExperimentArgs {
-    /// The experiment: init-map (Fig. 3), reaching (E1, Figs. 4-7, Table 1),
+    /// The experiment: init-map (Fig. 3), reaching (Figs. 4-7, Table 1),
     /// rotation (Fig. 8), reachable-space (Figs. 9-10), babbling,
-    /// reaching-lwpr (learner comparison) or analytic (nominal model).
+    /// reaching-lwpr (learner comparison) or analytic (nominal model); not
+    /// needed with --resume (the checkpoint names it).
     #[arg(required_unless_present = "resume")]
     name: Option<String>,
     /// Output folder (created if missing).

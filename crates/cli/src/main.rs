@@ -29,7 +29,12 @@ enum Command {
     Experiment(experiment_cmd::ExperimentArgs),
     /// Redo the paper's section 6: every experiment, report.html, figures.
     Reproduce(experiment_cmd::ReproduceArgs),
-    /// Benchmarks.
+    /// Benchmarks that print JSON: the learners on the built-in workloads
+    /// (the reference LWPR library's test streams and robot-like maps) or
+    /// on your own CSV data.
+    #[command(
+        long_about = "Benchmarks that print JSON (one object per learner and workload) on stdout.\n\nExamples:\n  autoreach bench learners                      the built-in workloads\n  autoreach bench learners --train a.csv --test b.csv --inputs 2\n                                                your own data (see bench learners --help)"
+    )]
     Bench {
         /// What to benchmark.
         #[command(subcommand)]

@@ -5,7 +5,7 @@
 //! trial loop itself is the runtime's ([`autoreach_runtime`]); these are the
 //! scenarios around it on the simulated body.
 //!
-//! - [`reaching`]: experiment E1 (1200 trials, marker shift, recalibrations),
+//! - [`reaching`]: the lifelong reaching experiment (1200 trials, marker shift, recalibrations),
 //!   also run with LWPR (`reaching-lwpr`) and with the nominal model
 //!   instead of learned maps (`analytic`).
 //! - [`probes`]: ballistic (Fig. 5) and closed-loop (Fig. 7) probes on clones.

@@ -1,4 +1,4 @@
-//! Experiment `reaching` (E1, paper section 6 and 6.1-6.2): 1200 lifelong
+//! Experiment `reaching` (paper section 6 and 6.1-6.2): 1200 lifelong
 //! reaching trials into the reaching box, the hand marker shifted 6 cm
 //! sideways from the wrist at trial 500, encoder recalibrations at trials 800 and
 //! 1000; per-trial records ([`TrialRow`]), the hand's visual trajectories

@@ -80,7 +80,7 @@ pub enum ExperimentError {
 /// never given a value.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum ExperimentName {
-    /// E1 with its ballistic (Fig. 5) and closed-loop (Fig. 7) probes.
+    /// The lifelong reaching experiment with its ballistic (Fig. 5) and closed-loop (Fig. 7) probes.
     Reaching,
     /// The 45 deg visual rotation (Fig. 8).
     Rotation,
