@@ -26,6 +26,9 @@ pub struct Section {
     pub text: String,
     /// Paper vs ours.
     pub comparisons: Vec<Comparison>,
+    /// Headers of the comparison table's two value columns; None: "paper"
+    /// and "autoreach".
+    pub columns: Option<[String; 2]>,
 }
 
 /// The whole page.
@@ -114,7 +117,15 @@ pub fn html(page: &Page) -> String {
     for s in page.sections {
         h.push_str(&format!("<section><h2>{}</h2>\n", esc(&s.title)));
         if !s.comparisons.is_empty() {
-            h.push_str("<table><tr><th></th><th>paper</th><th>autoreach</th></tr>\n");
+            let [a, b] = s
+                .columns
+                .clone()
+                .unwrap_or_else(|| ["paper".into(), "autoreach".into()]);
+            h.push_str(&format!(
+                "<table><tr><th></th><th>{}</th><th>{}</th></tr>\n",
+                esc(&a),
+                esc(&b)
+            ));
             for c in &s.comparisons {
                 h.push_str(&format!(
                     "<tr><td>{}</td><td>{}</td><td>{}</td></tr>\n",

@@ -342,7 +342,9 @@ pub fn row<B: Body + ?Sized>(
         target_reachable: target.map(|t| t.1),
         success: o.success,
         outcome: o.ending.name().to_string(),
-        duration_s: o.duration,
+        // a whole number of control ticks: rounded to the microsecond so
+        // the CSV reads 10.135, not the clock's 10.134999999999991
+        duration_s: (o.duration * 1e6).round() / 1e6,
         ballistic_error_px: ballistic,
         handover_error_px: o.ballistic_error_px,
         fwd_error_before_update_deg: o.fwd_error_before_update_deg,

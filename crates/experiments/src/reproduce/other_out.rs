@@ -72,6 +72,7 @@ pub(super) fn reachable_outputs(
             vec![]
         };
         sections.push(Section {
+            columns: None,
             title: title.into(),
             svg,
             text: format!(
@@ -146,6 +147,7 @@ pub(super) fn babbling_outputs(
     );
     let figs = out.join("figures");
     Ok(vec![Section {
+        columns: None,
         title: "Comparison the paper lacked: motor babbling".into(),
         svg: fig.write(&figs)?,
         text: format!(
@@ -193,7 +195,7 @@ pub(super) const LEARNER_COMPARISON: ComparisonSpec = ComparisonSpec {
     baseline: "RFWR",
     variant: "LWPR",
     title: "Comparison the paper lacked: RFWR vs LWPR",
-    text: "The reaching experiment (same protocol, seeds and perturbations) with LWPR for all four maps. In the table the \"paper\" column holds RFWR, the paper's learner, run here.",
+    text: "The reaching experiment (same protocol, seeds and perturbations) with LWPR for all four maps.",
     figure: "learners_ballistic_rmse",
 };
 
@@ -203,7 +205,7 @@ pub(super) const ANALYTIC_COMPARISON: ComparisonSpec = ComparisonSpec {
     baseline: "learned (RFWR)",
     variant: "nominal model",
     title: "Comparison the paper lacked: learned maps vs the analytic model",
-    text: "The reaching experiment (same protocol, seeds and perturbations) driven by the body file's nominal kinematic and camera model instead of learned maps, learning nothing: it is exact until the marker shift and the recalibrations, and blind to them. In the table the \"paper\" column holds the learned maps, run here.",
+    text: "The reaching experiment (same protocol, seeds and perturbations) driven by the body file's nominal kinematic and camera model instead of learned maps, learning nothing: it is exact until the marker shift and the recalibrations, and blind to them.",
     figure: "analytic_ballistic_rmse",
 };
 
@@ -250,7 +252,7 @@ pub(super) fn comparison_outputs(
         );
         let v: Vec<f64> = baseline.iter().filter_map(|r| f(r)).collect();
         comparisons.push(Comparison {
-            what: format!("{key}: {} vs {}", spec.baseline, spec.variant),
+            what: key.to_string(),
             paper: fmt_ms(mean_sd(&v), unit, baseline.len()),
             ours: fmt_ms(l, unit, k),
         });
@@ -288,6 +290,7 @@ pub(super) fn comparison_outputs(
         },
     );
     Ok(vec![Section {
+        columns: Some([spec.baseline.into(), spec.variant.into()]),
         title: spec.title.into(),
         svg: fig.write(figs)?,
         text: spec.text.into(),

@@ -198,6 +198,7 @@ pub(super) fn rotation_outputs(
         panel_size: (380, 340),
     };
     Ok(vec![Section {
+        columns: None,
         title: format!(
             "Fig. 8: closed loop after a {} deg CCW rotation of the visual space",
             first.settings.angle_deg
@@ -299,6 +300,7 @@ pub(super) fn init_map_outputs(
         None => "hand not in view at the start".into(),
     };
     Ok(vec![Section {
+        columns: None,
         title: "Fig. 3: the initialization map".into(),
         svg: fig3.write(figs)?,
         text: format!(

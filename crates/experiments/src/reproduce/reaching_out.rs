@@ -224,6 +224,7 @@ pub(super) fn reaching_outputs(
         panel_size: (330, 270),
     };
     sections.push(Section {
+        columns: None,
         title: "Fig. 4: visual trajectories of early reaching trials".into(),
         svg: fig4.write(figs)?,
         text: format!(
@@ -293,6 +294,7 @@ pub(super) fn reaching_outputs(
         },
     );
     sections.push(Section {
+        columns: None,
         title: "Fig. 5: ballistic reaching (open loop only, learning frozen)".into(),
         svg: fig5.write(figs)?,
         text: "The head is put at each Table 1 configuration, the eq. 3 posture planned on a clone of the agent, and |x| of the hand measured there (ground truth). At the shift stage the probe runs before and right after the shift.".into(),
@@ -362,6 +364,7 @@ pub(super) fn reaching_outputs(
         ));
     }
     sections.push(Section {
+        columns: None,
         title: "Table 1: the eight probe head configurations".into(),
         svg: format!(
             "<table><tr><th>#</th><th>vergence (deg)</th><th>yaw (deg)</th><th>pitch (deg)</th><th>fixated 3D point (m, body root frame)</th><th>error at {} (px)</th><th>error at {} (px)</th></tr>\n{rows}</table>",
@@ -430,6 +433,7 @@ pub(super) fn reaching_outputs(
         },
     );
     sections.push(Section {
+        columns: None,
         title: "Fig. 6: arm-head forward map estimation error".into(),
         svg: fig6.write(figs)?,
         text: format!(
@@ -478,6 +482,7 @@ pub(super) fn reaching_outputs(
         panel_size: (360, 340),
     };
     sections.push(Section {
+        columns: None,
         title: "Fig. 7: closed-loop test movement at learning stages".into(),
         svg: fig7.write(figs)?,
         text: format!("Gaze still, the hand driven from the fixation point to (x1, x2) in {{-50, 0, 50}}^2 and back, learning frozen (a clone), seed {}. Straightness = path length / straight distance, median of the 16 movements.", first.seed),
