@@ -197,7 +197,7 @@ pub fn run(args: RunArgs) -> Result<()> {
             .join(" ")
     };
     let line = format!(
-        "{} trials, success {:.3}; success by block of {}: {}; ballistic error px by block: {}; wall {:.1} s, tick p50 {:.1} us p99 {:.1} us; wrote {}",
+        "{} trials, success {:.3}; success by block of {}: {}; ballistic error px by block: {}; wall {:.1} s, tick p50 {:.1} us p99 {:.1} us (agent {:.1}, body {:.1}); wrote {}",
         summary.trials,
         summary.success_rate,
         summary.block,
@@ -211,6 +211,8 @@ pub fn run(args: RunArgs) -> Result<()> {
         summary.wall_s,
         summary.tick_us_p50,
         summary.tick_us_p99,
+        summary.agent_us_p99,
+        summary.body_us_p99,
         out.display()
     );
     // a closed stdout (`| head -0`) is not an error of the run

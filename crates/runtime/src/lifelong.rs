@@ -224,6 +224,11 @@ pub struct RunSummary {
     pub tick_us_p50: f64,
     /// 99th percentile of the tick wall time (us); like `tick_us_p50`.
     pub tick_us_p99: f64,
+    /// 99th percentile of agent.step alone (us); like `tick_us_p50`.
+    pub agent_us_p99: f64,
+    /// 99th percentile of body.act alone (us: for the simulator, its
+    /// dynamics, rendering and segmentation); like `tick_us_p50`.
+    pub body_us_p99: f64,
     /// Body time simulated (s).
     pub body_time_s: f64,
 }
@@ -285,9 +290,11 @@ pub fn run_trial<B: Body + ?Sized>(
         let obs = body.sense();
         let t0 = Instant::now();
         let cmd = agent.step(&obs);
+        let t1 = Instant::now();
         // a refused command holds the body still; the agent goes on
         let _ = body.act(&cmd);
-        ticks.add(u32::try_from(t0.elapsed().as_nanos()).unwrap_or(u32::MAX));
+        let ns = |d: std::time::Duration| u32::try_from(d.as_nanos()).unwrap_or(u32::MAX);
+        ticks.add_parts(ns(t1 - t0), ns(t1.elapsed()));
         if let Some(o) = agent.take_outcome() {
             return Ok(o);
         }
@@ -440,33 +447,65 @@ impl Totals {
     }
 }
 
-/// Wall time per control tick as a fixed-size histogram: 8 log-spaced
-/// buckets per octave from 1 ns to 4 s, so a run of any length costs 2 KB
-/// and a percentile is known to within 9% (one bucket).
+/// Wall time per control tick as fixed-size histograms, of the whole tick
+/// (agent.step + body.act) and of each part: 8 log-spaced buckets per
+/// octave from 1 ns to 4 s, so a run of any length costs 6 KB and a
+/// percentile is known to within 9% (one bucket).
 #[derive(Debug, Clone)]
 pub struct TickHistogram {
-    counts: Vec<u64>,
+    tick: Vec<u64>,
+    agent: Vec<u64>,
+    body: Vec<u64>,
     total: u64,
 }
 
 const BUCKETS_PER_OCTAVE: f64 = 8.0;
 
+/// Which time of a tick a percentile is of.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TickPart {
+    /// agent.step + body.act.
+    Whole,
+    /// agent.step.
+    Agent,
+    /// body.act (the simulator: dynamics, rendering, segmentation).
+    Body,
+}
+
 impl Default for TickHistogram {
     fn default() -> Self {
+        let n = 32 * BUCKETS_PER_OCTAVE as usize;
         Self {
-            counts: vec![0; 32 * BUCKETS_PER_OCTAVE as usize],
+            tick: vec![0; n],
+            agent: vec![0; n],
+            body: vec![0; n],
             total: 0,
         }
     }
 }
 
+fn bucket(ns: u32, len: usize) -> usize {
+    ((f64::from(ns.max(1)).log2() * BUCKETS_PER_OCTAVE) as usize).min(len - 1)
+}
+
 impl TickHistogram {
-    /// Counts one tick of `ns` nanoseconds.
+    /// Counts one tick of `ns` nanoseconds, not split into its parts.
     pub fn add(&mut self, ns: u32) {
-        let k = (f64::from(ns.max(1)).log2() * BUCKETS_PER_OCTAVE) as usize;
-        let last = self.counts.len() - 1;
-        self.counts[k.min(last)] += 1;
+        let k = bucket(ns, self.tick.len());
+        self.tick[k] += 1;
         self.total += 1;
+    }
+
+    /// Counts one tick whose agent step took `agent_ns` and whose body
+    /// step took `body_ns`.
+    pub fn add_parts(&mut self, agent_ns: u32, body_ns: u32) {
+        self.add(agent_ns.saturating_add(body_ns));
+        let (a, b) = (
+            bucket(agent_ns, self.agent.len()),
+            bucket(body_ns, self.body.len()),
+        );
+        self.agent[a] += 1;
+        self.body[b] += 1;
     }
 
     /// Ticks counted.
@@ -474,14 +513,26 @@ impl TickHistogram {
         self.total
     }
 
-    /// Percentile `p` in [0, 1] (us): the geometric centre of its bucket.
+    /// Percentile `p` in [0, 1] of the whole tick (us).
     pub fn percentile_us(&self, p: f64) -> f64 {
-        if self.total == 0 {
+        self.part_percentile_us(TickPart::Whole, p)
+    }
+
+    /// Percentile `p` in [0, 1] (us) of one part of the ticks: the
+    /// geometric centre of its bucket; 0 when none was counted.
+    pub fn part_percentile_us(&self, part: TickPart, p: f64) -> f64 {
+        let counts = match part {
+            TickPart::Whole => &self.tick,
+            TickPart::Agent => &self.agent,
+            TickPart::Body => &self.body,
+        };
+        let total: u64 = counts.iter().sum();
+        if total == 0 {
             return 0.0;
         }
-        let rank = ((self.total - 1) as f64 * p).round() as u64;
+        let rank = ((total - 1) as f64 * p).round() as u64;
         let mut seen = 0;
-        for (k, &c) in self.counts.iter().enumerate() {
+        for (k, &c) in counts.iter().enumerate() {
             seen += c;
             if seen > rank {
                 return 2f64.powf((k as f64 + 0.5) / BUCKETS_PER_OCTAVE) / 1000.0;
@@ -754,6 +805,8 @@ pub fn summarise(
         control_ticks: progress.control_ticks,
         tick_us_p50: ticks.percentile_us(0.5),
         tick_us_p99: ticks.percentile_us(0.99),
+        agent_us_p99: ticks.part_percentile_us(TickPart::Agent, 0.99),
+        body_us_p99: ticks.part_percentile_us(TickPart::Body, 0.99),
         body_time_s: body_time_now - progress.body_time_start,
     }
 }
