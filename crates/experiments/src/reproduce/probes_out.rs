@@ -214,7 +214,8 @@ pub(super) fn rotation_outputs(
                 paper: "about 8 (improving from the second)".into(),
                 ours: format!(
                     "{}{}",
-                    fmt_ms(rec, "", k),
+                    // the mean is over the seeds that recovered
+                    fmt_ms(rec, "", k - not_rec),
                     if not_rec > 0 {
                         format!(" ({not_rec} of {k} seeds not within {n} iterations)")
                     } else {
