@@ -351,9 +351,18 @@ fn draw_panel<DB: DrawingBackend>(
             }
         };
         if !s.name.is_empty() {
-            anno.label(s.name.clone()).legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(3))
-            });
+            // the swatch is drawn as the series is: a dot or a line
+            let a = anno.label(s.name.clone());
+            match s.style {
+                Style::Points => {
+                    a.legend(move |(x, y)| Circle::new((x + 9, y), 4, c.filled()));
+                }
+                _ => {
+                    a.legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(width + 1))
+                    });
+                }
+            }
         }
     }
     if p.series.iter().any(|s| !s.name.is_empty()) {
