@@ -105,6 +105,24 @@ pub struct Panel {
     pub x_range: Option<(f64, f64)>,
     /// Fixed y range; default: the data's (from 0 when all data >= 0).
     pub y_range: Option<(f64, f64)>,
+    /// Where the legend goes.
+    pub legend: Legend,
+    /// No legend in this panel (another panel of the figure has it).
+    pub no_legend: bool,
+}
+
+/// Corner of a panel's legend.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Legend {
+    /// Upper right (default).
+    #[default]
+    UpperRight,
+    /// Upper left.
+    UpperLeft,
+    /// Lower right.
+    LowerRight,
+    /// Lower left.
+    LowerLeft,
 }
 
 /// A grid of panels written as PNG and SVG.
@@ -365,10 +383,15 @@ fn draw_panel<DB: DrawingBackend>(
             }
         }
     }
-    if p.series.iter().any(|s| !s.name.is_empty()) {
+    if !p.no_legend && p.series.iter().any(|s| !s.name.is_empty()) {
         chart
             .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
+            .position(match p.legend {
+                Legend::UpperRight => SeriesLabelPosition::UpperRight,
+                Legend::UpperLeft => SeriesLabelPosition::UpperLeft,
+                Legend::LowerRight => SeriesLabelPosition::LowerRight,
+                Legend::LowerLeft => SeriesLabelPosition::LowerLeft,
+            })
             .background_style(WHITE.mix(0.85))
             .border_style(BLACK.mix(0.4))
             .label_font(("sans-serif", 12))

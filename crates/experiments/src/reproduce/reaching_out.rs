@@ -7,7 +7,7 @@ use serde::Serialize;
 
 use super::probes_out::path_text;
 use super::{fmt_ms, put, write_csv, ExperimentError};
-use crate::figures::{mean_sd, Figure, Panel, Series, Style};
+use crate::figures::{mean_sd, Figure, Legend, Panel, Series, Style};
 use crate::probes::table1_points;
 use crate::reaching::ReachingRecords;
 use crate::report::{Comparison, Section};
@@ -188,7 +188,16 @@ pub(super) fn reaching_outputs(
         .unwrap_or(60.0);
     let panels = tr
         .iter()
-        .map(|&t| {
+        .enumerate()
+        .map(|(k, &t)| {
+            let start = |t: u64| {
+                first
+                    .trajectories
+                    .iter()
+                    .find(|p| p.trial == t)
+                    .map(|p| vec![(p.x1, p.x2)])
+                    .unwrap_or_default()
+            };
             let pts = |closed: bool| {
                 let mut v = Vec::new();
                 let mut last: Option<bool> = None;
@@ -209,10 +218,17 @@ pub(super) fn reaching_outputs(
                 series: vec![
                     Series::line("open loop", 0, pts(false)),
                     Series::line("closed loop", 1, pts(true)),
+                    Series::line("start", 4, start(t)).styled(Style::Points),
+                    // the fixated target
+                    Series::line("goal", 6, vec![(0.0, 0.0)]).styled(Style::Points),
                 ],
                 rects: vec![((-half, -half), (half, half))],
                 x_range: Some((-160.0, 160.0)),
                 y_range: Some((-120.0, 120.0)),
+                // one legend, in the first panel's lower left, clear of
+                // the paths (which end at the centre)
+                legend: Legend::LowerLeft,
+                no_legend: k > 0,
                 ..Panel::default()
             }
         })
