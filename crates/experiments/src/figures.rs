@@ -123,6 +123,8 @@ pub enum Legend {
     LowerRight,
     /// Lower left.
     LowerLeft,
+    /// Middle of the right edge (clear of event labels at the top).
+    MiddleRight,
 }
 
 /// A grid of panels written as PNG and SVG.
@@ -333,16 +335,11 @@ fn draw_panel<DB: DrawingBackend>(
             chart.draw_series(std::iter::once(Polygon::new(pts, c.mix(0.2).filled())))?;
         }
     }
-    for (x, label) in &p.markers {
+    for (x, _) in &p.markers {
         let style = RGBColor(150, 0, 0).mix(0.6).stroke_width(1);
         chart.draw_series(std::iter::once(PathElement::new(
             vec![(*x, y0), (*x, y1)],
             style,
-        )))?;
-        chart.draw_series(std::iter::once(Text::new(
-            label.clone(),
-            (*x, y0 + 0.06 * (y1 - y0)),
-            ("sans-serif", 12).into_font().color(&RGBColor(150, 0, 0)),
         )))?;
     }
     for s in &p.series {
@@ -383,6 +380,14 @@ fn draw_panel<DB: DrawingBackend>(
             }
         }
     }
+    // event labels on top of the data, at the top edge, beside their line
+    for (x, label) in &p.markers {
+        chart.draw_series(std::iter::once(Text::new(
+            label.clone(),
+            (*x + 0.006 * (x1 - x0), y0 + 0.97 * (y1 - y0)),
+            ("sans-serif", 12).into_font().color(&RGBColor(150, 0, 0)),
+        )))?;
+    }
     if !p.no_legend && p.series.iter().any(|s| !s.name.is_empty()) {
         chart
             .configure_series_labels()
@@ -391,6 +396,7 @@ fn draw_panel<DB: DrawingBackend>(
                 Legend::UpperLeft => SeriesLabelPosition::UpperLeft,
                 Legend::LowerRight => SeriesLabelPosition::LowerRight,
                 Legend::LowerLeft => SeriesLabelPosition::LowerLeft,
+                Legend::MiddleRight => SeriesLabelPosition::MiddleRight,
             })
             .background_style(WHITE.mix(0.85))
             .border_style(BLACK.mix(0.4))

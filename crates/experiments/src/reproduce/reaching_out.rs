@@ -306,6 +306,7 @@ pub(super) fn reaching_outputs(
             y_label: "RMSE (px)".into(),
             series: vec![Series::line(band_name, 0, rmse_pts).with_band(band)],
             markers: markers.clone(),
+            legend: Legend::MiddleRight,
             ..Panel::default()
         },
     );
@@ -445,6 +446,8 @@ pub(super) fn reaching_outputs(
             y_label: "error, mean of the 3 outputs (deg)".into(),
             series,
             markers,
+            legend: Legend::MiddleRight,
+            x_range: Some((0.0, set.trials as f64)),
             ..Panel::default()
         },
     );
