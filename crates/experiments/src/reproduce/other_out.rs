@@ -6,7 +6,7 @@ use std::path::Path;
 
 use super::{fmt_ms, io, put, write_csv, ExperimentError};
 use crate::babbling::BabblingRecords;
-use crate::figures::{mean_sd, Figure, Panel, Series};
+use crate::figures::{mean_sd, Figure, Legend, Panel, Series};
 use crate::reachable_space::ReachableSpaceRecords;
 use crate::reaching::ReachingRecords;
 use crate::report::{Comparison, Section};
@@ -209,6 +209,15 @@ pub(super) const ANALYTIC_COMPARISON: ComparisonSpec = ComparisonSpec {
     figure: "analytic_ballistic_rmse",
 };
 
+/// The largest finite y of `series`.
+fn series_top(series: &[Series]) -> f64 {
+    series
+        .iter()
+        .flat_map(|s| s.points.iter().map(|p| p.1))
+        .filter(|y| y.is_finite())
+        .fold(0.0, f64::max)
+}
+
 /// The reaching protocol's metrics for a variant (`spec`) beside the
 /// baseline (when run): `spec.key.*` metrics, its trial CSVs, a figure of
 /// both ballistic RMSE curves.
@@ -279,6 +288,7 @@ pub(super) fn comparison_outputs(
     if !baseline.is_empty() {
         series.insert(0, Series::line(spec.baseline, 0, curve(baseline)));
     }
+    let top = series_top(&series);
     let fig = Figure::single(
         spec.figure,
         Panel {
@@ -286,6 +296,17 @@ pub(super) fn comparison_outputs(
             x_label: "trials".into(),
             y_label: "RMSE over the 8 Table 1 targets (px)".into(),
             series,
+            // the perturbations, as in Fig. 5
+            markers: variant[0]
+                .events
+                .iter()
+                .map(|e| (e.trial as f64, e.kind.replace('_', " ")))
+                .collect(),
+            // before the first event every curve is below half the top
+            legend: Legend::UpperLeft,
+            x_range: Some((0.0, variant[0].settings.trials as f64)),
+            // room above the highest curve for the event labels
+            y_range: Some((0.0, 1.15 * top.max(1.0))),
             ..Panel::default()
         },
     );
