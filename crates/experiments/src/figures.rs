@@ -292,6 +292,38 @@ fn range(p: &Panel, along_x: bool) -> (f64, f64) {
     (lo - if lo == 0.0 { 0.0 } else { pad }, hi + pad)
 }
 
+/// The parts of polyline `seg` within `x0 <= x <= x1`, cut by linear
+/// interpolation where it crosses either bound.
+fn clip_x(seg: &[(f64, f64)], x0: f64, x1: f64) -> Vec<Vec<(f64, f64)>> {
+    let inside = |p: &(f64, f64)| p.0 >= x0 && p.0 <= x1;
+    let cut = |a: (f64, f64), b: (f64, f64), x: f64| {
+        let t = (x - a.0) / (b.0 - a.0);
+        (x, a.1 + t * (b.1 - a.1))
+    };
+    let mut out: Vec<Vec<(f64, f64)>> = Vec::new();
+    let mut cur: Vec<(f64, f64)> = Vec::new();
+    for (i, &p) in seg.iter().enumerate() {
+        if i > 0 {
+            let q = seg[i - 1];
+            match (inside(&q), inside(&p)) {
+                (true, false) => {
+                    cur.push(cut(q, p, if p.0 > x1 { x1 } else { x0 }));
+                    out.push(std::mem::take(&mut cur));
+                }
+                (false, true) => cur.push(cut(q, p, if q.0 > x1 { x1 } else { x0 })),
+                _ => {}
+            }
+        }
+        if inside(&p) {
+            cur.push(p);
+        }
+    }
+    if !cur.is_empty() {
+        out.push(cur);
+    }
+    out
+}
+
 type DrawResult<E> = Result<(), DrawingAreaErrorKind<E>>;
 
 fn draw_panel<DB: DrawingBackend>(
@@ -356,12 +388,14 @@ fn draw_panel<DB: DrawingBackend>(
                     .map(|&(x, y)| Circle::new((x, y), 3, c.filled())),
             )?,
             _ => {
-                // NaN breaks the polyline into segments
+                // NaN breaks the polyline into segments; each is cut at a
+                // fixed x range (plotters would pin it to the edge)
                 let segs = s
                     .points
                     .split(|(x, y)| !x.is_finite() || !y.is_finite())
                     .filter(|seg| !seg.is_empty())
-                    .map(|seg| PathElement::new(seg.to_vec(), c.stroke_width(width)));
+                    .flat_map(|seg| clip_x(seg, x0, x1))
+                    .map(|seg| PathElement::new(seg, c.stroke_width(width)));
                 chart.draw_series(segs)?
             }
         };
@@ -435,6 +469,21 @@ pub fn mean_sd(v: &[f64]) -> Option<(f64, f64)> {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn a_polyline_is_cut_where_it_leaves_the_x_range() {
+        // in, out past x1, back in: two parts, each ending on the bound
+        let seg = [(0.0, 0.0), (10.0, 10.0), (30.0, 10.0), (10.0, 0.0)];
+        let parts = clip_x(&seg, 0.0, 20.0);
+        assert_eq!(
+            parts,
+            vec![
+                vec![(0.0, 0.0), (10.0, 10.0), (20.0, 10.0)],
+                vec![(20.0, 5.0), (10.0, 0.0)],
+            ]
+        );
+        assert!(clip_x(&[(30.0, 1.0), (40.0, 2.0)], 0.0, 20.0).is_empty());
+    }
+
     use super::*;
 
     #[test]

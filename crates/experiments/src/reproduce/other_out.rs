@@ -134,17 +134,26 @@ pub(super) fn babbling_outputs(
             }
             Series::line(m.replace('_', " "), i, pts).with_band(if k > 1 { band } else { vec![] })
         })
-        .collect();
-    let fig = Figure::single(
-        "babbling_curves",
-        Panel {
-            title: "ballistic RMSE vs arm movements: goal-directed vs motor babbling".into(),
-            x_label: "arm movements".into(),
-            y_label: "RMSE over the 8 Table 1 targets (px)".into(),
-            series,
-            ..Panel::default()
-        },
-    );
+        .collect::<Vec<Series>>();
+    // the comparison on the goal-directed budget, then babbling's whole run
+    let budget = first.settings.budget as f64;
+    let panel = |title: &str, x_range| Panel {
+        title: title.into(),
+        x_label: "arm movements".into(),
+        y_label: "RMSE over the 8 Table 1 targets (px)".into(),
+        series: series.clone(),
+        x_range,
+        ..Panel::default()
+    };
+    let fig = Figure {
+        name: "babbling_curves".into(),
+        panels: vec![
+            panel("on the goal-directed budget", Some((0.0, 1.1 * budget))),
+            panel("babbling's whole run", None),
+        ],
+        cols: 2,
+        panel_size: (540, 400),
+    };
     let figs = out.join("figures");
     Ok(vec![Section {
         columns: None,
