@@ -7,7 +7,7 @@ use std::path::Path;
 use serde::Serialize;
 
 use super::{fmt_ms, put, write_csv, ExperimentError};
-use crate::figures::{mean_sd, Figure, Panel, Series, Style};
+use crate::figures::{mean_sd, Figure, Legend, Panel, Series, Style};
 use crate::probes::ProbeMovement;
 use crate::probes_init_map::InitMapRecords;
 use crate::probes_rotation::RotationRecords;
@@ -50,19 +50,30 @@ pub(super) fn path_text(m: &ProbeMovement) -> String {
         .join(" ")
 }
 
-fn movement_panel(title: String, ms: &[ProbeMovement], lim: f64) -> Panel {
+/// One panel of closed-loop test movements (Figs. 7-8): each path thin,
+/// coloured by goal, and the goals (the fixation point among them) as dots.
+pub(super) fn movement_panel(title: String, ms: &[ProbeMovement], lim: f64) -> Panel {
+    let mut goals: Vec<(f64, f64)> = Vec::new();
+    for m in ms {
+        let g = (m.goal[1], m.goal[2]);
+        if !goals.contains(&g) {
+            goals.push(g);
+        }
+    }
+    let mut series: Vec<Series> = ms
+        .iter()
+        .enumerate()
+        .map(|(i, m)| {
+            Series::line("", i / 2, m.path.iter().map(|p| (p[0], p[1])).collect())
+                .styled(Style::Thin)
+        })
+        .collect();
+    series.push(Series::line("", 6, goals).styled(Style::Points));
     Panel {
         title,
         x_label: "x1 (px)".into(),
         y_label: "x2 (px)".into(),
-        series: ms
-            .iter()
-            .enumerate()
-            .map(|(i, m)| {
-                Series::line("", i / 2, m.path.iter().map(|p| (p[0], p[1])).collect())
-                    .styled(Style::Thin)
-            })
-            .collect(),
+        series,
         x_range: Some((-lim, lim)),
         y_range: Some((-lim, lim)),
         ..Panel::default()
@@ -166,6 +177,8 @@ pub(super) fn rotation_outputs(
         y_label: "path length / straight distance".into(),
         series,
         markers: vec![((n as f64) + 0.5, "rotation removed".into())],
+        // straightness is at least 1: the lower half is empty
+        legend: Legend::LowerLeft,
         ..Panel::default()
     }];
     let pick = |phase: &str, it: usize| {
@@ -184,9 +197,9 @@ pub(super) fn rotation_outputs(
         if let Some(i) = pick(phase, it) {
             let st = i.straightness.map_or("-".into(), |s| format!("{s:.2}"));
             let title = if phase == "before" {
-                format!("before the rotation: {st}")
+                format!("before the rotation: straightness {st}")
             } else {
-                format!("rotated, iteration {it}: {st}")
+                format!("rotated, iteration {it}: straightness {st}")
             };
             panels.push(movement_panel(title, &i.movements, 80.0));
         }

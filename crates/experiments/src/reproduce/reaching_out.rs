@@ -470,28 +470,18 @@ pub(super) fn reaching_outputs(
     let panels = first
         .closed_loop
         .iter()
-        .map(|c| Panel {
-            title: format!(
-                "{} trials ({} inverse samples): {}",
-                c.stage,
-                c.inverse_samples,
-                c.median_straightness()
-                    .map_or("-".into(), |s| format!("{s:.2}"))
-            ),
-            x_label: "x1 (px)".into(),
-            y_label: "x2 (px)".into(),
-            series: c
-                .movements
-                .iter()
-                .enumerate()
-                .map(|(i, m)| {
-                    Series::line("", i / 2, m.path.iter().map(|p| (p[0], p[1])).collect())
-                        .styled(Style::Thin)
-                })
-                .collect(),
-            x_range: Some((-80.0, 80.0)),
-            y_range: Some((-80.0, 80.0)),
-            ..Panel::default()
+        .map(|c| {
+            super::probes_out::movement_panel(
+                format!(
+                    "{} trials ({} inverse samples): straightness {}",
+                    c.stage,
+                    c.inverse_samples,
+                    c.median_straightness()
+                        .map_or("-".into(), |s| format!("{s:.2}"))
+                ),
+                &c.movements,
+                80.0,
+            )
         })
         .collect();
     let fig7 = Figure {
