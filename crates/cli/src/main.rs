@@ -29,11 +29,11 @@ enum Command {
     Experiment(experiment_cmd::ExperimentArgs),
     /// Redo the paper's section 6: every experiment, report.html, figures.
     Reproduce(experiment_cmd::ReproduceArgs),
-    /// Benchmarks that print JSON: the learners on the built-in workloads
-    /// (the reference LWPR library's test streams and robot-like maps) or
-    /// on your own CSV data.
+    /// Benchmarks: the learners on the built-in workloads (the reference
+    /// LWPR library's test streams and a robot-like map) or on your own
+    /// CSV data; a table, or JSON lines with --json.
     #[command(
-        long_about = "Benchmarks that print JSON (one object per learner and workload) on stdout.\n\nExamples:\n  autoreach bench learners                      the built-in workloads\n  autoreach bench learners --train a.csv --test b.csv --inputs 2\n                                                your own data (see bench learners --help)"
+        long_about = "Benchmarks: a table on stdout, or one JSON object per line with --json.\n\nExamples:\n  autoreach bench learners                      the built-in workloads, seeds 1..5\n  autoreach bench learners --json               the same as JSON lines\n  autoreach bench learners --train a.csv --test b.csv --inputs 2\n                                                your own data (see bench learners --help)"
     )]
     Bench {
         /// What to benchmark.
