@@ -398,23 +398,4 @@ mod tests {
         assert!(m.movements_ratio > 0.0 && m.movements_ratio.is_finite());
         assert!((0.0..=1.0).contains(&m.babbling_fixated_fraction));
     }
-
-    /// The full comparison: `cargo test --release -p autoreach-experiments
-    /// --lib babbling::tests::full -- --ignored --nocapture`.
-    #[test]
-    #[ignore = "full protocol, run on demand"]
-    fn full_comparison() {
-        let seed = std::env::var("BABBLING_SEED")
-            .ok()
-            .and_then(|s| s.parse().ok())
-            .unwrap_or(1);
-        let rec = babbling(&BabblingSettings::default(), seed).expect("comparison");
-        for p in &rec.curve {
-            println!(
-                "{} {} {} {:?}",
-                p.method, p.movements, p.fwd_samples, p.rmse_px
-            );
-        }
-        println!("{:#?}", rec.metrics);
-    }
 }

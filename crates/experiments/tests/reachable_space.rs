@@ -98,25 +98,6 @@ fn quick_reachable_space_map_matches_ground_truth_and_writes_outputs() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-/// The full protocol (1400 trials, fine grids): prints the metrics.
-/// `REACHABLE_SEED=1 cargo test --release -p autoreach-experiments --test reachable_space -- --ignored --nocapture`
-#[test]
-#[ignore = "full protocol, about 12 s; run on demand"]
-fn full_protocol_metrics() {
-    let seed = std::env::var("REACHABLE_SEED")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(1);
-    let rec = reachable_space::reachable_space(&ReachableSpaceSettings::default(), seed)
-        .expect("experiment");
-    println!("{:#?}", rec.metrics);
-    println!("{:#?}", rec.calibration);
-    let dir = std::path::PathBuf::from(
-        std::env::var("REACHABLE_OUT").unwrap_or_else(|_| "/tmp/reachable-full".into()),
-    );
-    reachable_space::write_outputs(&dir, &rec).expect("write");
-}
-
 #[test]
 fn a_resumed_reachable_space_run_gives_the_same_records() {
     use autoreach_runtime::checkpoint::Checkpointer;
