@@ -376,3 +376,67 @@ fn a_checkpoint_of_another_job_or_format_version_is_refused_naming_both() {
     assert!(!e.to_string().contains('\0'));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A committed run checkpoint (james in the realistic world, 2 trials):
+/// decoding it and saving the restored state again must give its bytes
+/// back, so a change to any checkpointed type without a `FORMAT_VERSION`
+/// bump fails here. After a bump, rewrite it:
+/// `AUTOREACH_WRITE_FIXTURES=1 cargo test --release -p autoreach-runtime committed`.
+#[test]
+fn the_committed_run_checkpoint_decodes_and_saves_back_to_its_bytes() {
+    use autoreach_robot::SimHumanoid;
+    use autoreach_runtime::checkpoint::{Checkpointer, FORMAT_VERSION};
+    use autoreach_runtime::session;
+    let fixture = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/runtime/fixtures/run-checkpoint.bin");
+    let tmp = std::env::temp_dir().join(format!("autoreach-rt-fixture-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&tmp);
+    if std::env::var_os("AUTOREACH_WRITE_FIXTURES").is_some() {
+        let mut body = SimHumanoid::james(1);
+        let mut agent = Agent::new(AgentConfig::default(), &body.info(), 1).expect("agent");
+        let settings = RunSettings {
+            trials: 10,
+            seed: 1,
+            ..RunSettings::default()
+        };
+        let mut p = run::RunProgress::streaming(settings, body.time());
+        let stop = std::sync::atomic::AtomicBool::new(false);
+        session::run_in_dir(
+            &mut body,
+            &mut agent,
+            &mut p,
+            &tmp,
+            false,
+            1,
+            Some(&stop),
+            |_, t| {
+                if t.trials() == 2 {
+                    stop.store(true, std::sync::atomic::Ordering::Relaxed);
+                }
+            },
+        )
+        .expect("run");
+        std::fs::copy(tmp.join("checkpoint.bin"), &fixture).expect("write the fixture");
+    }
+    let bytes = std::fs::read(&fixture).expect("the committed fixture");
+    let version = u32::from_le_bytes(bytes[16..20].try_into().expect("header"));
+    assert_eq!(
+        version, FORMAT_VERSION,
+        "the fixture is of format version {version}, this build writes {FORMAT_VERSION}: rewrite it (see this test's doc)"
+    );
+    let state = run::RunCheckpoint::load(&Checkpointer::new(fixture.clone(), 0)).expect("decodes");
+    let mut body = SimHumanoid::james(1);
+    let (agent, progress) = state.restore(&mut body).expect("restores");
+    assert_eq!(progress.trials_done(), 2);
+    let again = Checkpointer::new(tmp.join("again.bin"), 1);
+    std::fs::create_dir_all(&tmp).expect("temp dir");
+    run::save_checkpoint(&again, &body, &agent, &progress).expect("save");
+    let back = std::fs::read(again.path()).expect("read back");
+    assert!(
+        back == bytes,
+        "a checkpointed type changed shape without a FORMAT_VERSION bump ({} bytes saved, {} committed)",
+        back.len(),
+        bytes.len()
+    );
+    let _ = std::fs::remove_dir_all(&tmp);
+}
