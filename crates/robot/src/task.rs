@@ -27,7 +27,7 @@
 //!   5/6).
 
 use crate::body_file::{BodyDescription, BodyFileError};
-use crate::ground_truth::{ReachOptions, Reacher};
+use crate::ground_truth::{ReachOptions, Reacher, REACH_TOLERANCE_M};
 use nalgebra::{Vector2, Vector3, Vector4};
 use serde::{Deserialize, Serialize};
 
@@ -121,7 +121,7 @@ pub const PROBE_COUNT: usize = 8;
 
 /// A probe point is reachable when the marker gets this close (m): the
 /// experiments' target tolerance.
-const PROBE_TOLERANCE_M: f64 = 0.003;
+const PROBE_TOLERANCE_M: f64 = REACH_TOLERANCE_M;
 
 // ---- raw `[task]` table (degrees) ----
 
