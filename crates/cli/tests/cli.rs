@@ -179,13 +179,7 @@ fn run_outputs(dir: &std::path::Path) -> (Vec<u8>, serde_json::Value) {
     let text = std::fs::read_to_string(dir.join("summary.json")).expect("summary.json");
     let mut summary: serde_json::Value = serde_json::from_str(&text).expect("summary JSON");
     let map = summary.as_object_mut().expect("summary object");
-    for k in [
-        "wall_s",
-        "tick_us_p50",
-        "tick_us_p99",
-        "agent_us_p99",
-        "body_us_p99",
-    ] {
+    for k in autoreach_runtime::lifelong::WALL_CLOCK_FIELDS {
         assert!(map.remove(k).is_some(), "summary lacks {k}");
     }
     (csv, summary)

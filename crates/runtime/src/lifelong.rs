@@ -233,6 +233,16 @@ pub struct RunSummary {
     pub body_time_s: f64,
 }
 
+/// The fields of [`RunSummary`] that report wall-clock time: the only ones
+/// that differ between two runs of the same seed.
+pub const WALL_CLOCK_FIELDS: [&str; 5] = [
+    "wall_s",
+    "tick_us_p50",
+    "tick_us_p99",
+    "agent_us_p99",
+    "body_us_p99",
+];
+
 /// Draws target head configurations in a [`World`]'s target regions.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct TargetSampler {

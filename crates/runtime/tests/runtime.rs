@@ -270,13 +270,7 @@ mod session_files {
                 serde_json::from_slice(&std::fs::read(d.join("summary.json")).expect("summary"))
                     .expect("json");
             let mut v = v;
-            for k in [
-                "wall_s",
-                "tick_us_p50",
-                "tick_us_p99",
-                "agent_us_p99",
-                "body_us_p99",
-            ] {
+            for k in autoreach_runtime::lifelong::WALL_CLOCK_FIELDS {
                 v[k] = serde_json::Value::Null;
             }
             v
