@@ -21,6 +21,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
+use autoreach_learn::csv_data;
 use autoreach_learn::workloads::{self, Sample, SplitMix64, Workload};
 use autoreach_learn::{Learner, LearnerKind, OnlineRegressor, Params};
 use clap::{Args, Subcommand, ValueEnum};
@@ -533,33 +534,21 @@ struct CsvData {
     samples: Vec<Sample>,
 }
 
-/// Reads a CSV file with a header row; the first `n_in` columns are inputs,
-/// the rest outputs. `same_as` = (other file, its column count) that this
-/// file must match.
+/// Reads a CSV file with a header row ([`csv_data::read_csv`]); the first
+/// `n_in` columns are inputs, the rest outputs. `same_as` = (other file,
+/// its column count) that this file must match.
 fn read_csv(path: &Path, n_in: usize, same_as: Option<(&Path, usize)>) -> Result<CsvData> {
     let shown = path.display();
-    let mut reader = csv::ReaderBuilder::new()
-        .has_headers(true)
-        // Ragged rows are reported below with the row number.
-        .flexible(true)
-        .trim(csv::Trim::All)
-        .from_path(path)
-        .with_context(|| format!("cannot open {shown}"))?;
-    let header = reader
-        .headers()
-        .with_context(|| format!("{shown}: cannot read the header row"))?
-        .clone();
-    let n_cols = header.len();
-    if n_cols == 0 {
-        bail!("{shown}: empty file (expected a header row, then data rows)");
-    }
-    if n_cols <= n_in {
-        bail!(
+    let file = std::fs::File::open(path).with_context(|| format!("cannot open {shown}"))?;
+    let data = csv_data::read_csv(std::io::BufReader::new(file), n_in).map_err(|e| match e {
+        csv_data::CsvError::TooFewColumns { n_cols, n_in } => anyhow::anyhow!(
             "{shown}: has {n_cols} column(s), but --inputs {n_in} needs at least {} \
              ({n_in} input(s), then at least one output)",
             n_in + 1
-        );
-    }
+        ),
+        e => anyhow::anyhow!("{shown}: {e}"),
+    })?;
+    let n_cols = data.n_cols();
     if let Some((other, cols)) = same_as {
         if cols != n_cols {
             bail!(
@@ -568,42 +557,10 @@ fn read_csv(path: &Path, n_in: usize, same_as: Option<(&Path, usize)>) -> Result
             );
         }
     }
-    let mut samples = Vec::new();
-    for (i, record) in reader.records().enumerate() {
-        let row = i + 1;
-        let record = record.with_context(|| format!("{shown}: cannot read data row {row}"))?;
-        let line = record.position().map_or(row as u64 + 1, |p| p.line());
-        if record.len() != n_cols {
-            bail!(
-                "{shown}: data row {row} (line {line}) has {} column(s), the header has {n_cols}",
-                record.len()
-            );
-        }
-        let mut values = Vec::with_capacity(n_cols);
-        for (c, cell) in record.iter().enumerate() {
-            let v: f64 = cell.parse().map_err(|_| {
-                anyhow::anyhow!(
-                    "{shown}: data row {row} (line {line}), column {} (`{}`): `{cell}` is not a number",
-                    c + 1,
-                    &header[c]
-                )
-            })?;
-            if !v.is_finite() {
-                bail!(
-                    "{shown}: data row {row} (line {line}), column {} (`{}`): `{cell}` is not a finite number",
-                    c + 1,
-                    &header[c]
-                );
-            }
-            values.push(v);
-        }
-        let y = values.split_off(n_in);
-        samples.push((values, y));
-    }
-    if samples.is_empty() {
-        bail!("{shown}: no data rows after the header");
-    }
-    Ok(CsvData { n_cols, samples })
+    Ok(CsvData {
+        n_cols,
+        samples: data.samples,
+    })
 }
 
 /// Reads a TOML parameter file and merges its keys onto `defaults`.

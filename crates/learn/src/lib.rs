@@ -47,6 +47,7 @@
 // Small dense linear algebra reads best with explicit indices.
 #![allow(clippy::needless_range_loop)]
 
+pub mod csv_data;
 mod error;
 mod kernel;
 mod learner;

@@ -499,3 +499,6 @@ mod any_learner {
         assert!(conf[0].is_finite() && conf[0] > 0.0, "{conf:?}");
     }
 }
+
+#[path = "fuzz/csv.rs"]
+mod fuzz_csv;

@@ -179,3 +179,6 @@ fn files_of_the_older_learner_layout_still_load() {
         m.predict(&[0.1]).expect("x")
     );
 }
+
+#[path = "fuzz/models.rs"]
+mod fuzz_models;

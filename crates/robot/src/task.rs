@@ -395,8 +395,15 @@ fn centred_box(body: &BodyDescription, half_deg: &[f64; 3]) -> HeadBox {
     let c = workspace_centre(body).unwrap_or_else(|| Vector3::from_fn(|k, _| head[k].mid()));
     let half: Vector3<f64> =
         Vector3::from_fn(|k, _| half_deg[k].to_radians().min(head[k].span() / 2.0));
-    let centre =
-        Vector3::from_fn(|k, _| c[k].clamp(head[k].min() + half[k], head[k].max() - half[k]));
+    // min + span/2 can exceed max - span/2 by an ulp: then the box is the range
+    let centre = Vector3::from_fn(|k, _| {
+        let (lo, hi) = (head[k].min() + half[k], head[k].max() - half[k]);
+        if lo < hi {
+            c[k].clamp(lo, hi)
+        } else {
+            head[k].mid()
+        }
+    });
     HeadBox {
         min: centre - half,
         max: centre + half,

@@ -4,6 +4,7 @@
 mod robot {
     pub mod body_file;
     pub mod common;
+    pub mod fuzz;
     pub mod ground_truth;
     pub mod head;
     pub mod perturb;

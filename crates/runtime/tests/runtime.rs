@@ -1,6 +1,8 @@
 //! The runtime on a body that is not the simulated humanoid, perturbation
 //! schedules read from TOML, and run configuration files.
 
+#[path = "runtime/fuzz.rs"]
+mod fuzz;
 #[path = "runtime/toy.rs"]
 mod toy;
 

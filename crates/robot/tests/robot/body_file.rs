@@ -81,3 +81,32 @@ proptest! {
         }
     }
 }
+
+/// Found by fuzzing (corpus file body/centred-box-clamp-ulp.toml): a head
+/// range narrower than the derived reaching box (james-left has no box of
+/// its own) made the box's centre clamp panic, its bounds crossed by one
+/// ulp. Such a body now loads with the box inside the range, or is
+/// refused with a typed error; never a panic.
+#[test]
+fn a_head_range_narrower_than_the_reaching_box_does_not_panic() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../bodies/james-left.toml");
+    let left = std::fs::read_to_string(path).expect("bodies/james-left.toml");
+    let text = left.replacen(
+        "[head.pitch]\nmin_deg = -40.0\nmax_deg = 40.0",
+        "[head.pitch]\nmin_deg = -40.0\nmax_deg = 1.5",
+        1,
+    );
+    assert_ne!(text, left, "the edit must change the file");
+    match BodyDescription::from_toml(&text) {
+        Ok(b) => {
+            let pitch = b.head_limits[2].range;
+            let (lo, hi) = (b.task.reaching_box.min[2], b.task.reaching_box.max[2]);
+            // the box stays inside the joint range (1e-12 rad: rounding)
+            assert!(
+                lo >= pitch.min() - 1e-12 && hi <= pitch.max() + 1e-12,
+                "{lo} {hi} {pitch:?}"
+            );
+        }
+        Err(e) => assert!(e.to_string().contains("head"), "{e}"),
+    }
+}
