@@ -30,12 +30,12 @@ pub type FuzzRng = ChaCha8Rng;
 
 /// Peak live heap allowed while one input is handled: 64 MiB. Inputs are
 /// at most [`MAX_INPUT`] (128 KiB) long. The heaviest legitimate path, a
-/// run configuration (parsed into a TOML tree, written back and parsed
-/// again for the agent), peaks at about 200 bytes per input byte, some 27
-/// MiB at that length (measured: 53.6 MiB at 256 KiB); 64 MiB leaves a
-/// factor of two over that and still catches a length field trusted to
-/// preallocate, or a size taken from the input (gigabytes), long before
-/// the machine's memory runs out.
+/// run configuration parsed into a TOML tree, takes about 45 bytes of heap
+/// per input byte (measured: 5.1 MiB for a 118 KB file), so 64 MiB is ten
+/// times the worst seen, while a length field trusted to preallocate, a
+/// size taken from the input or a text round trip that blows numbers up
+/// (the first finding of this kind took 53 MiB) stands out long before the
+/// machine's memory runs out.
 pub const MAX_LIVE_BYTES: u64 = 64 << 20;
 
 /// Longest input a mutation may produce (128 KiB): four times the largest
@@ -77,6 +77,8 @@ pub struct Report {
     pub wall: Duration,
     /// Largest peak live heap of one input.
     pub max_live_bytes: u64,
+    /// The input that had it (`None`: a corpus file), and its length.
+    pub max_live_input: (Option<u64>, usize),
     /// Longest time of one input.
     pub max_input_time: Duration,
     /// Inputs the parser accepted.
@@ -184,6 +186,7 @@ pub fn run(
         executions: 0,
         wall: Duration::ZERO,
         max_live_bytes: 0,
+        max_live_input: (None, 0),
         max_input_time: Duration::ZERO,
         accepted: 0,
         findings: Vec::new(),
@@ -214,7 +217,10 @@ pub fn run(
             *c = None;
         }
         report.executions += 1;
-        report.max_live_bytes = report.max_live_bytes.max(info.bytes_max);
+        if info.bytes_max > report.max_live_bytes {
+            report.max_live_bytes = info.bytes_max;
+            report.max_live_input = (index, input.len());
+        }
         report.max_input_time = report.max_input_time.max(took);
         let mut bad = |what: String| {
             let saved = save_finding(target, settings.seed, index, &input);
@@ -291,13 +297,15 @@ pub fn run(
     let _ = watchdog.join();
     report.wall = start.elapsed();
     println!(
-        "fuzz {target}: seed {}, {} executions ({} accepted) in {:.1} s, peak live heap {:.2} MiB, \
-         slowest input {:.1} ms, {} findings",
+        "fuzz {target}: seed {}, {} executions ({} accepted) in {:.1} s, peak live heap {:.2} MiB \
+         (input {:?}, {} bytes), slowest input {:.1} ms, {} findings",
         report.seed,
         report.executions,
         report.accepted,
         report.wall.as_secs_f64(),
         report.max_live_bytes as f64 / (1u64 << 20) as f64,
+        report.max_live_input.0,
+        report.max_live_input.1,
         report.max_input_time.as_secs_f64() * 1e3,
         report.findings.len()
     );
@@ -551,6 +559,9 @@ pub fn mutate_text(rng: &mut FuzzRng, input: &[u8]) -> Vec<u8> {
     };
     let mut t = text.to_string();
     for _ in 0..rng.random_range(1..=3) {
+        if t.len() > MAX_INPUT {
+            break;
+        }
         t = match rng.random_range(0..10) {
             0..=2 => {
                 let spans = number_spans(&t);
@@ -588,7 +599,11 @@ pub fn mutate_text(rng: &mut FuzzRng, input: &[u8]) -> Vec<u8> {
                     t
                 } else {
                     let i = rng.random_range(0..lines.len());
-                    let n = rng.random_range(2..2000);
+                    // at most MAX_INPUT bytes of repeats (a long line repeats less)
+                    let n = rng
+                        .random_range(2..2000)
+                        .min(MAX_INPUT / (lines[i].len() + 1))
+                        .max(1);
                     let rep = format!("{}\n", lines[i]).repeat(n);
                     let mut out: String = lines[..=i].join("\n");
                     out.push('\n');
@@ -725,11 +740,15 @@ fn toml_value(rng: &mut FuzzRng, like: Option<&toml::Value>) -> toml::Value {
         ),
         6 => {
             // an array like the old one, of another length (huge included)
-            let n = [0usize, 1, 2, 3, 5, 13, 1000, 50_000][rng.random_range(0..8)];
+            let mut n = [0usize, 1, 2, 3, 5, 13, 1000, 50_000][rng.random_range(0..8)];
             let elem = match like {
                 Some(Value::Array(a)) if !a.is_empty() => a[0].clone(),
                 _ => Value::Float(f(rng)),
             };
+            if matches!(elem, Value::Array(_) | Value::Table(_)) {
+                // nested values: keep the mutant near MAX_INPUT, not gigabytes
+                n = n.min(13);
+            }
             Value::Array(vec![elem; n])
         }
         7 => Value::Table(toml::Table::new()),
@@ -803,11 +822,15 @@ fn json_leaf(rng: &mut FuzzRng, like: &serde_json::Value) -> serde_json::Value {
         3 => Value::Null,
         4 => json!(["", "x", "rfwr", "lwpr"][rng.random_range(0..4)]),
         5 => {
-            let n = [0usize, 1, 2, 3, 5, 17, 1000, 30_000][rng.random_range(0..8)];
+            let mut n = [0usize, 1, 2, 3, 5, 17, 1000, 30_000][rng.random_range(0..8)];
             let elem = match like {
                 Value::Array(a) if !a.is_empty() => a[0].clone(),
                 _ => json!(1.0),
             };
+            if matches!(elem, Value::Array(_) | Value::Object(_)) {
+                // nested values: keep the mutant near MAX_INPUT, not gigabytes
+                n = n.min(17);
+            }
             Value::Array(vec![elem; n])
         }
         6 => json!({}),
@@ -853,6 +876,26 @@ mod tests {
             let a = mutate_toml(&mut rng_for(5, i), &seed);
             let b = mutate_toml(&mut rng_for(5, i), &seed);
             assert_eq!(a, b, "input {i}");
+        }
+    }
+
+    /// The fuzzer must not become the memory hog itself (a line of a huge
+    /// array repeated thousands of times once took 13 GB): a mutant, before
+    /// it is cut to MAX_INPUT, stays under 64 MiB.
+    #[test]
+    fn mutants_stay_small_before_they_are_cut() {
+        let seed = b"a = [[1.0, 2.0], [3.0, 4.0]]\nb = \"x\"\n[c]\nd = [3, 4]\n".to_vec();
+        let json = br#"{"a": [[1.0, 2.0], [3.0]], "b": {"c": [1, 2, 3]}}"#.to_vec();
+        for i in 0..400 {
+            let mut rng = rng_for(9, i);
+            let mut m = seed.clone();
+            let mut j = json.clone();
+            for _ in 0..4 {
+                m = mutate_toml(&mut rng, &m);
+                m = mutate_text(&mut rng, &m);
+                j = mutate_json(&mut rng, &j);
+                assert!(m.len() < 64 << 20 && j.len() < 64 << 20, "input {i}");
+            }
         }
     }
 

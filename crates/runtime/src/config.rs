@@ -46,8 +46,13 @@ impl RunConfig {
             }
         };
         schedule::from_toml(&schedule_toml, 0)?;
-        let agent_text = toml::to_string(&table).map_err(|e| ConfigError::Parse(e.to_string()))?;
-        let agent = AgentConfig::from_toml(&agent_text)?;
+        // Straight from the parsed tables: written back as text, a float
+        // such as 1e308 becomes 300-odd digits, and parsing that again
+        // took some 400 bytes of heap per byte of the file.
+        let agent: AgentConfig = toml::Value::Table(table)
+            .try_into()
+            .map_err(|e: toml::de::Error| BehaviorError::Toml(e.to_string()))?;
+        agent.validate()?;
         Ok(Self {
             agent,
             schedule_toml,

@@ -220,3 +220,32 @@ fn fuzz_checkpoints() {
     assert!(report.accepted >= 1, "{report:?}");
     fuzz::assert_clean(&report);
 }
+
+/// Found by fuzzing (corpus file config/huge-init-d-of-1e308.toml): the
+/// configuration was written back as TOML text and parsed again for the
+/// agent, and each 1e308 became 300-odd digits: 53 MiB of heap for a 118
+/// KB file. Read straight from the parsed tables it is refused, naming the
+/// field, within 100 bytes of heap per byte of the file (the parse tree
+/// itself takes about 45).
+#[test]
+fn a_huge_array_of_huge_numbers_is_refused_without_a_heap_blowup() {
+    let default = AgentConfig::default().to_toml().expect("default config");
+    let at = default.find("[maps.forward]").expect("forward map table");
+    let line = at + default[at..].find("\ninit_d = ").expect("init_d") + 1;
+    let end = line + default[line..].find('\n').expect("line end");
+    let big = vec!["1e308"; 20_000].join(",");
+    let text = format!("{}init_d = [{big}]{}", &default[..line], &default[end..]);
+    let mut result = None;
+    let info = fuzz::allocation_counter::measure(|| result = Some(RunConfig::from_toml(&text)));
+    let e = result
+        .expect("ran")
+        .expect_err("20000 elements, 4 expected");
+    assert!(e.to_string().contains("maps.forward.init_d"), "{e}");
+    let per_byte = info.bytes_max as f64 / text.len() as f64;
+    assert!(
+        per_byte < 100.0,
+        "{} bytes of heap for {} bytes",
+        info.bytes_max,
+        text.len()
+    );
+}
