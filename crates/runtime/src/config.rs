@@ -40,6 +40,10 @@ impl RunConfig {
         let schedule_toml = match table.remove("perturbations") {
             None => String::new(),
             Some(v) => {
+                // checked before it is written back as text, where a float
+                // such as 5e-324 becomes 300-odd digits: a malformed array
+                // of thousands of them is refused without that blow-up
+                schedule::from_value(v.clone(), 0)?;
                 let mut t = toml::Table::new();
                 t.insert("perturbations".into(), v);
                 toml::to_string(&t).map_err(|e| ConfigError::Parse(e.to_string()))?

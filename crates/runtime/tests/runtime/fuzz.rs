@@ -249,3 +249,28 @@ fn a_huge_array_of_huge_numbers_is_refused_without_a_heap_blowup() {
         text.len()
     );
 }
+
+/// Found by fuzzing (seed 2026, input 1257587 of `fuzz_configs`): the same
+/// blow-up in the schedule, written back as text before it was checked: an
+/// `offset_m` of 21 000 copies of 5e-324 (130 KB) took 52 MiB. It is now
+/// refused, naming the entry, before any text is written.
+#[test]
+fn a_huge_schedule_array_is_refused_without_a_heap_blowup() {
+    let tiny = vec!["5e-324"; 20_000].join(",");
+    let text =
+        format!("[[perturbations]]\ntrial = 1\nkind = \"marker_shift\"\noffset_m = [{tiny}]\n");
+    let mut result = None;
+    let info = fuzz::allocation_counter::measure(|| result = Some(RunConfig::from_toml(&text)));
+    let e = result
+        .expect("ran")
+        .expect_err("20000 elements, 3 expected");
+    assert!(e.to_string().contains("perturbation schedule"), "{e}");
+    // as for the agent's tables: the parse tree's own ~45 bytes per byte
+    let per_byte = info.bytes_max as f64 / text.len() as f64;
+    assert!(
+        per_byte < 100.0,
+        "{} bytes of heap for {} bytes",
+        info.bytes_max,
+        text.len()
+    );
+}
