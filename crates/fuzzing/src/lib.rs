@@ -30,12 +30,12 @@ pub type FuzzRng = ChaCha8Rng;
 
 /// Peak live heap allowed while one input is handled: 64 MiB. Inputs are
 /// at most [`MAX_INPUT`] (128 KiB) long. The heaviest legitimate path, a
-/// run configuration parsed into a TOML tree, takes about 45 bytes of heap
-/// per input byte (measured: 5.1 MiB for a 118 KB file), so 64 MiB is ten
-/// times the worst seen, while a length field trusted to preallocate, a
-/// size taken from the input or a text round trip that blows numbers up
-/// (the first finding of this kind took 53 MiB) stands out long before the
-/// machine's memory runs out.
+/// run configuration parsed into a TOML tree, peaked at 14 MiB (about 110
+/// bytes per input byte) in two million inputs of a 10-minute run, so 64
+/// MiB is 4.5 times the worst seen, while a length field trusted to
+/// preallocate, a size taken from the input or a text round trip that
+/// blows numbers up (the findings of this kind took 52-53 MiB) stands out
+/// long before the machine's memory runs out.
 pub const MAX_LIVE_BYTES: u64 = 64 << 20;
 
 /// Longest input a mutation may produce (128 KiB): four times the largest
