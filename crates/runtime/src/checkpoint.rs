@@ -52,7 +52,7 @@ pub const FORMAT_VERSION: u32 = 5;
 const EXCERPT: usize = 60;
 
 /// `bytes` as text for an error: lossy UTF-8, control characters escaped,
-/// at most [`EXCERPT`] characters (an ellipsis marks a cut).
+/// at most 60 characters (an ellipsis marks a cut).
 pub fn excerpt(bytes: &[u8]) -> String {
     let text = String::from_utf8_lossy(bytes);
     let mut out = String::new();
