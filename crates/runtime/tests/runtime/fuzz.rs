@@ -235,12 +235,19 @@ fn a_huge_array_of_huge_numbers_is_refused_without_a_heap_blowup() {
     let end = line + default[line..].find('\n').expect("line end");
     let big = vec!["1e308"; 20_000].join(",");
     let text = format!("{}init_d = [{big}]{}", &default[..line], &default[end..]);
+    refused_within_heap(&text, "maps.forward.init_d");
+}
+
+/// `text` is refused with an error naming `names`, its parse peaking below
+/// 100 bytes of heap per input byte (the parse tree's own ~45 bytes per
+/// byte, and room to spare).
+fn refused_within_heap(text: &str, names: &str) {
     let mut result = None;
-    let info = fuzz::allocation_counter::measure(|| result = Some(RunConfig::from_toml(&text)));
+    let info = fuzz::allocation_counter::measure(|| result = Some(RunConfig::from_toml(text)));
     let e = result
         .expect("ran")
-        .expect_err("20000 elements, 4 expected");
-    assert!(e.to_string().contains("maps.forward.init_d"), "{e}");
+        .expect_err("an array of the wrong length");
+    assert!(e.to_string().contains(names), "{e}");
     let per_byte = info.bytes_max as f64 / text.len() as f64;
     assert!(
         per_byte < 100.0,
@@ -259,18 +266,5 @@ fn a_huge_schedule_array_is_refused_without_a_heap_blowup() {
     let tiny = vec!["5e-324"; 20_000].join(",");
     let text =
         format!("[[perturbations]]\ntrial = 1\nkind = \"marker_shift\"\noffset_m = [{tiny}]\n");
-    let mut result = None;
-    let info = fuzz::allocation_counter::measure(|| result = Some(RunConfig::from_toml(&text)));
-    let e = result
-        .expect("ran")
-        .expect_err("20000 elements, 3 expected");
-    assert!(e.to_string().contains("perturbation schedule"), "{e}");
-    // as for the agent's tables: the parse tree's own ~45 bytes per byte
-    let per_byte = info.bytes_max as f64 / text.len() as f64;
-    assert!(
-        per_byte < 100.0,
-        "{} bytes of heap for {} bytes",
-        info.bytes_max,
-        text.len()
-    );
+    refused_within_heap(&text, "perturbation schedule");
 }
