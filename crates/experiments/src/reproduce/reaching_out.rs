@@ -252,7 +252,11 @@ pub(super) fn reaching_outputs(
             paper: "only among the first 25 trials".into(),
             ours: format!(
                 "{} in the first 25; success after trial 25: {}",
-                fmt_ms(early, "", k),
+                // one seed: a count, printed as one
+                match early {
+                    Some((n, _)) if k == 1 => super::fmt_value(n),
+                    _ => fmt_ms(early, "", k),
+                },
                 fmt_ms(succ, "", k)
             ),
         }],
