@@ -224,7 +224,6 @@ impl ClosedLoopController {
         q_head: &Vector3<f64>,
         x: &Vector3<f64>,
     ) -> (Vector4<f64>, Source) {
-        let (j, init_source) = init.matrix(q_arm);
         let dq = match inverse.query(q_arm, q_head, &(-x)) {
             Some(dq) if self.subtract_zero => match inverse.query(q_arm, q_head, &Vector3::zeros())
             {
@@ -232,7 +231,11 @@ impl ClosedLoopController {
                 None => (dq, Source::Inverse),
             },
             Some(dq) => (dq, Source::Inverse),
-            None => (j * (-x), init_source),
+            // the initialization map only where the inverse map is null
+            None => {
+                let (j, source) = init.matrix(q_arm);
+                (j * (-x), source)
+            }
         };
         (self.scaled(&dq.0), dq.1)
     }
