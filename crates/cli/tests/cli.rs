@@ -26,6 +26,17 @@ fn temp_dir(name: &str) -> PathBuf {
     dir
 }
 
+/// Folders `dir/a` (the uninterrupted run) and `dir/b` (the interrupted
+/// one), as paths and as arguments.
+fn two_outputs(dir: &Path) -> (PathBuf, PathBuf, String, String) {
+    let (a, b) = (dir.join("a"), dir.join("b"));
+    let (a_s, b_s) = (
+        a.to_string_lossy().into_owned(),
+        b.to_string_lossy().into_owned(),
+    );
+    (a, b, a_s, b_s)
+}
+
 #[test]
 fn bench_learners_cross2d_c_rfwr_json() {
     let out = autoreach(&[
@@ -232,11 +243,7 @@ fn kill_twice_then_resume(args: &[&str], resume: &[&str], ckpt: &Path, outputs: 
 #[test]
 fn run_killed_twice_and_resumed_matches_an_uninterrupted_run() {
     let dir = temp_dir("resume");
-    let (a, b) = (dir.join("a"), dir.join("b"));
-    let (a_s, b_s) = (
-        a.to_string_lossy().into_owned(),
-        b.to_string_lossy().into_owned(),
-    );
+    let (a, b, a_s, b_s) = two_outputs(&dir);
     // 400 trials take about 0.7 s in release, the first checkpoint comes
     // after 10: the kills land mid-run (asserted below: no outputs yet).
     let common = ["run", "--trials", "400", "--seed", "3", "--quiet"];
@@ -353,11 +360,7 @@ fn reproduce_outputs(dir: &std::path::Path) -> (Vec<(String, Vec<u8>)>, serde_js
 #[test]
 fn reproduce_killed_twice_and_resumed_matches_an_uninterrupted_run() {
     let dir = temp_dir("reproduce-resume");
-    let (a, b) = (dir.join("a"), dir.join("b"));
-    let (a_s, b_s) = (
-        a.to_string_lossy().into_owned(),
-        b.to_string_lossy().into_owned(),
-    );
+    let (a, b, a_s, b_s) = two_outputs(&dir);
     let out = autoreach(&["reproduce", "--quick", "--quiet", "--out", &a_s]);
     assert!(
         out.status.success(),
@@ -604,11 +607,7 @@ fn bench_learners_refuses_a_run_too_long_to_count_without_allocating_it() {
 #[test]
 fn ctrl_c_stops_a_run_with_a_checkpoint_and_the_resumed_run_matches() {
     let dir = temp_dir("ctrl-c");
-    let (a, b) = (dir.join("a"), dir.join("b"));
-    let (a_s, b_s) = (
-        a.to_string_lossy().into_owned(),
-        b.to_string_lossy().into_owned(),
-    );
+    let (a, b, a_s, b_s) = two_outputs(&dir);
     let common = ["run", "--trials", "300", "--seed", "4", "--quiet"];
     let out = autoreach(&[&common[..], &["--out", &a_s]].concat());
     assert!(
@@ -717,11 +716,7 @@ fn a_checkpoint_period_given_on_resume_is_honoured_and_kept() {
     use autoreach_runtime::checkpoint::Checkpointer;
     use autoreach_runtime::lifelong::RunCheckpoint;
     let dir = temp_dir("resume-period");
-    let (a, b) = (dir.join("a"), dir.join("b"));
-    let (a_s, b_s) = (
-        a.to_string_lossy().into_owned(),
-        b.to_string_lossy().into_owned(),
-    );
+    let (a, b, a_s, b_s) = two_outputs(&dir);
     // 400 trials take about 0.7 s: the kills land mid-run (asserted)
     let common = ["run", "--trials", "400", "--seed", "2", "--quiet"];
     let out = autoreach(&[&common[..], &["--out", &a_s]].concat());
