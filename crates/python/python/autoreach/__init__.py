@@ -1,0 +1,11 @@
+"""autoreach: a humanoid robot learns to reach online.
+
+After Jamone, Natale, Nori, Metta and Sandini, "Autonomous online learning
+of reaching behavior in a humanoid robot", IJHR 2012. The learners and the
+lifelong runtime are written in Rust; this package calls them with numpy
+arrays. See docs/python.md in the repository.
+"""
+
+from autoreach._autoreach import __version__
+
+__all__ = ["__version__"]

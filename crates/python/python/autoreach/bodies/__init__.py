@@ -1,0 +1,1 @@
+"""Bodies written in Python that autoreach's runtime can drive."""
