@@ -176,7 +176,7 @@ pub fn run(args: RunArgs) -> Result<()> {
         resume,
         every,
         Some(&stop),
-        |_, totals| {
+        |_, totals, _, _| {
             bar.set_message(format!("success {:.3}", totals.success_rate()));
             bar.inc(1);
         },

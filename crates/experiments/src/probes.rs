@@ -18,7 +18,9 @@ use autoreach_robot::{Body, SimHumanoid};
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
-use autoreach_robot::World;
+pub use autoreach_runtime::probes::{
+    ballistic_errors, closed_loop_probe, median, probe_goals, servo_to, straightness, ProbeMovement,
+};
 
 /// One ballistic probe: the 8 Table 1 reaches at one learning stage.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -73,7 +75,6 @@ pub fn ballistic_probe(
     stage: u64,
     after_perturbation: bool,
 ) -> BallisticProbe {
-    let mut agent = agent.clone();
     let q_c = body.clone().sense().q_arm;
     let reacher = Reacher::new(
         body.description(),
@@ -89,16 +90,7 @@ pub fn ballistic_probe(
         .iter()
         .map(|q| reacher.reach_head(q).reachable)
         .collect();
-    let errors_px = body
-        .description()
-        .task
-        .ballistic_probes
-        .iter()
-        .map(|q_head| {
-            let (q, _, _) = agent.open_loop_posture(q_head, &q_c);
-            body.visual_error_at(q_head, &q)
-        })
-        .collect();
+    let errors_px = ballistic_errors(body, agent, &body.description().task.ballistic_probes, &q_c);
     BallisticProbe {
         stage,
         after_perturbation,
@@ -149,15 +141,6 @@ impl ClosedLoopStage {
     }
 }
 
-/// Median of `v`; `None` if empty.
-pub fn median(mut v: Vec<f64>) -> Option<f64> {
-    if v.is_empty() {
-        return None;
-    }
-    v.sort_by(f64::total_cmp);
-    Some(0.5 * (v[(v.len() - 1) / 2] + v[v.len() / 2]))
-}
-
 /// The Fig. 7 probe at `stage` on clones, learning frozen. Every stage
 /// starts from the same place, so that stages differ only by what was
 /// learned: the head fixates the centre of the reaching box and the arm is
@@ -182,108 +165,4 @@ pub fn closed_loop_stage(body: &SimHumanoid, agent: &Agent, stage: u64) -> Close
         inverse_samples,
         movements: closed_loop_probe(&mut b, &mut a, false).unwrap_or_default(),
     }
-}
-
-/// One closed-loop probe movement (paper section 6.2).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct ProbeMovement {
-    /// Visual goal (px).
-    pub goal: Vector3<f64>,
-    /// Hand's visual state at the start (px).
-    pub start: Vector3<f64>,
-    /// The (x1, x2) path, one point per frame (px).
-    pub path: Vec<[f64; 2]>,
-    /// [`straightness`] of the path: 1 is straight.
-    pub straightness: f64,
-    /// |x - goal| fell below the tolerance.
-    pub reached: bool,
-}
-
-/// Straightness index of an (x1, x2) path: its length over the straight
-/// distance between its first and last points, so at least 1 (the
-/// movement stops within the tolerance of the goal, so measuring to the
-/// goal itself would let a straight path score below 1). 1 for a path that
-/// did not move.
-pub fn straightness(path: &[[f64; 2]]) -> f64 {
-    let d = |a: &[f64; 2], b: &[f64; 2]| ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt();
-    let len: f64 = path.windows(2).map(|w| d(&w[0], &w[1])).sum();
-    match (path.first(), path.last()) {
-        (Some(a), Some(b)) if d(a, b) > 0.0 => len / d(a, b),
-        _ => 1.0,
-    }
-}
-
-/// The paper's closed-loop probe goals: (x1, x2) in {-50, 0, 50}^2 without
-/// the origin, x0 = 0 (Fig. 7).
-pub fn probe_goals() -> Vec<Vector3<f64>> {
-    let mut g = Vec::new();
-    for a in [-50.0, 0.0, 50.0] {
-        for b in [-50.0, 0.0, 50.0] {
-            if a != 0.0 || b != 0.0 {
-                g.push(Vector3::new(0.0, a, b));
-            }
-        }
-    }
-    g
-}
-
-/// Drives the hand to `goal` with the agent's closed loop (gaze still)
-/// until |x - goal| < `tol` px on a frame or `max_s` seconds pass.
-pub fn servo_to<B: Body + ?Sized>(
-    body: &mut B,
-    agent: &mut Agent,
-    goal: &Vector3<f64>,
-    tol: f64,
-    max_s: f64,
-    learn: bool,
-) -> Option<ProbeMovement> {
-    let t0 = body.time();
-    let mut path: Vec<[f64; 2]> = Vec::new();
-    let mut start = None;
-    let mut last_seq = None;
-    let mut reached = false;
-    while body.time() - t0 < max_s {
-        let obs = body.sense();
-        let (cmd, x) = agent.servo_step(&obs, goal, learn);
-        let seq = obs.vision.map(|f| f.seq);
-        // a frame exposed before the movement began says nothing about it:
-        // with sensing latency the first frames of a movement are older
-        let fresh = obs.vision.is_some_and(|f| f.time >= t0);
-        if seq != last_seq && fresh {
-            last_seq = seq;
-            // hand lost: the movement ends there (unreached)
-            let Some(x) = x else { break };
-            start.get_or_insert(x);
-            path.push([x[1], x[2]]);
-            if (x - goal).norm() < tol {
-                reached = true;
-                break;
-            }
-        }
-        let _ = body.act(&cmd);
-    }
-    let start = start?;
-    Some(ProbeMovement {
-        goal: *goal,
-        start,
-        straightness: straightness(&path),
-        path,
-        reached,
-    })
-}
-
-/// One iteration of the closed-loop test movement: to each probe goal and
-/// back to the fixation point (16 movements; one that starts with the hand
-/// out of sight is left out). `None` if the hand was lost for good.
-pub fn closed_loop_probe<B: Body + ?Sized>(
-    body: &mut B,
-    agent: &mut Agent,
-    learn: bool,
-) -> Option<Vec<ProbeMovement>> {
-    let mut out = Vec::new();
-    for g in probe_goals() {
-        out.extend(servo_to(body, agent, &g, 3.0, 4.0, learn));
-        out.extend(servo_to(body, agent, &Vector3::zeros(), 3.0, 4.0, learn));
-    }
-    (!out.is_empty()).then_some(out)
 }

@@ -12,9 +12,13 @@
 
 use pyo3::prelude::*;
 
+mod body;
+mod runtime;
+
 /// The extension module.
 #[pymodule]
 fn _autoreach(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    runtime::register(m)?;
     Ok(())
 }

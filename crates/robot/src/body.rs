@@ -138,6 +138,12 @@ pub trait Body {
     fn act(&mut self, command: &Command) -> Result<(), BodyError>;
     /// Body clock (s).
     fn time(&self) -> f64;
+    /// A failure that must end the run, if one happened (a driver that lost
+    /// its robot, a body written in Python that raised): the runtime checks
+    /// it after every tick and stops with it. Default: never.
+    fn fault(&self) -> Option<String> {
+        None
+    }
     /// The simulator-only capabilities, if this body has them (a simulator
     /// returns itself; a real robot keeps the default `None`).
     fn world(&self) -> Option<&dyn World> {

@@ -11,6 +11,8 @@
 //!   `summary.json`, checkpoint and resume.
 //! - [`session`]: a run written to a folder as it goes (streamed rows,
 //!   small checkpoints, an atomic summary that marks it complete).
+//! - [`probes`]: the ballistic and closed-loop probes of the learned
+//!   behaviour (Figs. 5 and 7) on any body.
 //! - [`schedule`]: perturbations scheduled by trial number, read from TOML.
 //! - [`config`]: a run's configuration file (agent + schedule).
 //! - [`checkpoint`]: atomic, versioned, self-checking checkpoint files.
@@ -24,6 +26,7 @@
 pub mod checkpoint;
 pub mod config;
 pub mod lifelong;
+pub mod probes;
 pub mod schedule;
 pub mod session;
 

@@ -125,6 +125,14 @@ pub enum RunError {
     /// The agent could not be built from its configuration.
     #[error("building the agent")]
     Agent(#[source] BehaviorError),
+    /// The body reported a failure ([`Body::fault`]).
+    #[error("trial {trial}: the body failed: {reason}")]
+    Body {
+        /// Trial index.
+        trial: u64,
+        /// The body's report.
+        reason: String,
+    },
     /// The body could not save or restore its state.
     #[error("body state: {0}")]
     BodyState(String),
@@ -305,6 +313,12 @@ pub fn run_trial<B: Body + ?Sized>(
         let _ = body.act(&cmd);
         let ns = |d: std::time::Duration| u32::try_from(d.as_nanos()).unwrap_or(u32::MAX);
         ticks.add_parts(ns(t1 - t0), ns(t1.elapsed()));
+        if let Some(reason) = body.fault() {
+            return Err(RunError::Body {
+                trial: agent.trials_done(),
+                reason,
+            });
+        }
         if let Some(o) = agent.take_outcome() {
             return Ok(o);
         }

@@ -153,7 +153,8 @@ fn remove_stale_temporaries(dir: &Path, ckpt: &Checkpointer) {
 /// [`RunProgress::streaming`] run) or continuing the run checkpointed there.
 /// Checkpoints after every `every` trials (0: only when stopped); `stop`,
 /// when set, ends the run cleanly after the current trial with a
-/// checkpoint. `on_trial` sees each row and the totals so far.
+/// checkpoint. `on_trial` sees each row, the totals so far, the body and
+/// the agent (to probe them between trials).
 #[allow(clippy::too_many_arguments)] // the run's parts, each needed
 pub fn run_in_dir<B: Body + ?Sized>(
     body: &mut B,
@@ -163,7 +164,7 @@ pub fn run_in_dir<B: Body + ?Sized>(
     resume: bool,
     every: u64,
     stop: Option<&AtomicBool>,
-    mut on_trial: impl FnMut(&TrialRow, &Totals),
+    mut on_trial: impl FnMut(&TrialRow, &Totals, &B, &Agent),
 ) -> Result<Ending, RunError> {
     std::fs::create_dir_all(dir).map_err(|e| io(dir, e))?;
     let ckpt = Checkpointer::in_dir(dir, every);
@@ -192,7 +193,7 @@ pub fn run_in_dir<B: Body + ?Sized>(
         let row = next_trial(body, agent, progress, &mut ticks)?;
         rows.append(&row)?;
         progress.csv_len = rows.len;
-        on_trial(&row, &progress.totals);
+        on_trial(&row, &progress.totals, body, agent);
         if stop.is_some_and(|s| s.load(Ordering::Relaxed)) {
             checkpoint(&mut rows, body, agent, progress)?;
             return Ok(Ending::Stopped {

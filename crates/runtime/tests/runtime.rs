@@ -85,6 +85,60 @@ fn without_a_world_the_runtime_records_no_ground_truth_and_still_runs() {
     assert!(err.to_string().contains("before trial 31"), "{err}");
 }
 
+/// A driver that loses its robot after `after` ticks.
+struct Failing {
+    inner: ToyBody,
+    ticks: u64,
+    after: u64,
+}
+
+impl Body for Failing {
+    fn info(&self) -> autoreach_robot::BodyInfo {
+        self.inner.info()
+    }
+    fn sense(&self) -> autoreach_robot::Observation {
+        self.inner.sense()
+    }
+    fn act(&mut self, c: &autoreach_robot::Command) -> Result<(), autoreach_robot::BodyError> {
+        self.ticks += 1;
+        self.inner.act(c)
+    }
+    fn time(&self) -> f64 {
+        self.inner.time()
+    }
+    fn world(&self) -> Option<&dyn autoreach_robot::World> {
+        self.inner.world()
+    }
+    fn world_mut(&mut self) -> Option<&mut dyn autoreach_robot::World> {
+        self.inner.world_mut()
+    }
+    fn fault(&self) -> Option<String> {
+        (self.ticks >= self.after).then(|| "connection lost".to_string())
+    }
+}
+
+#[test]
+fn a_body_that_fails_ends_the_run_at_once_with_its_reason() {
+    let inner = ToyBody::new(5, true);
+    let mut agent = toy_agent(&inner, 5);
+    let mut body = Failing {
+        inner,
+        ticks: 0,
+        after: 3000,
+    };
+    let settings = RunSettings {
+        trials: 1000,
+        ..RunSettings::default()
+    };
+    let err = run::run(&mut body, &mut agent, &settings, |_, _| {}).expect_err("fault");
+    assert!(
+        matches!(err, run::RunError::Body { .. }) && err.to_string().contains("connection lost"),
+        "{err}"
+    );
+    // stopped on the failing tick itself, not at the end of its trial
+    assert_eq!(body.ticks, 3000);
+}
+
 #[test]
 fn a_scheduled_perturbation_applies_exactly_before_its_trial() {
     let text =
@@ -228,7 +282,7 @@ mod session_files {
             false,
             0,
             Some(&stop),
-            |_, t| {
+            |_, t, _, _| {
                 if Some(t.trials()) == stop_after {
                     stop.store(true, std::sync::atomic::Ordering::Relaxed);
                 }
@@ -255,8 +309,17 @@ mod session_files {
         let (mut agent, mut p) = session::load_checkpoint(&b, &mut body).expect("checkpoint");
         // the checkpoint holds no rows, however long the run
         assert!(p.rows.is_empty());
-        let end = session::run_in_dir(&mut body, &mut agent, &mut p, &b, true, 0, None, |_, _| {})
-            .expect("resume");
+        let end = session::run_in_dir(
+            &mut body,
+            &mut agent,
+            &mut p,
+            &b,
+            true,
+            0,
+            None,
+            |_, _, _, _| {},
+        )
+        .expect("resume");
         assert!(matches!(end, Ending::Finished(_)));
         let whole = std::fs::read_to_string(a.join("trials.csv")).expect("csv");
         let resumed = std::fs::read_to_string(&csv).expect("csv");
@@ -311,7 +374,7 @@ mod session_files {
             false,
             0,
             None,
-            |_, _| trials += 1,
+            |_, _, _, _| trials += 1,
         )
         .expect_err("unwritable");
         assert_eq!(trials, 0, "failed only after {trials} trials");
@@ -405,7 +468,7 @@ fn the_committed_run_checkpoint_decodes_and_saves_back_to_its_bytes() {
             false,
             1,
             Some(&stop),
-            |_, t| {
+            |_, t, _, _| {
                 if t.trials() == 2 {
                     stop.store(true, std::sync::atomic::Ordering::Relaxed);
                 }

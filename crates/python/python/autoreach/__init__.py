@@ -6,6 +6,6 @@ lifelong runtime are written in Rust; this package calls them with numpy
 arrays. See docs/python.md in the repository.
 """
 
-from autoreach._autoreach import __version__
+from autoreach._autoreach import BodyProtocolError, RunFailed, __version__, run, segment
 
-__all__ = ["__version__"]
+__all__ = ["BodyProtocolError", "RunFailed", "__version__", "run", "segment"]
