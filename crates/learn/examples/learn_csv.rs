@@ -2,6 +2,7 @@
 //!
 //! ```text
 //! cargo run --release -p autoreach-learn --example learn_csv -- FILE.csv N_IN [rfwr|lwpr] [EPOCHS]
+//!     [--load MODEL] [--save MODEL]
 //! ```
 //!
 //! FILE.csv: a header row, then one sample per row: the first N_IN columns
@@ -11,10 +12,18 @@
 //! is learned) and the nMSE on the whole file after the last pass: MSE /
 //! variance of the targets per output, averaged; a null prediction counts
 //! as 0.
+//!
+//! `--load MODEL` goes on learning a saved model (of either kind; the
+//! learner argument is then ignored) instead of a new one; `--save MODEL`
+//! writes the model after the last pass (JSON if MODEL ends in `.json`,
+//! postcard otherwise). The Python package's tests use both to check that
+//! Rust and Python read each other's files and learn alike.
 
 use std::error::Error;
 
-use autoreach_learn::{Learner, LearnerKind, OnlineRegressor};
+use std::path::PathBuf;
+
+use autoreach_learn::{Learner, LearnerKind, OnlineRegressor, Persist};
 
 type Rows = Vec<(Vec<f64>, Vec<f64>)>;
 
@@ -75,8 +84,20 @@ fn nmse(preds: &[Option<Vec<f64>>], rows: &Rows) -> f64 {
 }
 
 fn main() -> Result<(), Box<dyn Error>> {
-    let args: Vec<String> = std::env::args().skip(1).collect();
-    let usage = "usage: learn_csv FILE.csv N_IN [rfwr|lwpr] [EPOCHS]";
+    let mut args: Vec<String> = std::env::args().skip(1).collect();
+    let usage = "usage: learn_csv FILE.csv N_IN [rfwr|lwpr] [EPOCHS] [--load MODEL] [--save MODEL]";
+    let mut flag = |name: &str| -> Result<Option<PathBuf>, &str> {
+        match args.iter().position(|a| a == name) {
+            None => Ok(None),
+            Some(i) if i + 1 < args.len() => {
+                let value = args.remove(i + 1);
+                args.remove(i);
+                Ok(Some(PathBuf::from(value)))
+            }
+            Some(_) => Err(usage),
+        }
+    };
+    let (load, save) = (flag("--load")?, flag("--save")?);
     let (path, n_in) = match args.as_slice() {
         [path, n_in, ..] => (path, n_in.parse::<usize>().map_err(|_| usage)?),
         _ => return Err(usage.into()),
@@ -90,7 +111,10 @@ fn main() -> Result<(), Box<dyn Error>> {
     }
     let rows = read_csv(path, n_in)?;
     let n_out = rows[0].1.len();
-    let mut model = Learner::new(kind, kind.default_params(n_in, n_out))?;
+    let mut model = match &load {
+        Some(path) => Learner::load(path)?,
+        None => Learner::new(kind, kind.default_params(n_in, n_out))?,
+    };
     let mut online = Vec::with_capacity(rows.len());
     for epoch in 0..epochs {
         for (x, y) in &rows {
@@ -105,7 +129,8 @@ fn main() -> Result<(), Box<dyn Error>> {
         .map(|(x, _)| model.predict(x))
         .collect::<Result<Vec<_>, _>>()?;
     println!(
-        "{kind}: {} rows, {n_in} inputs, {n_out} outputs, {epochs} epoch(s)",
+        "{}: {} rows, {n_in} inputs, {n_out} outputs, {epochs} epoch(s)",
+        model.name(),
         rows.len()
     );
     println!(
@@ -117,5 +142,9 @@ fn main() -> Result<(), Box<dyn Error>> {
         nmse(&after, &rows)
     );
     println!("receptive fields: {}", model.n_receptive_fields());
+    if let Some(path) = &save {
+        model.save(path)?;
+        println!("saved {}", path.display());
+    }
     Ok(())
 }

@@ -12,9 +12,12 @@
 
 use pyo3::prelude::*;
 
+pub mod learners;
+
 /// The extension module.
 #[pymodule]
 fn _autoreach(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    learners::register(m)?;
     Ok(())
 }

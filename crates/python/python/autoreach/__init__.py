@@ -7,5 +7,7 @@ arrays. See docs/python.md in the repository.
 """
 
 from autoreach._autoreach import __version__
+from autoreach._autoreach import LearnError, Lwpr, Rfwr
 
 __all__ = ["__version__"]
+__all__ += ["LearnError", "Lwpr", "Rfwr"]
