@@ -366,7 +366,7 @@ fn int_arg(name: &str, v: &Bound<'_, PyAny>) -> PyResult<i64> {
         return Err(type_got(name, "an int", v));
     }
     v.extract::<i64>()
-        .map_err(|_| LearnError::new_err(format!("{name} must be in >= 1, got {v}")))
+        .map_err(|_| LearnError::new_err(format!("{name} must fit in 64 bits, got {v}")))
 }
 
 fn float_arg(name: &str, v: &Bound<'_, PyAny>) -> PyResult<f64> {
