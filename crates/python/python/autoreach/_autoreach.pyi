@@ -149,3 +149,44 @@ class Lwpr:
     def __getnewargs__(self) -> Tuple[int, int]: ...
     def __getstate__(self) -> bytes: ...
     def __setstate__(self, state: bytes) -> None: ...
+
+# --- runtime ---
+
+from typing import Any, Callable, Dict, List, Protocol
+
+class BodyProtocolError(ValueError):
+    """A body's method returned something the Body protocol does not allow (docs/python.md)."""
+
+class RunFailed(RuntimeError):
+    """A run that could not go on: no target found, a stuck trial, a checkpoint or file error."""
+
+class Body(Protocol):
+    """What autoreach.run drives (docs/python.md, The Body protocol)."""
+
+    def info(self) -> Dict[str, Any]: ...
+    def sense(self) -> Dict[str, Any]: ...
+    def act(self, command: Dict[str, _F64]) -> None: ...
+
+def run(
+    body: Body,
+    trials: Optional[int] = None,
+    *,
+    seed: Optional[int] = None,
+    out: _Path = "run-out",
+    config: Optional[_Path] = None,
+    learner: Optional[str] = None,
+    targets: Optional[str] = None,
+    checkpoint_every: Optional[int] = None,
+    resume: bool = False,
+    progress: Union[bool, Callable[[Dict[str, Any]], None], None] = None,
+    probes_at: Optional[List[int]] = None,
+    closed_loop_probe: Optional[bool] = None,
+) -> Dict[str, Any]:
+    """Run the lifelong reaching behaviour on `body`; returns summary.json's content
+    (plus "probes" when probes were asked for). Defaults of a fresh run: 300 trials,
+    seed 1, the paper's agent, "reaching" targets, no checkpoints, a progress bar."""
+
+def segment(
+    image: npt.NDArray[np.uint8], principal_point: Optional[Tuple[float, float]] = None
+) -> Dict[str, Optional[Tuple[float, float]]]:
+    """Find the green hand ball and the red target in an RGB(A) image (px from the principal point)."""
