@@ -23,14 +23,14 @@ use std::path::{Path, PathBuf};
 use anyhow::{bail, Context, Result};
 use autoreach_learn::csv_data;
 use autoreach_learn::workloads::{self, Sample, SplitMix64, Workload};
-use autoreach_learn::{Learner, LearnerKind, OnlineRegressor, Params};
+use autoreach_learn::{Issgpr, IssgprParams, Learner, LearnerKind, OnlineRegressor, Params};
 use clap::{Args, Subcommand, ValueEnum};
 use serde::Serialize;
 
 /// What `autoreach bench` measures.
 #[derive(Debug, Subcommand)]
 pub enum BenchTarget {
-    /// Online learners (RFWR, LWPR): nMSE, receptive fields, CPU time per
+    /// Online learners (RFWR, LWPR, ISSGPR): nMSE, receptive fields, CPU time per
     /// update and per predict, bytes per receptive field.
     Learners(LearnersArgs),
 }
@@ -94,6 +94,11 @@ pub struct LearnersArgs {
     /// `norm_in_from`).
     #[arg(long, value_name = "FILE.toml", requires = "train")]
     params: Option<PathBuf>,
+    /// ISSGPR's number of random frequencies D (its update costs O(D^2)),
+    /// 1 to 4096.
+    #[arg(long, value_name = "D", default_value_t = 200,
+          value_parser = clap::value_parser!(u32).range(1..=4096))]
+    features: u32,
 }
 
 /// `--workload` values.
@@ -135,6 +140,8 @@ enum LearnerChoice {
     Rfwr,
     /// Locally Weighted Projection Regression.
     Lwpr,
+    /// Incremental Sparse Spectrum Gaussian Process Regression.
+    Issgpr,
     /// Every learner.
     All,
 }
@@ -144,6 +151,7 @@ impl LearnerChoice {
         match self {
             Self::Rfwr => vec![LearnerKind::Rfwr],
             Self::Lwpr => vec![LearnerKind::Lwpr],
+            Self::Issgpr => vec![LearnerKind::Issgpr],
             Self::All => LearnerKind::ALL.to_vec(),
         }
     }
@@ -221,11 +229,16 @@ fn run_learners(args: &LearnersArgs) -> Result<()> {
                             kind.default_params(wl.train[0].0.len(), wl.train[0].1.len()),
                         );
                         let stream = Stream::in_order(&wl.train);
-                        let m =
-                            measure_fastest(args.repeat, kind, &params, &stream, &wl.test, None)
-                                .with_context(|| {
-                                    format!("{} {} seed {seed}", wl.name, kind.name())
-                                })?;
+                        let m = measure_fastest(
+                            args.repeat,
+                            kind,
+                            args.features,
+                            &params,
+                            &stream,
+                            &wl.test,
+                            None,
+                        )
+                        .with_context(|| format!("{} {} seed {seed}", wl.name, kind.name()))?;
                         report.add(m.into_record(wl.name.to_string(), kind, Some(seed)))?;
                     }
                 }
@@ -303,14 +316,15 @@ impl Measured {
 fn measure_fastest(
     repeat: u32,
     kind: LearnerKind,
+    features: u32,
     params: &Params,
     stream: &Stream<'_>,
     test: &[Sample],
     window: Option<usize>,
 ) -> Result<Measured> {
-    let mut best = measure(kind, params, stream, test, window)?;
+    let mut best = measure(kind, features, params, stream, test, window)?;
     for _ in 1..repeat {
-        let m = measure(kind, params, stream, test, window)?;
+        let m = measure(kind, features, params, stream, test, window)?;
         if m.nmse_outputs != best.nmse_outputs || m.n_rfs != best.n_rfs {
             bail!("a repeated run learned a different model: the learner is not deterministic");
         }
@@ -374,6 +388,7 @@ impl<'a> Stream<'a> {
 /// only the last `window` samples.
 fn measure(
     kind: LearnerKind,
+    features: u32,
     params: &Params,
     stream: &Stream<'_>,
     test: &[Sample],
@@ -382,8 +397,17 @@ fn measure(
     if stream.len() == 0 {
         bail!("no training samples");
     }
-    let mut model = Learner::new(kind, params.clone())
-        .with_context(|| format!("invalid {} parameters", kind.name().to_uppercase()))?;
+    let invalid = || format!("invalid {} parameters", kind.name().to_uppercase());
+    let mut model = match kind {
+        LearnerKind::Issgpr => Learner::Issgpr(
+            Issgpr::new(IssgprParams {
+                n_features: features as usize,
+                ..IssgprParams::from_params(params).with_context(invalid)?
+            })
+            .with_context(invalid)?,
+        ),
+        _ => Learner::new(kind, params.clone()).with_context(invalid)?,
+    };
     let (preds, targets, update_total, predict_total): (Vec<_>, Vec<&[f64]>, f64, f64) =
         if test.is_empty() {
             // Predict, then update. The calls alternate, so each one is
@@ -544,8 +568,16 @@ fn run_custom(
             Some(path) => load_params(path, defaults)?,
             None => defaults,
         };
-        let m = measure_fastest(args.repeat, kind, &params, &stream, &test, window)
-            .with_context(|| format!("{name} {}", kind.name()))?;
+        let m = measure_fastest(
+            args.repeat,
+            kind,
+            args.features,
+            &params,
+            &stream,
+            &test,
+            window,
+        )
+        .with_context(|| format!("{name} {}", kind.name()))?;
         if m.n_predictions > 0 && m.null_predictions == m.n_predictions {
             // a silent nMSE of the zero predictor would read as a bad learner
             eprintln!(
@@ -560,6 +592,9 @@ fn run_custom(
                          robot10x4 workload does)"
                     }
                     LearnerKind::Lwpr => "",
+                    LearnerKind::Issgpr => {
+                        ", or lower null_variance's threshold by a longer length scale                          (a smaller init_d)"
+                    }
                 }
             );
         }

@@ -19,8 +19,9 @@ use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 pub struct ExperimentArgs {
     /// The experiment: init-map (Fig. 3), reaching (Figs. 4-7, Table 1),
     /// rotation (Fig. 8), reachable-space (Figs. 9-10), babbling,
-    /// reaching-lwpr (learner comparison) or analytic (nominal model); not
-    /// needed with --resume (the checkpoint names it).
+    /// reaching-lwpr and reaching-issgpr (learner comparisons; reproduce
+    /// leaves out reaching-issgpr, the slowest) or analytic (nominal
+    /// model); not needed with --resume (the checkpoint names it).
     #[arg(required_unless_present = "resume")]
     name: Option<String>,
     /// Output folder (created if missing).
@@ -154,7 +155,7 @@ pub fn reproduce(args: ReproduceArgs) -> Result<()> {
     go(
         Options {
             out: args.out,
-            experiments: ExperimentName::ALL.to_vec(),
+            experiments: ExperimentName::REPRODUCED.to_vec(),
             seeds: (1..=args.seeds).collect(),
             quick: args.run.quick,
             checkpoint_every: args.run.checkpoint_every.unwrap_or(0),

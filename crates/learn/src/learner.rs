@@ -6,6 +6,7 @@ use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{LearnError, Result};
+use crate::issgpr::{Issgpr, IssgprParams};
 use crate::lwpr::Lwpr;
 use crate::params::Params;
 use crate::persist::{self, Persist};
@@ -21,17 +22,20 @@ pub enum LearnerKind {
     Rfwr,
     /// Locally Weighted Projection Regression.
     Lwpr,
+    /// Incremental Sparse Spectrum Gaussian Process Regression.
+    Issgpr,
 }
 
 impl LearnerKind {
     /// All kinds, in a stable order.
-    pub const ALL: [LearnerKind; 2] = [LearnerKind::Rfwr, LearnerKind::Lwpr];
+    pub const ALL: [LearnerKind; 3] = [LearnerKind::Rfwr, LearnerKind::Lwpr, LearnerKind::Issgpr];
 
-    /// Lower-case name (`rfwr`, `lwpr`).
+    /// Lower-case name (`rfwr`, `lwpr`, `issgpr`).
     pub fn name(self) -> &'static str {
         match self {
             LearnerKind::Rfwr => "rfwr",
             LearnerKind::Lwpr => "lwpr",
+            LearnerKind::Issgpr => "issgpr",
         }
     }
 
@@ -40,6 +44,7 @@ impl LearnerKind {
         match self {
             LearnerKind::Rfwr => Params::rfwr(n_in, n_out),
             LearnerKind::Lwpr => Params::lwpr(n_in, n_out),
+            LearnerKind::Issgpr => Params::issgpr(n_in, n_out),
         }
     }
 }
@@ -73,6 +78,8 @@ pub enum Learner {
     Rfwr(Rfwr),
     /// An LWPR model.
     Lwpr(Lwpr),
+    /// An ISSGPR model.
+    Issgpr(Issgpr),
 }
 
 impl Learner {
@@ -81,6 +88,9 @@ impl Learner {
         Ok(match kind {
             LearnerKind::Rfwr => Learner::Rfwr(Rfwr::new(params)?),
             LearnerKind::Lwpr => Learner::Lwpr(Lwpr::new(params)?),
+            LearnerKind::Issgpr => {
+                Learner::Issgpr(Issgpr::new(IssgprParams::from_params(&params)?)?)
+            }
         })
     }
 
@@ -89,6 +99,7 @@ impl Learner {
         match self {
             Learner::Rfwr(_) => LearnerKind::Rfwr,
             Learner::Lwpr(_) => LearnerKind::Lwpr,
+            Learner::Issgpr(_) => LearnerKind::Issgpr,
         }
     }
 
@@ -96,6 +107,7 @@ impl Learner {
         match self {
             Learner::Rfwr(m) => m,
             Learner::Lwpr(m) => m,
+            Learner::Issgpr(m) => m,
         }
     }
 
@@ -103,6 +115,7 @@ impl Learner {
         match self {
             Learner::Rfwr(m) => m,
             Learner::Lwpr(m) => m,
+            Learner::Issgpr(m) => m,
         }
     }
 }
@@ -157,6 +170,7 @@ impl Persist for Learner {
         match self {
             Learner::Rfwr(m) => m.check(),
             Learner::Lwpr(m) => m.check(),
+            Learner::Issgpr(m) => m.check(),
         }
     }
 
@@ -164,6 +178,7 @@ impl Persist for Learner {
         match self {
             Learner::Rfwr(m) => m.to_json(),
             Learner::Lwpr(m) => m.to_json(),
+            Learner::Issgpr(m) => m.to_json(),
         }
     }
 
@@ -171,6 +186,7 @@ impl Persist for Learner {
         match self {
             Learner::Rfwr(m) => m.to_postcard(),
             Learner::Lwpr(m) => m.to_postcard(),
+            Learner::Issgpr(m) => m.to_postcard(),
         }
     }
 
@@ -180,6 +196,7 @@ impl Persist for Learner {
         match header.learner.as_str() {
             Rfwr::LEARNER => persist::decode_json_model(model).map(Learner::Rfwr),
             Lwpr::LEARNER => persist::decode_json_model(model).map(Learner::Lwpr),
+            Issgpr::LEARNER => persist::decode_json_model(model).map(Learner::Issgpr),
             Self::LEARNER => persist::decode_json_model(model),
             other => Err(wrong_learner(other)),
         }
@@ -191,6 +208,7 @@ impl Persist for Learner {
         match header.learner.as_str() {
             Rfwr::LEARNER => persist::decode_postcard_model(rest).map(Learner::Rfwr),
             Lwpr::LEARNER => persist::decode_postcard_model(rest).map(Learner::Lwpr),
+            Issgpr::LEARNER => persist::decode_postcard_model(rest).map(Learner::Issgpr),
             Self::LEARNER => persist::decode_postcard_model(rest),
             other => Err(wrong_learner(other)),
         }
@@ -200,6 +218,6 @@ impl Persist for Learner {
 fn wrong_learner(found: &str) -> LearnError {
     LearnError::WrongLearner {
         found: found.to_string(),
-        expected: "rfwr or lwpr",
+        expected: "rfwr, lwpr or issgpr",
     }
 }

@@ -10,11 +10,14 @@
 //! - [`Lwpr`]: Locally Weighted Projection Regression (Vijayakumar, D'Souza &
 //!   Schaal 2005); incremental PLS per field, one field set per output,
 //!   confidence bounds.
+//! - [`Issgpr`]: Incremental Sparse Spectrum Gaussian Process Regression
+//!   (Gijsberts & Metta 2013); random Fourier features, a fixed O(D^2)
+//!   update, exact Jacobian and predictive variance.
 //!
-//! Both implement [`OnlineRegressor`]: `update(x, y)` returns the prediction
+//! All three implement [`OnlineRegressor`]: `update(x, y)` returns the prediction
 //! made before the update, `predict(x)` returns `None` when no trustworthy
 //! receptive field is active (the paper's "null output"), and
-//! `predict_with_jacobian(x)` gives the analytic d y / d x. Both save and
+//! `predict_with_jacobian(x)` gives the analytic d y / d x. All save and
 //! load as JSON or postcard through [`Persist`]. Parameters live in one
 //! [`Params`] struct with each reference's defaults.
 //!
@@ -43,12 +46,13 @@
 //!
 //! Modules: `params` (parameters and their ranges), `kernel` and `metric`
 //! (activation, distance metric and its gradient adaptation, shared),
-//! `rfwr`, `lwpr` (the learners), `persist` (file formats), `error`.
+//! `rfwr`, `lwpr`, `issgpr` (the learners), `persist` (file formats), `error`.
 // Small dense linear algebra reads best with explicit indices.
 #![allow(clippy::needless_range_loop)]
 
 pub mod csv_data;
 mod error;
+mod issgpr;
 mod kernel;
 mod learner;
 mod lwpr;
@@ -60,6 +64,7 @@ mod rfwr;
 pub mod workloads;
 
 pub use error::{LearnError, Result};
+pub use issgpr::{Issgpr, IssgprParams};
 pub use learner::{Learner, LearnerKind};
 pub use lwpr::Lwpr;
 pub use params::{Kernel, MetricKind, Params};

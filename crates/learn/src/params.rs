@@ -146,6 +146,13 @@ impl Params {
         }
     }
 
+    /// The fields ISSGPR reads ([`crate::IssgprParams::from_params`]:
+    /// `n_in`, `n_out`, `norm_in`, `norm_out`, and `init_d` as its kernel's
+    /// length scale); every other field keeps these defaults (RFWR's).
+    pub fn issgpr(n_in: usize, n_out: usize) -> Self {
+        Self::rfwr(n_in, n_out)
+    }
+
     /// Sets every element of `init_d` to `d` (a spherical initial metric).
     pub fn with_init_d(mut self, d: f64) -> Self {
         self.init_d = vec![d; self.n_in];
@@ -205,19 +212,43 @@ impl Params {
 }
 
 impl Params {
-    /// [`Params::validate`], then the fields `learner` (`rfwr` or `lwpr`)
-    /// does not use: each must keep its default, else it is an error (not
-    /// silently ignored). RFWR does not use `init_s2` and `add_threshold`,
-    /// LWPR does not use `init_p`.
+    /// [`Params::validate`], then the fields `learner` (`rfwr`, `lwpr` or
+    /// `issgpr`) does not use: each must keep its default, else it is an
+    /// error (not silently ignored). RFWR does not use `init_s2` and
+    /// `add_threshold`, LWPR does not use `init_p`, ISSGPR uses only the
+    /// dimensions, the scales and `init_d` (flags and enums compare as 0/1,
+    /// `max_rfs` none as 0).
     pub fn validate_for(&self, learner: &'static str) -> Result<()> {
         self.validate()?;
         let d = Params::rfwr(self.n_in, self.n_out);
+        let flag = |b: bool| f64::from(u8::from(b));
+        let rfs = |r: Option<usize>| r.map_or(0.0, |n| n as f64);
+        let issgpr = [
+            ("kernel", flag(self.kernel == Kernel::BiSquare), 0.0),
+            ("metric", flag(self.metric == MetricKind::Full), 0.0),
+            ("init_alpha", self.init_alpha, d.init_alpha),
+            ("w_gen", self.w_gen, d.w_gen),
+            ("w_prune", self.w_prune, d.w_prune),
+            ("init_lambda", self.init_lambda, d.init_lambda),
+            ("final_lambda", self.final_lambda, d.final_lambda),
+            ("tau_lambda", self.tau_lambda, d.tau_lambda),
+            ("penalty", self.penalty, d.penalty),
+            ("update_d", flag(self.update_d), flag(d.update_d)),
+            ("meta", flag(self.meta), flag(d.meta)),
+            ("meta_rate", self.meta_rate, d.meta_rate),
+            ("init_p", self.init_p, d.init_p),
+            ("init_s2", self.init_s2, d.init_s2),
+            ("add_threshold", self.add_threshold, d.add_threshold),
+            ("cutoff", self.cutoff, d.cutoff),
+            ("max_rfs", rfs(self.max_rfs), rfs(d.max_rfs)),
+        ];
         let unused: &[(&'static str, f64, f64)] = match learner {
             "rfwr" => &[
                 ("init_s2", self.init_s2, d.init_s2),
                 ("add_threshold", self.add_threshold, d.add_threshold),
             ],
             "lwpr" => &[("init_p", self.init_p, d.init_p)],
+            "issgpr" => &issgpr,
             _ => &[],
         };
         match unused.iter().find(|(_, v, default)| v != default) {

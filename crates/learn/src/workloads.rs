@@ -130,13 +130,17 @@ pub fn cross2d_m(seed: u64) -> Workload {
         name: "cross2d_m",
         train,
         test: cross_grid(),
-        tune: |_, p| Params {
-            init_alpha: 250.0,
-            w_gen: 0.2,
-            metric: MetricKind::Full,
-            meta: true,
-            meta_rate: 250.0,
-            ..p.with_init_d(25.0)
+        tune: |kind, p| match kind {
+            // the kernel's length scale about the cross's ridge width
+            LearnerKind::Issgpr => p.with_init_d(16.0),
+            _ => Params {
+                init_alpha: 250.0,
+                w_gen: 0.2,
+                metric: MetricKind::Full,
+                meta: true,
+                meta_rate: 250.0,
+                ..p.with_init_d(25.0)
+            },
         },
     }
 }
@@ -158,12 +162,15 @@ pub fn cross2d_c(seed: u64) -> Workload {
         name: "cross2d_c",
         train,
         test: cross_grid(),
-        tune: |_, p| Params {
-            init_alpha: 250.0,
-            w_gen: 0.2,
-            metric: MetricKind::Diagonal,
-            meta: false,
-            ..p.with_init_d(50.0)
+        tune: |kind, p| match kind {
+            LearnerKind::Issgpr => p.with_init_d(16.0),
+            _ => Params {
+                init_alpha: 250.0,
+                w_gen: 0.2,
+                metric: MetricKind::Diagonal,
+                meta: false,
+                ..p.with_init_d(50.0)
+            },
         },
     }
 }
@@ -224,17 +231,22 @@ pub fn robot_stream(seed: u64) -> Workload {
         name: "robot10x4",
         train,
         test: Vec::new(),
-        tune: |kind, p| Params {
-            w_gen: 0.2,
-            metric: MetricKind::Diagonal,
-            // A ridge prior for RFWR's least squares (LWPR has none): with
-            // 10 correlated inputs the reference 1e10 lets a young field
-            // extrapolate wildly once it passes the 2 n_in trust count.
-            init_p: match kind {
-                LearnerKind::Rfwr => 1e3,
-                LearnerKind::Lwpr => p.init_p,
+        tune: |kind, p| match kind {
+            // smooth in the joints, linear in dx: one long length scale
+            LearnerKind::Issgpr => p.with_init_d(0.5),
+            _ => Params {
+                w_gen: 0.2,
+                metric: MetricKind::Diagonal,
+                // A ridge prior for RFWR's least squares (LWPR has none):
+                // with 10 correlated inputs the reference 1e10 lets a young
+                // field extrapolate wildly once it passes the 2 n_in trust
+                // count.
+                init_p: match kind {
+                    LearnerKind::Rfwr => 1e3,
+                    _ => p.init_p,
+                },
+                ..p.with_init_d(0.5)
             },
-            ..p.with_init_d(0.5)
         },
     }
 }

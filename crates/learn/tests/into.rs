@@ -8,9 +8,13 @@ use nalgebra::{SMatrix, SVector};
 /// A model of `kind` with I inputs and O outputs trained on 3000 samples of
 /// smooth functions on [-1, 1]^I.
 fn trained<const I: usize, const O: usize>(kind: LearnerKind) -> Learner {
-    let p = Params {
-        w_gen: 0.2,
-        ..kind.default_params(I, O).with_init_d(4.0)
+    let p = match kind {
+        // no receptive fields to create
+        LearnerKind::Issgpr => kind.default_params(I, O).with_init_d(4.0),
+        _ => Params {
+            w_gen: 0.2,
+            ..kind.default_params(I, O).with_init_d(4.0)
+        },
     };
     let mut m = Learner::new(kind, p).expect("params");
     let mut rng = SplitMix64::new(5);

@@ -472,7 +472,7 @@ mod any_learner {
             );
         }
         let e = "gp".parse::<LearnerKind>().expect_err("unknown");
-        assert_eq!(e, "learner must be one of rfwr, lwpr, got `gp`");
+        assert_eq!(e, "learner must be one of rfwr, lwpr, issgpr, got `gp`");
     }
 
     #[test]
@@ -502,3 +502,6 @@ mod any_learner {
 
 #[path = "fuzz/csv.rs"]
 mod fuzz_csv;
+
+#[path = "learners/issgpr.rs"]
+mod issgpr;

@@ -7,6 +7,10 @@ use std::path::PathBuf;
 use autoreach_learn::{Learner, LearnerKind, Lwpr, OnlineRegressor, Persist, Rfwr};
 use serde_json::{json, Value};
 
+/// The learners made of receptive fields (ISSGPR has none: its file checks
+/// are in the ISSGPR tests).
+const LOCAL: [LearnerKind; 2] = [LearnerKind::Rfwr, LearnerKind::Lwpr];
+
 /// A model of `kind` trained on 400 samples of sin on [-1, 1].
 fn trained(kind: LearnerKind) -> Learner {
     let mut m = Learner::new(kind, kind.default_params(1, 1).with_init_d(10.0)).expect("params");
@@ -29,6 +33,7 @@ fn field0(v: &mut Value, kind: LearnerKind) -> &mut Value {
     match kind {
         LearnerKind::Rfwr => &mut v["model"]["fields"][0],
         LearnerKind::Lwpr => &mut v["model"]["subs"][0]["fields"][0],
+        LearnerKind::Issgpr => unreachable!("no receptive fields"),
     }
 }
 
@@ -40,7 +45,7 @@ fn set(v: &mut Value, kind: LearnerKind, item: &str, value: f64) {
         (LearnerKind::Lwpr, "c") => f["x"][0] = json!(value),
         (LearnerKind::Lwpr, "n_data") => f["proj"][7] = json!(value),
         (LearnerKind::Lwpr, "lambda") => f["proj"][8] = json!(value),
-        (LearnerKind::Lwpr, _) => unreachable!("not used"),
+        (LearnerKind::Lwpr, _) | (LearnerKind::Issgpr, _) => unreachable!("not used"),
     }
 }
 
@@ -54,7 +59,7 @@ fn load_error(v: &Value) -> String {
 
 #[test]
 fn numbers_out_of_range_are_errors_naming_them() {
-    for kind in LearnerKind::ALL {
+    for kind in LOCAL {
         let good = as_value(&trained(kind));
         for (item, value, shown) in [
             ("lambda", -5.0, "-5"),
@@ -77,7 +82,7 @@ fn numbers_out_of_range_are_errors_naming_them() {
 
 #[test]
 fn unknown_keys_are_errors_naming_them() {
-    for kind in LearnerKind::ALL {
+    for kind in LOCAL {
         let good = as_value(&trained(kind));
         let mut top = good.clone();
         top["comment"] = json!("hi");

@@ -37,7 +37,7 @@ mod reaching_out;
 
 use other_out::{
     babbling_outputs, comparison_outputs, reachable_outputs, ANALYTIC_COMPARISON,
-    LEARNER_COMPARISON,
+    ISSGPR_COMPARISON, LEARNER_COMPARISON,
 };
 use probes_out::{init_map_outputs, rotation_outputs};
 use reaching_out::reaching_outputs;
@@ -93,6 +93,9 @@ pub enum ExperimentName {
     /// `reaching` with LWPR for every map instead of RFWR (the learner
     /// comparison the paper lacked).
     ReachingLwpr,
+    /// `reaching` with ISSGPR for every map (the third learner); not part
+    /// of `reproduce` (its maps cost some 5 times RFWR's CPU).
+    ReachingIssgpr,
     /// `reaching` with the nominal kinematic model and no learning (the
     /// analytic baseline the paper lacked).
     Analytic,
@@ -100,7 +103,19 @@ pub enum ExperimentName {
 
 impl ExperimentName {
     /// Every registered experiment, in report order.
-    pub const ALL: [ExperimentName; 7] = [
+    pub const ALL: [ExperimentName; 8] = [
+        ExperimentName::InitMap,
+        ExperimentName::Reaching,
+        ExperimentName::Rotation,
+        ExperimentName::ReachableSpace,
+        ExperimentName::Babbling,
+        ExperimentName::ReachingLwpr,
+        ExperimentName::ReachingIssgpr,
+        ExperimentName::Analytic,
+    ];
+
+    /// What `reproduce` runs: every experiment but `reaching-issgpr`.
+    pub const REPRODUCED: [ExperimentName; 7] = [
         ExperimentName::InitMap,
         ExperimentName::Reaching,
         ExperimentName::Rotation,
@@ -119,6 +134,7 @@ impl ExperimentName {
             ExperimentName::ReachableSpace => "reachable-space",
             ExperimentName::Babbling => "babbling",
             ExperimentName::ReachingLwpr => "reaching-lwpr",
+            ExperimentName::ReachingIssgpr => "reaching-issgpr",
             ExperimentName::Analytic => "analytic",
         }
     }
@@ -147,6 +163,8 @@ pub enum Records {
     Babbling(Box<BabblingRecords>),
     /// `reaching-lwpr`.
     ReachingLwpr(ReachingRecords),
+    /// `reaching-issgpr`.
+    ReachingIssgpr(ReachingRecords),
     /// `analytic`.
     Analytic(ReachingRecords),
 }
@@ -189,9 +207,10 @@ pub struct Options {
 /// The total work units of `e` (for progress bars).
 pub fn total_units(e: ExperimentName, quick: bool) -> u64 {
     match e {
-        ExperimentName::Reaching | ExperimentName::ReachingLwpr | ExperimentName::Analytic => {
-            reaching_settings(quick).trials
-        }
+        ExperimentName::Reaching
+        | ExperimentName::ReachingLwpr
+        | ExperimentName::ReachingIssgpr
+        | ExperimentName::Analytic => reaching_settings(quick).trials,
         ExperimentName::Rotation => rotation_units(&rotation_settings(quick)),
         ExperimentName::InitMap | ExperimentName::Babbling => 1,
         ExperimentName::ReachableSpace => reachable_settings(quick).trials,
@@ -240,6 +259,7 @@ impl JobCheckpoints {
     fn label(&self, e: ExperimentName, seed: u64) -> String {
         let learner = match e {
             ExperimentName::ReachingLwpr => LearnerKind::Lwpr.name(),
+            ExperimentName::ReachingIssgpr => LearnerKind::Issgpr.name(),
             ExperimentName::Analytic => "none (nominal model)",
             _ => &self.learner,
         };
@@ -323,16 +343,22 @@ fn run_job(
     };
     let state = ckpt.map(|c| (c, c.state(e, seed)));
     let records = match e {
-        ExperimentName::Reaching | ExperimentName::ReachingLwpr | ExperimentName::Analytic => {
+        ExperimentName::Reaching
+        | ExperimentName::ReachingLwpr
+        | ExperimentName::ReachingIssgpr
+        | ExperimentName::Analytic => {
             let mut s = reaching_settings(quick);
             s.setup = setup.clone();
-            if e == ExperimentName::ReachingLwpr {
-                s.learner = Some(LearnerKind::Lwpr);
+            match e {
+                ExperimentName::ReachingLwpr => s.learner = Some(LearnerKind::Lwpr),
+                ExperimentName::ReachingIssgpr => s.learner = Some(LearnerKind::Issgpr),
+                _ => {}
             }
             s.analytic = e == ExperimentName::Analytic;
             let r = drive_job(|| ReachingJob::new(&s, seed), state, &report)?.records();
             match e {
                 ExperimentName::ReachingLwpr => Records::ReachingLwpr(r),
+                ExperimentName::ReachingIssgpr => Records::ReachingIssgpr(r),
                 ExperimentName::Analytic => Records::Analytic(r),
                 _ => Records::Reaching(r),
             }
@@ -585,12 +611,17 @@ fn run_all(
         Records::ReachingLwpr(r) => Some(r),
         _ => None,
     });
+    let issgpr = pick(&results, |r| match r {
+        Records::ReachingIssgpr(r) => Some(r),
+        _ => None,
+    });
     let analytic = pick(&results, |r| match r {
         Records::Analytic(r) => Some(r),
         _ => None,
     });
     for (variant, spec) in [
         (lwpr, &LEARNER_COMPARISON),
+        (issgpr, &ISSGPR_COMPARISON),
         (analytic, &ANALYTIC_COMPARISON),
     ] {
         if !variant.is_empty() {

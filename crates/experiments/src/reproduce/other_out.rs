@@ -208,6 +208,16 @@ pub(super) const LEARNER_COMPARISON: ComparisonSpec = ComparisonSpec {
     figure: "learners_ballistic_rmse",
 };
 
+/// RFWR against ISSGPR, the third learner.
+pub(super) const ISSGPR_COMPARISON: ComparisonSpec = ComparisonSpec {
+    key: "issgpr",
+    baseline: "RFWR",
+    variant: "ISSGPR",
+    title: "Comparison the paper lacked: RFWR vs ISSGPR",
+    text: "The reaching experiment (same protocol, seeds and perturbations) with ISSGPR (a sparse spectrum Gaussian process, 200 random frequencies) for all four maps.",
+    figure: "issgpr_ballistic_rmse",
+};
+
 /// Learned maps against the nominal kinematic model.
 pub(super) const ANALYTIC_COMPARISON: ComparisonSpec = ComparisonSpec {
     key: "analytic",
