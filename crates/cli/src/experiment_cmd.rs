@@ -155,7 +155,7 @@ pub fn reproduce(args: ReproduceArgs) -> Result<()> {
     go(
         Options {
             out: args.out,
-            experiments: ExperimentName::REPRODUCED.to_vec(),
+            experiments: ExperimentName::reproduced(),
             seeds: (1..=args.seeds).collect(),
             quick: args.run.quick,
             checkpoint_every: args.run.checkpoint_every.unwrap_or(0),

@@ -114,16 +114,14 @@ impl ExperimentName {
         ExperimentName::Analytic,
     ];
 
-    /// What `reproduce` runs: every experiment but `reaching-issgpr`.
-    pub const REPRODUCED: [ExperimentName; 7] = [
-        ExperimentName::InitMap,
-        ExperimentName::Reaching,
-        ExperimentName::Rotation,
-        ExperimentName::ReachableSpace,
-        ExperimentName::Babbling,
-        ExperimentName::ReachingLwpr,
-        ExperimentName::Analytic,
-    ];
+    /// What `reproduce` runs: every experiment but `reaching-issgpr` (its
+    /// maps cost some 5 times RFWR's CPU; `experiment reaching-issgpr`).
+    pub fn reproduced() -> Vec<ExperimentName> {
+        Self::ALL
+            .into_iter()
+            .filter(|e| *e != ExperimentName::ReachingIssgpr)
+            .collect()
+    }
 
     /// The command-line name.
     pub fn name(self) -> &'static str {
