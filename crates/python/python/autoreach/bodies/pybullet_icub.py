@@ -552,10 +552,10 @@ class ICubPyBullet:
 
     def fixate(self, p: Sequence[float]) -> Optional[np.ndarray]:
         """Head configuration [v, yaw, pitch] whose fixation point is `p`
-        (ignoring joint ranges), None if none. A closed form for an ideal
-        neck (pitch axis parallel to y, yaw axis through it) seeds a few
-        Newton steps on the numpy kinematics (the URDF's axes are off by
-        about 0.5 deg)."""
+        (ignoring joint ranges), None if none. The closed form of an ideal
+        neck (pitch axis parallel to y, yaw axis through it: iCubGazeboV2_5's
+        to 1e-9 m), then Newton steps on the numpy kinematics for a model
+        whose neck is not ideal."""
         p = np.asarray(p, dtype=float)
         d = p - self._neck_pitch_point
         X, Z = -d[0], d[2]
