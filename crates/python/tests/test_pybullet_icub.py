@@ -276,8 +276,9 @@ def test_pybullet_bad_input_is_refused():
     assert np.allclose(body.sense()["q_arm"], q0, atol=1e-5)
 
 
-def test_pybullet_render_agrees_with_projection():
+def test_pybullet_render_agrees_with_projection(capsys):
     body = ICubPyBullet(1, vision="render")
+    t = time.perf_counter()
     rng = np.random.default_rng(5)
     lo, hi = REACHING_BOX
     for _ in range(4):
@@ -293,6 +294,8 @@ def test_pybullet_render_agrees_with_projection():
                 # 3 px: the renderer's half-pixel convention and the centroid
                 # of a shaded, partly occluded disc (measured: < 1.8 px)
                 assert got is not None and math.hypot(got[0] - uv[0], got[1] - uv[1]) < 3.0, (key, side)
+    with capsys.disabled():
+        print(f"\nICubPyBullet render mode: {(time.perf_counter() - t) / 4 * 1e3:.0f} ms per stereo frame (with IK)")
 
 
 def test_pybullet_step_cost_report(capsys):
