@@ -12,9 +12,15 @@
 
 use pyo3::prelude::*;
 
+mod body;
+mod learners;
+mod runtime;
+
 /// The extension module.
 #[pymodule]
 fn _autoreach(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    learners::register(m)?;
+    runtime::register(m)?;
     Ok(())
 }
