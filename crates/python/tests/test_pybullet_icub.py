@@ -310,3 +310,49 @@ def test_pybullet_step_cost_report(capsys):
     with capsys.disabled():
         print(f"\nICubPyBullet projection mode: {dt * 1e3:.3f} ms per tick (sense + act)")
     assert body.time() == pytest.approx(n * body.dt)  # every act advanced one tick
+
+
+def run_rows(out):
+    import csv
+
+    with open(out / "trials.csv") as f:
+        return list(csv.DictReader(f))
+
+
+def rms_ballistic(rows):
+    e = [float(r["ballistic_error_px"]) for r in rows if r["ballistic_error_px"]]
+    return math.sqrt(sum(x * x for x in e) / len(e))
+
+
+def test_pybullet_autoreach_run_learns(tmp_path):
+    import autoreach
+
+    summary = autoreach.run(ICubPyBullet(1), trials=80, seed=1, out=tmp_path, progress=False)
+    rows = run_rows(tmp_path)
+    assert summary["trials"] == 80 and len(rows) == 80
+    first, last = rows[:20], rows[-20:]
+    # measured on seeds 1-3: the last 20 trials all succeed and their RMS
+    # ballistic error is 0.32-0.46 of the first 20's (31-34 px -> 11-14 px);
+    # 0.6 and 90 % leave room for another machine's floating point
+    assert sum(r["success"] == "true" for r in last) >= 18
+    assert rms_ballistic(last) < 0.6 * rms_ballistic(first)
+    # ground truth columns come from the body's world methods
+    assert all(r["target_reachable"] == "true" for r in rows[:10])
+
+
+def test_pybullet_autoreach_run_resumes_to_the_same_files(tmp_path):
+    import autoreach
+
+    whole, cut = tmp_path / "whole", tmp_path / "cut"
+    autoreach.run(ICubPyBullet(4), trials=16, seed=4, out=whole, progress=False)
+
+    def ctrl_c_at_8(p):
+        if p["trials_done"] == 8:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        autoreach.run(ICubPyBullet(4), trials=16, seed=4, out=cut, progress=ctrl_c_at_8)
+    # the body's state comes back from the checkpoint (save_state/load_state),
+    # not from its constructor: another seed gives the same files
+    autoreach.run(ICubPyBullet(99), out=cut, resume=True, progress=False)
+    assert (cut / "trials.csv").read_bytes() == (whole / "trials.csv").read_bytes()

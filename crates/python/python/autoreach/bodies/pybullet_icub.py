@@ -199,11 +199,12 @@ def _segment_numpy(rgb: np.ndarray) -> Dict[str, Optional[Tuple[float, float]]]:
 
 
 def segment(rgb: np.ndarray) -> Dict[str, Optional[Tuple[float, float]]]:
-    """Find the hand marker (green) and the target (red) in one RGB image.
+    """Find the hand marker (green) and the target (red) in one RGB image,
+    in pixels from the principal point (u right, v down).
 
-    Uses `autoreach.segment` (the segmenter of the Rust simulator) when the
-    installed extension provides it, else the numpy fallback
-    `_segment_numpy`. Pixels relative to the principal point.
+    Uses `autoreach.segment` (the attention system of the Rust simulator)
+    when the installed extension has it, else the numpy fallback
+    `_segment_numpy`.
     """
     try:
         from autoreach import _autoreach
@@ -211,10 +212,10 @@ def segment(rgb: np.ndarray) -> Dict[str, Optional[Tuple[float, float]]]:
         native = getattr(_autoreach, "segment", None)
     except ImportError:
         native = None
-    if native is not None:
-        found = native(np.ascontiguousarray(rgb, dtype=np.uint8))
-        return {k: (None if found.get(k) is None else tuple(map(float, found[k]))) for k in ("hand", "target")}
-    return _segment_numpy(rgb)
+    if native is None:
+        return _segment_numpy(rgb)
+    found = native(np.ascontiguousarray(rgb, dtype=np.uint8), principal_point=(CX, CY))
+    return {k: (None if found.get(k) is None else (float(found[k][0]), float(found[k][1]))) for k in ("hand", "target")}
 
 
 class ICubPyBullet:
