@@ -818,6 +818,7 @@ class ICubPyBullet:
     def _capture(self) -> None:
         """Expose a frame now; it reaches `sense()` `vision_delay_s` later."""
         cams = self.cameras()
+        self._push_target()
         if self.vision_mode == "projection":
             det = self._detect_projection(cams, {"hand": self.marker_position(), "target": self._target})
         else:
@@ -835,6 +836,24 @@ class ICubPyBullet:
         self._pending.append({"deliver": self.time() + self.vision_delay_s, "frame": frame})
         self._frame_index += 1
         self._next_exposure = self._draw_exposure(self._frame_index)
+
+    def _push_target(self) -> None:
+        """The hand pushes the target: where the two balls overlap, the
+        target's centre moves along the line of centres until they touch
+        (resolved at frame times, as james's render mode; docs/design.md,
+        Cameras and vision). Without it the visual-only balls pass into
+        each other and the nearer hides the other."""
+        if self._target is None:
+            return
+        m = self.marker_position()
+        d = self._target - m
+        n = float(np.linalg.norm(d))
+        if n >= 2 * BALL_RADIUS:
+            return
+        if n < 1e-9:  # concentric: push away from the eyes
+            R, _ = self.cameras()[0]
+            d, n = R[:, 2], 1.0
+        self._target = m + d / n * (2 * BALL_RADIUS)
 
     def _rotate(self, det: dict) -> dict:
         """The visual rotation (docs/design.md, Perturbations): (x1, x2)
@@ -869,8 +888,9 @@ class ICubPyBullet:
         p = self.fixation_point(q_head)
         if p is None:
             return False
-        q_arm, _ = self.joint_state()
-        return self.ik(p, q_arm)[1] < REACH_TOLERANCE
+        # fixed starts only, so that the answer does not depend on the arm's
+        # posture at the time of asking
+        return self.ik(p)[1] < REACH_TOLERANCE
 
     def place_target(self, q_head: Sequence[float]) -> bool:
         """Put the target at the point `q_head` fixates; False if none."""
