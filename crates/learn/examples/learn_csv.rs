@@ -1,7 +1,7 @@
 //! Learns a CSV file of your own and prints the nMSE.
 //!
 //! ```text
-//! cargo run --release -p autoreach-learn --example learn_csv -- FILE.csv N_IN [rfwr|lwpr] [EPOCHS]
+//! cargo run --release -p autoreach-learn --example learn_csv -- FILE.csv N_IN [rfwr|lwpr|issgpr] [EPOCHS]
 //!     [--load MODEL] [--save MODEL]
 //! ```
 //!
@@ -13,7 +13,7 @@
 //! variance of the targets per output, averaged; a null prediction counts
 //! as 0.
 //!
-//! `--load MODEL` goes on learning a saved model (of either kind; the
+//! `--load MODEL` goes on learning a saved model (of any kind; the
 //! learner argument is then ignored) instead of a new one; `--save MODEL`
 //! writes the model after the last pass (JSON if MODEL ends in `.json`,
 //! postcard otherwise). The Python package's tests use both to check that
@@ -85,7 +85,8 @@ fn nmse(preds: &[Option<Vec<f64>>], rows: &Rows) -> f64 {
 
 fn main() -> Result<(), Box<dyn Error>> {
     let mut args: Vec<String> = std::env::args().skip(1).collect();
-    let usage = "usage: learn_csv FILE.csv N_IN [rfwr|lwpr] [EPOCHS] [--load MODEL] [--save MODEL]";
+    let usage =
+        "usage: learn_csv FILE.csv N_IN [rfwr|lwpr|issgpr] [EPOCHS] [--load MODEL] [--save MODEL]";
     let mut flag = |name: &str| -> Result<Option<PathBuf>, &str> {
         match args.iter().position(|a| a == name) {
             None => Ok(None),

@@ -1,5 +1,6 @@
-//! `Rfwr` and `Lwpr` for Python: the Rust learners of `autoreach-learn`
-//! with numpy arrays in and out (docs/python.md, section Learners).
+//! `Rfwr`, `Lwpr` and `Issgpr` for Python: the Rust learners of
+//! `autoreach-learn` with numpy arrays in and out (docs/python.md, section
+//! Learners).
 //!
 //! Every argument is checked here before the model is touched, so a call
 //! that raises leaves the model as it was; a batch is checked whole before
@@ -12,8 +13,8 @@
 use std::path::PathBuf;
 
 use autoreach_learn::{
-    Kernel, LearnError as RustError, Lwpr as RustLwpr, MetricKind, OnlineRegressor, Params,
-    Persist, Rfwr as RustRfwr,
+    Issgpr as RustIssgpr, IssgprParams, Kernel, LearnError as RustError, Lwpr as RustLwpr,
+    MetricKind, OnlineRegressor, Params, Persist, Rfwr as RustRfwr,
 };
 use numpy::ndarray::Array2;
 use numpy::{
@@ -34,17 +35,21 @@ pyo3::create_exception!(
      the item, the allowed range or shape, and the value got."
 );
 
-/// Registers `Rfwr`, `Lwpr` and `LearnError` in `m`, with the classes'
-/// docstrings listing each keyword's default as the Rust learners have it.
+/// Registers `Rfwr`, `Lwpr`, `Issgpr` and `LearnError` in `m`, with the
+/// classes' docstrings listing each keyword's default as the Rust learners
+/// have it.
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
     m.add("LearnError", py.get_type::<LearnError>())?;
     m.add_class::<PyRfwr>()?;
     m.add_class::<PyLwpr>()?;
+    m.add_class::<PyIssgpr>()?;
     for (class, method) in [("Rfwr", Method::Rfwr), ("Lwpr", Method::Lwpr)] {
         m.getattr(class)?
             .setattr("__doc__", class_doc(py, method)?)?;
     }
+    m.getattr("Issgpr")?
+        .setattr("__doc__", issgpr_class_doc(py)?)?;
     Ok(())
 }
 
@@ -237,17 +242,36 @@ fn class_doc(py: Python<'_>, method: Method) -> PyResult<String> {
             "Defaults: the LWPR library's lwpr_init_model.",
         ),
     };
-    let class = method.class();
     let defaults = params_dict(py, &method.defaults(1, 1), method)?;
+    write_class_doc(
+        method.class(),
+        title,
+        reference,
+        KEYWORDS,
+        &defaults,
+        "An unknown keyword is a TypeError",
+        "no receptive field is trusted",
+    )
+}
+
+/// The docstring of a class: its title, then each keyword of `keywords`
+/// that `defaults` holds, with type, default, range and meaning, then the
+/// calls (`null` says where predict gives None).
+fn write_class_doc(
+    class: &str,
+    title: &str,
+    reference: &str,
+    keywords: &[Keyword],
+    defaults: &Bound<'_, PyDict>,
+    unknown: &str,
+    null: &str,
+) -> PyResult<String> {
     let mut doc = format!(
         "{class}(n_in, n_out, **params)\n\n{title}\n\n\
          n_in, n_out: input and output dimension, each >= 1. {reference} \
          Keyword arguments:\n\n"
     );
-    for k in KEYWORDS {
-        if method.unused().contains(&k.name) {
-            continue;
-        }
+    for k in keywords {
         let Some(value) = defaults.get_item(k.name)? else {
             continue;
         };
@@ -261,17 +285,17 @@ fn class_doc(py: Python<'_>, method: Method) -> PyResult<String> {
             k.name, k.ty, k.range, k.meaning
         ));
     }
-    doc.push_str(
-        "\nAn unknown keyword is a TypeError, a value out of range an autoreach.LearnError \
+    doc.push_str(&format!(
+        "\n{unknown}, a value out of range an autoreach.LearnError \
          (a ValueError) naming the field, the range and the value.\n\n\
          update(x, y) learns one sample and returns the prediction made before it; \
-         predict(x) is None where no receptive field is trusted (the null output). \
+         predict(x) is None where {null} (the null output). \
          The batch calls take 2-D arrays (one sample per row), release the GIL, and \
          put NaN rows where a prediction is None. A second thread calling the same \
          model during a batch call gets a RuntimeError (already borrowed). \
          save(path) writes JSON if path ends in .json, postcard otherwise: the files of \
-         the Rust Persist trait. Models pickle.",
-    );
+         the Rust Persist trait. Models pickle."
+    ));
     Ok(doc)
 }
 
@@ -504,6 +528,177 @@ fn enum_param<T: Copy, const N: usize>(
         })
 }
 
+/// The keywords of `Issgpr`: the fields of `IssgprParams` (the ranges
+/// `IssgprParams::validate` checks).
+const ISSGPR_KEYWORDS: &[Keyword] = &[
+    Keyword {
+        name: "norm_in",
+        ty: "float or n_in floats",
+        meaning: "per-input scale: the model sees x / norm_in",
+        range: "each in (0, inf)",
+    },
+    Keyword {
+        name: "norm_out",
+        ty: "float or n_out floats",
+        meaning: "per-output scale: the model fits y / norm_out",
+        range: "each in (0, inf)",
+    },
+    Keyword {
+        name: "length_scale",
+        ty: "float or n_in floats",
+        meaning: "length scale l of the squared-exponential kernel per input, \
+                  in normalised input units",
+        range: "each in (0, inf)",
+    },
+    Keyword {
+        name: "n_features",
+        ty: "int",
+        meaning: "number D of random frequencies (2 D features); an update costs O(D^2)",
+        range: "[1, 4096]",
+    },
+    Keyword {
+        name: "signal_var",
+        ty: "float",
+        meaning: "signal variance sf2, the prior variance of the normalised outputs",
+        range: "(0, inf)",
+    },
+    Keyword {
+        name: "noise_var",
+        ty: "float",
+        meaning: "noise variance sn2 of the normalised outputs",
+        range: "(0, inf)",
+    },
+    Keyword {
+        name: "forgetting",
+        ty: "float",
+        meaning: "forgetting factor per update; 1 forgets nothing, 0.999 remembers \
+                  about 1000 samples",
+        range: "(0, 1]",
+    },
+    Keyword {
+        name: "null_variance",
+        ty: "float",
+        meaning: "the null output where the latent variance exceeds null_variance \
+                  times signal_var",
+        range: "(0, 1]",
+    },
+    Keyword {
+        name: "seed",
+        ty: "int",
+        meaning: "seed of the random frequencies: the same seed, the same model",
+        range: "[0, 2^64)",
+    },
+];
+
+fn issgpr_class_doc(py: Python<'_>) -> PyResult<String> {
+    let defaults = issgpr_params_dict(py, &IssgprParams::new(1, 1))?;
+    write_class_doc(
+        "Issgpr",
+        "Incremental Sparse Spectrum Gaussian Process Regression (Gijsberts & Metta \
+         2013): a Gaussian process with the squared-exponential kernel on n_features \
+         random Fourier features, global, at a fixed cost per update, with confidence \
+         bounds. n_receptive_fields is the feature count 2 n_features.",
+        "Defaults: IssgprParams::new of autoreach-learn (docs/learners.md, section ISSGPR).",
+        ISSGPR_KEYWORDS,
+        &defaults,
+        "An unknown keyword is a TypeError (so is a keyword of the locally weighted \
+         Rfwr and Lwpr: w_gen, init_d, ...)",
+        "the latent variance exceeds null_variance times signal_var",
+    )
+}
+
+/// ISSGPR's parameters as a dict of keywords (plus n_in, n_out), so that
+/// `Issgpr(**model.params)` builds a model with the same parameters.
+fn issgpr_params_dict<'py>(py: Python<'py>, p: &IssgprParams) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("n_in", p.n_in)?;
+    d.set_item("n_out", p.n_out)?;
+    for k in ISSGPR_KEYWORDS {
+        match k.name {
+            "norm_in" => d.set_item(k.name, &p.norm_in)?,
+            "norm_out" => d.set_item(k.name, &p.norm_out)?,
+            "length_scale" => d.set_item(k.name, &p.length_scale)?,
+            "n_features" => d.set_item(k.name, p.n_features)?,
+            "signal_var" => d.set_item(k.name, p.signal_var)?,
+            "noise_var" => d.set_item(k.name, p.noise_var)?,
+            "forgetting" => d.set_item(k.name, p.forgetting)?,
+            "null_variance" => d.set_item(k.name, p.null_variance)?,
+            "seed" => d.set_item(k.name, p.seed)?,
+            other => return Err(PyValueError::new_err(format!("no parameter {other}"))),
+        }
+    }
+    Ok(d)
+}
+
+/// ISSGPR's parameters from the constructor's arguments (validated by
+/// `Issgpr::new`).
+fn build_issgpr_params(
+    n_in: &Bound<'_, PyAny>,
+    n_out: &Bound<'_, PyAny>,
+    kwargs: Option<&Bound<'_, PyDict>>,
+) -> PyResult<IssgprParams> {
+    let n_in = dimension("n_in", n_in)?;
+    let n_out = dimension("n_out", n_out)?;
+    let mut p = IssgprParams::new(n_in, n_out);
+    if let Some(kwargs) = kwargs {
+        for (key, value) in kwargs.iter() {
+            let key: String = key.extract()?;
+            set_issgpr_param(&mut p, &key, &value)?;
+        }
+    }
+    Ok(p)
+}
+
+fn set_issgpr_param(p: &mut IssgprParams, key: &str, v: &Bound<'_, PyAny>) -> PyResult<()> {
+    match key {
+        "norm_in" => p.norm_in = vector_param(key, v, p.n_in)?,
+        "norm_out" => p.norm_out = vector_param(key, v, p.n_out)?,
+        "length_scale" => p.length_scale = vector_param(key, v, p.n_in)?,
+        "n_features" => {
+            let n = int_arg(key, v)?;
+            // a negative count gets the range message `validate` gives above 4096
+            p.n_features = usize::try_from(n).map_err(|_| {
+                LearnError::new_err(format!("n_features must be in [1, 4096], got {n}"))
+            })?;
+        }
+        "signal_var" => p.signal_var = float_arg(key, v)?,
+        "noise_var" => p.noise_var = float_arg(key, v)?,
+        "forgetting" => p.forgetting = float_arg(key, v)?,
+        "null_variance" => p.null_variance = float_arg(key, v)?,
+        "seed" => {
+            if v.is_instance_of::<PyBool>() || !v.is_instance_of::<PyInt>() {
+                return Err(type_got(key, "an int", v));
+            }
+            p.seed = v
+                .extract::<u64>()
+                .map_err(|_| LearnError::new_err(format!("seed must be in [0, 2^64), got {v}")))?;
+        }
+        _ => {
+            let users: Vec<&str> = [Method::Rfwr, Method::Lwpr]
+                .into_iter()
+                .filter(|m| KEYWORDS.iter().any(|k| k.name == key) && !m.unused().contains(&key))
+                .map(Method::class)
+                .collect();
+            if !users.is_empty() {
+                return Err(PyTypeError::new_err(format!(
+                    "Issgpr() got an unexpected keyword argument '{key}' (it is a parameter \
+                     of {}; Issgpr does not use it)",
+                    match users.as_slice() {
+                        [one] => format!("{one} only"),
+                        _ => users.join(" and "),
+                    }
+                )));
+            }
+            let names: Vec<&str> = ISSGPR_KEYWORDS.iter().map(|k| k.name).collect();
+            return Err(PyTypeError::new_err(format!(
+                "Issgpr() got an unexpected keyword argument '{key}'; its keywords are {}",
+                names.join(", ")
+            )));
+        }
+    }
+    Ok(())
+}
+
 /// A Rust learner error as the Python exception a user catches: an
 /// unsupported feature is NotImplementedError, a file that cannot be read
 /// or written OSError, everything else LearnError (a ValueError).
@@ -630,20 +825,59 @@ fn rows_array<'py>(
         .map_err(|e| PyValueError::new_err(e.to_string()))
 }
 
-/// The learner behind a class.
+/// The learner behind a class: how the constructor's arguments build it
+/// and how its parameters read back as keywords.
 trait Model: OnlineRegressor + Persist + Clone {
-    fn params(&self) -> &Params;
+    /// A new model from `Class(n_in, n_out, **kwargs)`, its parameters validated.
+    fn build(
+        n_in: &Bound<'_, PyAny>,
+        n_out: &Bound<'_, PyAny>,
+        kwargs: Option<&Bound<'_, PyDict>>,
+    ) -> PyResult<Self>;
+
+    /// Its parameters as the constructor's keywords.
+    fn params_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>>;
 }
 
 impl Model for RustRfwr {
-    fn params(&self) -> &Params {
-        RustRfwr::params(self)
+    fn build(
+        n_in: &Bound<'_, PyAny>,
+        n_out: &Bound<'_, PyAny>,
+        kwargs: Option<&Bound<'_, PyDict>>,
+    ) -> PyResult<Self> {
+        RustRfwr::new(build_params(Method::Rfwr, n_in, n_out, kwargs)?).map_err(rust_err)
+    }
+
+    fn params_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        params_dict(py, self.params(), Method::Rfwr)
     }
 }
 
 impl Model for RustLwpr {
-    fn params(&self) -> &Params {
-        RustLwpr::params(self)
+    fn build(
+        n_in: &Bound<'_, PyAny>,
+        n_out: &Bound<'_, PyAny>,
+        kwargs: Option<&Bound<'_, PyDict>>,
+    ) -> PyResult<Self> {
+        RustLwpr::new(build_params(Method::Lwpr, n_in, n_out, kwargs)?).map_err(rust_err)
+    }
+
+    fn params_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        params_dict(py, self.params(), Method::Lwpr)
+    }
+}
+
+impl Model for RustIssgpr {
+    fn build(
+        n_in: &Bound<'_, PyAny>,
+        n_out: &Bound<'_, PyAny>,
+        kwargs: Option<&Bound<'_, PyDict>>,
+    ) -> PyResult<Self> {
+        RustIssgpr::new(build_issgpr_params(n_in, n_out, kwargs)?).map_err(rust_err)
+    }
+
+    fn params_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        issgpr_params_dict(py, self.params())
     }
 }
 
@@ -753,8 +987,10 @@ fn predict_with_confidence<'py, M: Model>(
     Ok(yc.map(|(y, c)| (PyArray1::from_vec(py, y), PyArray1::from_vec(py, c))))
 }
 
+/// The Python methods of a learner class wrapping the `Model` `$rust`;
+/// `$extra` are methods of that class only.
 macro_rules! learner_class {
-    ($py_name:ident, $class:literal, $rust:ty, $method:expr) => {
+    ($py_name:ident, $class:literal, $rust:ty $(, { $($extra:tt)* })?) => {
         #[pymethods]
         impl $py_name {
             #[new]
@@ -764,11 +1000,12 @@ macro_rules! learner_class {
                 n_out: &Bound<'_, PyAny>,
                 params: Option<&Bound<'_, PyDict>>,
             ) -> PyResult<Self> {
-                let p = build_params($method, n_in, n_out, params)?;
                 Ok(Self {
-                    inner: <$rust>::new(p).map_err(rust_err)?,
+                    inner: <$rust as Model>::build(n_in, n_out, params)?,
                 })
             }
+
+            $($($extra)*)?
 
             /// Learns the sample (x, y) (1-D, lengths n_in and n_out) and
             /// returns the prediction made at x before learning it, or None.
@@ -859,7 +1096,8 @@ macro_rules! learner_class {
                 self.inner.n_out()
             }
 
-            /// Number of receptive fields (summed over outputs for Lwpr).
+            /// Number of receptive fields (summed over outputs for Lwpr; the
+            /// feature count 2 n_features for Issgpr).
             #[getter]
             fn n_receptive_fields(&self) -> usize {
                 self.inner.n_receptive_fields()
@@ -874,7 +1112,7 @@ macro_rules! learner_class {
             /// The parameters as a dict of the constructor's arguments.
             #[getter]
             fn params<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-                params_dict(py, Model::params(&self.inner), $method)
+                Model::params_dict(&self.inner, py)
             }
 
             /// Writes the model to path: JSON if it ends in .json, postcard
@@ -948,5 +1186,19 @@ pub struct PyLwpr {
     inner: RustLwpr,
 }
 
-learner_class!(PyRfwr, "Rfwr", RustRfwr, Method::Rfwr);
-learner_class!(PyLwpr, "Lwpr", RustLwpr, Method::Lwpr);
+/// Incremental Sparse Spectrum Gaussian Process Regression (the full
+/// docstring is set at import, with the Rust defaults).
+#[pyclass(module = "autoreach", name = "Issgpr")]
+pub struct PyIssgpr {
+    inner: RustIssgpr,
+}
+
+learner_class!(PyRfwr, "Rfwr", RustRfwr);
+learner_class!(PyLwpr, "Lwpr", RustLwpr);
+learner_class!(PyIssgpr, "Issgpr", RustIssgpr, {
+    /// Number of random frequencies D (n_receptive_fields is 2 D).
+    #[getter]
+    fn n_features(&self) -> usize {
+        self.inner.n_features()
+    }
+});

@@ -16,10 +16,13 @@ import numpy as np
 import pytest
 
 import autoreach
-from autoreach import LearnError, Lwpr, Rfwr
+from autoreach import Issgpr, LearnError, Lwpr, Rfwr
 
 ROOT = Path(__file__).resolve().parents[3]
-CLASSES = [Rfwr, Lwpr]
+CLASSES = [Rfwr, Lwpr, Issgpr]
+# Wide enough for the data below: receptive fields of metric 4 (RFWR, LWPR)
+# and the kernel of their width, l = 1 / sqrt(4) (ISSGPR).
+WIDE = {Rfwr: {"init_d": 4.0}, Lwpr: {"init_d": 4.0}, Issgpr: {"length_scale": 0.5}}
 N_IN, N_OUT = 2, 2
 
 
@@ -40,7 +43,7 @@ FAR = np.array([40.0, -40.0])
 
 
 def trained(cls, n=2000, seed=1, **params):
-    m = cls(N_IN, N_OUT, init_d=4.0, **params)
+    m = cls(N_IN, N_OUT, **WIDE[cls], **params)
     m.update_batch(*stream(n, seed))
     return m
 
@@ -62,8 +65,13 @@ def test_params_are_the_rust_defaults_and_round_trip(cls, tmp_path):
     # method does not use (those stay at their default)
     assert {k: saved[k] for k in m.params} == m.params
     unused = set(saved) - set(m.params)
-    assert unused == ({"init_s2", "add_threshold"} if cls is Rfwr else {"init_p"})
-    changed = dict(m.params, w_gen=0.2, kernel="bi_square", metric="full", max_rfs=7)
+    assert unused == {Rfwr: {"init_s2", "add_threshold"}, Lwpr: {"init_p"}, Issgpr: set()}[cls]
+    if cls is Issgpr:
+        # per-input lists, ints and the largest seed come back as given
+        changes = dict(length_scale=[0.3, 0.4, 0.5], n_features=50, seed=2**64 - 1, forgetting=0.999)
+    else:
+        changes = dict(w_gen=0.2, kernel="bi_square", metric="full", max_rfs=7)
+    changed = dict(m.params, **changes)
     assert cls(**changed).params == changed
 
 
@@ -98,6 +106,25 @@ def test_docstring_documents_every_keyword_with_its_default(cls):
         (Rfwr, {"wgen": 0.1}, TypeError, "unexpected keyword argument 'wgen'"),
         (Rfwr, {"init_s2": 1e-3}, TypeError, "'init_s2' (it is a parameter of Lwpr only)"),
         (Lwpr, {"init_p": 1e3}, TypeError, "'init_p' (it is a parameter of Rfwr only)"),
+        (Issgpr, {"noise_var": 0.0}, LearnError, "noise_var must be in (0, inf), got 0"),
+        (Issgpr, {"forgetting": 1.5}, LearnError, "forgetting must be in (0, 1], got 1.5"),
+        (Issgpr, {"null_variance": 0.0}, LearnError, "null_variance must be in (0, 1], got 0"),
+        (Issgpr, {"n_features": 5000}, LearnError, "n_features must be in [1, 4096], got 5000"),
+        (Issgpr, {"n_features": -3}, LearnError, "n_features must be in [1, 4096], got -3"),
+        (Issgpr, {"length_scale": [0.1, 0.2, 0.3]}, LearnError, "length_scale must have length 2, got 3"),
+        (Issgpr, {"length_scale": [0.1, -1.0]}, LearnError, "length_scale[1] must be in (0, inf), got -1"),
+        (Issgpr, {"norm_out": float("inf")}, LearnError, "norm_out[0] must be in (0, inf), got inf"),
+        (Issgpr, {"seed": -1}, LearnError, "seed must be in [0, 2^64), got -1"),
+        (Issgpr, {"seed": 2**64}, LearnError, "seed must be in [0, 2^64), got 18446744073709551616"),
+        (Issgpr, {"n_in": 0}, LearnError, "n_in must be in >= 1, got 0"),
+        (Issgpr, {"signal_var": "1"}, TypeError, "signal_var must be a float, got str"),
+        (Issgpr, {"n_features": 10.0}, TypeError, "n_features must be an int, got float"),
+        (Issgpr, {"seed": True}, TypeError, "seed must be an int, got bool"),
+        (Issgpr, {"lengthscale": 0.1}, TypeError, "unexpected keyword argument 'lengthscale'; its keywords are norm_in, norm_out, length_scale, n_features, signal_var, noise_var, forgetting, null_variance, seed"),
+        (Issgpr, {"w_gen": 0.1}, TypeError, "'w_gen' (it is a parameter of Rfwr and Lwpr; Issgpr does not use it)"),
+        (Issgpr, {"init_d": 4.0}, TypeError, "'init_d' (it is a parameter of Rfwr and Lwpr; Issgpr does not use it)"),
+        (Issgpr, {"init_p": 1e3}, TypeError, "'init_p' (it is a parameter of Rfwr only; Issgpr does not use it)"),
+        (Issgpr, {"add_threshold": 0.5}, TypeError, "'add_threshold' (it is a parameter of Lwpr only; Issgpr does not use it)"),
     ],
 )
 def test_bad_parameters_raise_naming_field_range_and_value(cls, kwargs, exc, message):
@@ -115,8 +142,8 @@ def test_bad_parameters_raise_naming_field_range_and_value(cls, kwargs, exc, mes
 @pytest.mark.parametrize("cls", CLASSES)
 def test_batch_learning_equals_one_by_one(cls):
     X, Y = stream(3000, 2)
-    a = cls(N_IN, N_OUT, init_d=4.0)
-    b = cls(N_IN, N_OUT, init_d=4.0)
+    a = cls(N_IN, N_OUT, **WIDE[cls])
+    b = cls(N_IN, N_OUT, **WIDE[cls])
     online = a.update_batch(X, Y)
     for i, (x, y) in enumerate(zip(X, Y)):
         before = b.update(x, y)
@@ -139,7 +166,7 @@ def test_it_learns_and_has_null_output_away_from_data(cls):
     m = trained(cls, n=6000)
     P = m.predict_batch(GRID)
     # 6000 samples of a smooth map on [-1, 1]^2: an nMSE below 0.05 is what
-    # both methods reach (docs/learners.md); a broken binding is far above
+    # all three methods reach (docs/learners.md); a broken binding is far above
     nmse = np.mean((P - target(GRID)) ** 2, axis=0) / np.var(target(GRID), axis=0)
     assert (nmse < 0.05).all(), nmse
     assert m.predict(FAR) is None
@@ -148,6 +175,8 @@ def test_it_learns_and_has_null_output_away_from_data(cls):
         assert np.array_equal(m.predict(x), P[7 * i])
 
 
+# Issgpr is in CLASSES: its Jacobian, d phi / d x in closed form, is checked
+# against central differences here like the others'.
 @pytest.mark.parametrize("cls", CLASSES)
 def test_jacobian_is_the_derivative_of_predict(cls):
     m = trained(cls, n=4000)
@@ -173,6 +202,35 @@ def test_lwpr_confidence_and_rfwr_unsupported():
     assert sigma.shape == (N_OUT,) and (sigma > 0).all()
     with pytest.raises(NotImplementedError, match="rfwr does not provide confidence bounds"):
         trained(Rfwr).predict_with_confidence([0.1, 0.2])
+
+
+def test_issgpr_confidence_is_latent_plus_noise_and_none_away_from_data():
+    norm_out = [1.0, 3.0]
+    m = trained(Issgpr, norm_out=norm_out)
+    x = [0.1, 0.2]
+    y, sigma = m.predict_with_confidence(x)
+    assert np.array_equal(y, m.predict(x))
+    p = m.params
+    # sigma = norm_out sqrt(latent + noise_var) with 0 <= latent <=
+    # null_variance signal_var wherever there is a prediction (docs/learners.md,
+    # section ISSGPR); inside 2000 samples the latent part is small, so sigma
+    # is within 10% of the noise alone
+    sd = sigma / np.array(norm_out)
+    np.testing.assert_allclose(sd[0], sd[1], rtol=1e-12)  # one variance, scaled per output
+    assert math.sqrt(p["noise_var"]) <= sd[0] <= math.sqrt(p["noise_var"] + p["null_variance"] * p["signal_var"])
+    assert sd[0] < 1.1 * math.sqrt(p["noise_var"])
+    assert m.predict_with_confidence(FAR) is None
+
+
+def test_issgpr_seed_draws_the_frequencies():
+    X, Y = stream(300, 10)
+    a, b, c = Issgpr(N_IN, N_OUT, seed=7), Issgpr(N_IN, N_OUT, seed=7), Issgpr(N_IN, N_OUT, seed=8)
+    for m in (a, b, c):
+        m.update_batch(X, Y)
+    # the same seed gives the same model, bit for bit; another seed other
+    # frequencies, so other predictions (equal ones would mean it is ignored)
+    assert a.to_bytes() == b.to_bytes()
+    assert not same(a.predict_batch(GRID), c.predict_batch(GRID))
 
 
 @pytest.mark.parametrize("cls", CLASSES)
@@ -294,6 +352,12 @@ def test_repr_and_module():
     m = trained(Lwpr, n=100)
     assert repr(m) == f"Lwpr(n_in=2, n_out=2, n_receptive_fields={m.n_receptive_fields}, n_updates=100)"
     assert autoreach.Rfwr is autoreach._autoreach.Rfwr and Rfwr.__module__ == "autoreach"
+    g = Issgpr(2, 1, n_features=30)
+    # ISSGPR's size is its 2 D features, fixed from the start
+    assert g.n_features == 30 and g.n_receptive_fields == 60
+    assert repr(g) == "Issgpr(n_in=2, n_out=1, n_receptive_fields=60, n_updates=0)"
+    assert autoreach.Issgpr is autoreach._autoreach.Issgpr and Issgpr.__module__ == "autoreach"
+    assert {"Rfwr", "Lwpr", "Issgpr"} <= set(autoreach.__all__)
     assert LearnError.__module__ == "autoreach"
 
 

@@ -8,6 +8,7 @@ arrays. See docs/python.md in the repository.
 
 from autoreach._autoreach import (
     BodyProtocolError,
+    Issgpr,
     LearnError,
     Lwpr,
     Rfwr,
@@ -17,4 +18,4 @@ from autoreach._autoreach import (
     segment,
 )
 
-__all__ = ["BodyProtocolError", "LearnError", "Lwpr", "Rfwr", "RunFailed", "__version__", "run", "segment"]
+__all__ = ["BodyProtocolError", "Issgpr", "LearnError", "Lwpr", "Rfwr", "RunFailed", "__version__", "run", "segment"]

@@ -150,6 +150,66 @@ class Lwpr:
     def __getstate__(self) -> bytes: ...
     def __setstate__(self, state: bytes) -> None: ...
 
+class Issgpr:
+    """Incremental Sparse Spectrum Gaussian Process Regression; help(Issgpr) lists every keyword with its default."""
+
+    def __init__(
+        self,
+        n_in: int,
+        n_out: int,
+        *,
+        norm_in: Union[float, _Vector] = ...,
+        norm_out: Union[float, _Vector] = ...,
+        length_scale: Union[float, _Vector] = ...,
+        n_features: int = ...,
+        signal_var: float = ...,
+        noise_var: float = ...,
+        forgetting: float = ...,
+        null_variance: float = ...,
+        seed: int = ...,
+    ) -> None: ...
+    def update(self, x: _Vector, y: _Vector) -> Optional[_F64]:
+        """Learns (x, y); returns the prediction at x made before, or None."""
+    def update_batch(self, X: _Matrix, Y: _Matrix) -> _F64:
+        """Learns the rows in order (GIL released); (n, n_out) pre-update predictions, NaN rows for None."""
+    def predict(self, x: _Vector) -> Optional[_F64]:
+        """The prediction at x, or None (null output: latent variance above null_variance * signal_var)."""
+    def predict_batch(self, X: _Matrix) -> _F64:
+        """(n, n_out) predictions at the rows of X (GIL released), NaN rows for None."""
+    def predict_with_jacobian(self, x: _Vector) -> Optional[Tuple[_F64, _F64]]:
+        """(y, J) with J = dy/dx of shape (n_out, n_in), or None."""
+    def jacobian(self, x: _Vector) -> Optional[_F64]:
+        """J = dy/dx, shape (n_out, n_in), or None."""
+    def predict_with_confidence(self, x: _Vector) -> Optional[Tuple[_F64, _F64]]:
+        """(y, sigma): the prediction and one standard deviation (latent and noise) per output, or None."""
+    @property
+    def n_in(self) -> int: ...
+    @property
+    def n_out(self) -> int: ...
+    @property
+    def n_features(self) -> int:
+        """The number D of random frequencies."""
+    @property
+    def n_receptive_fields(self) -> int:
+        """The feature count 2 * n_features (fixed)."""
+    @property
+    def n_updates(self) -> int: ...
+    @property
+    def params(self) -> dict:
+        """The constructor's arguments: Issgpr(**m.params) has the same parameters."""
+    def save(self, path: _Path) -> None:
+        """JSON if path ends in .json, postcard otherwise (the Rust files)."""
+    @staticmethod
+    def load(path: _Path) -> "Issgpr":
+        """Reads a file written by save() or by Rust."""
+    def to_bytes(self) -> bytes:
+        """The postcard bytes of save()."""
+    @staticmethod
+    def from_bytes(data: bytes) -> "Issgpr": ...
+    def __getnewargs__(self) -> Tuple[int, int]: ...
+    def __getstate__(self) -> bytes: ...
+    def __setstate__(self, state: bytes) -> None: ...
+
 # --- runtime ---
 
 from typing import Any, Callable, Dict, List, Protocol
