@@ -30,7 +30,7 @@ def main():
     rng = np.random.default_rng(0)
     X = rng.uniform(-1, 1, (n, 2))
     Y = (np.sin(3 * X[:, 0]) * X[:, 1])[:, None]
-    for cls in (autoreach.Rfwr, autoreach.Lwpr):
+    for cls in (autoreach.Rfwr, autoreach.Lwpr, autoreach.Issgpr):
 
         def batch():
             cls(2, 1).update_batch(X, Y)

@@ -3,7 +3,7 @@
 //! The Python extension `autoreach._autoreach` (Jamone et al. 2012 for
 //! Python users; docs/python.md):
 //!
-//! - `learners`: `Rfwr` and `Lwpr` with numpy arrays in and out, batched
+//! - `learners`: `Rfwr`, `Lwpr` and `Issgpr` with numpy arrays in and out, batched
 //!   calls that release the GIL, and the same save files as Rust.
 //! - `runtime`: `run(body, ...)` drives a robot written in Python (an
 //!   object with `info()`, `sense()`, `act(command)`) with the Rust
