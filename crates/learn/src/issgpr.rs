@@ -61,7 +61,7 @@ pub struct IssgprParams {
     pub forgetting: f64,
     /// Null output where the latent variance exceeds this fraction of
     /// `signal_var`; in (0, 1]; 1 never gives a null output once a sample
-    /// is learned. Default 0.5.
+    /// is learned. Default 0.1 (docs/learners.md, section ISSGPR).
     pub null_variance: f64,
     /// Seed of the random frequencies. Default 0.
     pub seed: u64,
