@@ -24,7 +24,7 @@
 //! readings ([`EncoderHistory`]). With current frames and encoders this is
 //! exactly the current reading.
 
-use autoreach_learn::{Learner, OnlineRegressor};
+use autoreach_learn::{Learner, OnlineRegressor, Persist};
 use autoreach_robot::{BodyInfo, Command, Observation, StereoPoint};
 use nalgebra::{Vector3, Vector4};
 use rand::SeedableRng;
@@ -447,6 +447,38 @@ impl Agent {
     /// The configuration.
     pub fn config(&self) -> &AgentConfig {
         &self.config
+    }
+
+    /// Checks an agent decoded from bytes (a checkpoint's) before it is
+    /// used: its configuration in range, and each map's learner
+    /// consistent ([`Persist::check`]: lengths, finite values) with the
+    /// dimensions the controllers index it by. A file that passed its
+    /// checksum can still have been edited; this turns what would be a
+    /// panic deep in a prediction into an error naming the map.
+    pub fn check(&self) -> std::result::Result<(), String> {
+        self.config
+            .validate()
+            .map_err(|e| format!("configuration: {e}"))?;
+        let maps: [(&str, &Learner, usize, usize); 4] = [
+            ("forward", &self.forward, 4, 3),
+            ("inverse", &self.inverse.model, 10, 4),
+            ("init", &self.init.model, 4, 12),
+            ("reachable", &self.reachable.model, 3, 1),
+        ];
+        for (name, m, n_in, n_out) in maps {
+            m.check().map_err(|e| format!("{name} map: {e}"))?;
+            if (m.n_in(), m.n_out()) != (n_in, n_out) {
+                return Err(format!(
+                    "{name} map must map {n_in} inputs to {n_out} outputs, has {} to {}",
+                    m.n_in(),
+                    m.n_out()
+                ));
+            }
+        }
+        if self.synergies.is_malformed() {
+            return Err("motor synergies: none, mismatched or not finite".into());
+        }
+        Ok(())
     }
 
     /// The current phase.

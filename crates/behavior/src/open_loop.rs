@@ -40,6 +40,20 @@ pub struct Synergies {
 }
 
 impl Synergies {
+    /// Whether the table is unusable (decoded from an edited file): no
+    /// posture, keys and postures of different counts, or a non-finite value.
+    pub fn is_malformed(&self) -> bool {
+        self.keys.is_empty()
+            || self.keys.len() != self.postures.len()
+            || !self.noise.is_finite()
+            || self
+                .keys
+                .iter()
+                .flatten()
+                .chain(self.postures.iter().flatten())
+                .any(|v| !v.is_finite())
+    }
+
     /// From the configuration (degrees -> radians); `body`'s synergies
     /// where the configuration leaves them out.
     pub fn new(c: &OpenLoopConfig, body: &BodyInfo) -> Self {

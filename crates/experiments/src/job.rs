@@ -26,6 +26,11 @@ pub trait Job: Serialize + DeserializeOwned {
 
     /// One unit of work; never called once `done() == total()`.
     fn step(&mut self) -> Result<(), Self::Error>;
+
+    /// Checks a job decoded from a checkpoint before it continues (its
+    /// agent: [`autoreach_behavior::Agent::check`]); an edited file that
+    /// passed its checksum is refused here rather than panicking later.
+    fn check(&self) -> Result<(), String>;
 }
 
 /// Steps `job` to its end, checkpointing with `ckpt` whenever one is due
@@ -47,7 +52,12 @@ pub fn drive<J: Job>(
     Ok(job)
 }
 
-/// Loads a job of type `J` from `ckpt`'s file.
+/// Loads a job of type `J` from `ckpt`'s file, checked ([`Job::check`]).
 pub fn load<J: Job>(ckpt: &Checkpointer) -> Result<J, CheckpointError> {
-    ckpt.load(J::KIND)
+    let job: J = ckpt.load(J::KIND)?;
+    job.check().map_err(|detail| CheckpointError::Corrupt {
+        path: ckpt.path().to_path_buf(),
+        detail,
+    })?;
+    Ok(job)
 }

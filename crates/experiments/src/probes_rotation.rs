@@ -184,6 +184,10 @@ impl Job for RotationJob {
         rotation_units(&self.rec.settings)
     }
 
+    fn check(&self) -> Result<(), String> {
+        self.agent.check().map_err(|e| format!("its agent: {e}"))
+    }
+
     fn step(&mut self) -> Result<(), RunError> {
         if !self.train.finished() {
             run::next_trial(

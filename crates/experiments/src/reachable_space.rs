@@ -394,6 +394,10 @@ impl Job for ReachableSpaceJob {
         self.progress.settings.trials
     }
 
+    fn check(&self) -> Result<(), String> {
+        self.agent.check().map_err(|e| format!("its agent: {e}"))
+    }
+
     fn step(&mut self) -> Result<(), ReachableSpaceError> {
         run::next_trial(
             &mut self.sim,

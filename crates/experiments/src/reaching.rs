@@ -287,6 +287,10 @@ impl Job for ReachingJob {
         self.rec.settings.trials
     }
 
+    fn check(&self) -> Result<(), String> {
+        self.agent.check().map_err(|e| format!("its agent: {e}"))
+    }
+
     fn step(&mut self) -> Result<(), RunError> {
         let t = self.done();
         // what this trial's schedule asks for (copied: self is mutated below)

@@ -677,9 +677,14 @@ impl RunCheckpoint {
     /// Kind tag of run checkpoints.
     pub const KIND: &'static str = "run";
 
-    /// Reads a run checkpoint.
+    /// Reads a run checkpoint, its agent checked ([`Agent::check`]).
     pub fn load(ckpt: &Checkpointer) -> Result<Self, CheckpointError> {
-        ckpt.load(Self::KIND)
+        let c: Self = ckpt.load(Self::KIND)?;
+        c.agent.check().map_err(|detail| CheckpointError::Corrupt {
+            path: ckpt.path().to_path_buf(),
+            detail: format!("its agent: {detail}"),
+        })?;
+        Ok(c)
     }
 
     /// Restores the body's saved state into `body` (when the checkpoint

@@ -140,6 +140,41 @@ fn a_body_that_fails_ends_the_run_at_once_with_its_reason() {
 }
 
 #[test]
+fn an_edited_checkpoint_that_passes_its_checksum_is_refused_not_a_panic() {
+    use autoreach_runtime::checkpoint::Checkpointer;
+    let body = ToyBody::new(6, true);
+    let agent = toy_agent(&body, 6);
+    // the forward map's input scales cut to one element: every prediction
+    // would index past it
+    let mut v = serde_json::to_value(&agent).expect("agent as JSON");
+    v["forward"]["rfwr"]["params"]["norm_in"] = serde_json::json!([1.0]);
+    let edited: Agent = serde_json::from_value(v).expect("still decodes");
+    let dir = std::env::temp_dir().join(format!("autoreach-edited-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("dir");
+    let ckpt = Checkpointer::in_dir(&dir, 1);
+    let state = run::RunCheckpoint {
+        agent: edited,
+        body_state: None,
+        progress: run::RunProgress::streaming(settings_for_edit(), body.time()),
+    };
+    // saved through the checkpointer: a valid checksum over the edit
+    ckpt.save(run::RunCheckpoint::KIND, &state).expect("save");
+    let err = run::RunCheckpoint::load(&ckpt).expect_err("edited agent");
+    assert!(
+        err.to_string().contains("forward map") && err.to_string().contains("norm_in"),
+        "{err}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+fn settings_for_edit() -> RunSettings {
+    RunSettings {
+        trials: 3,
+        ..RunSettings::default()
+    }
+}
+
+#[test]
 fn a_scheduled_perturbation_applies_exactly_before_its_trial() {
     let text =
         "[[perturbations]]\ntrial = 7\nkind = \"marker_shift\"\noffset_m = [0.0, 0.0, 0.05]\n";
