@@ -32,6 +32,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 
+use crate::adapt::MapAdapter;
 use crate::analytic::NominalModel;
 use crate::closed_loop::{ClosedLoopController, InitMap, InverseMap, Source};
 use crate::config::AgentConfig;
@@ -245,6 +246,9 @@ pub struct TrialOutcome {
     pub closed_loop_ticks: [u64; 3],
     /// Map sizes after the trial.
     pub maps: AllMapStats,
+    /// Change-aware forgetting (when on): the alarms of the forward and the
+    /// inverse map's detectors so far.
+    pub alarms: Option<[u64; 2]>,
 }
 
 /// Bounds of the body in the agent's own serialisable form.
@@ -316,6 +320,8 @@ pub struct Agent {
     reachable: ReachableMap,
     /// The analytic baseline's model; when set, no map learns or is used.
     nominal: Option<NominalModel>,
+    /// Change-aware forgetting of the forward and inverse maps (option).
+    adapt: Option<Box<[MapAdapter; 2]>>,
     rng: ChaCha8Rng,
     phase: Phase,
     trial: Trial,
@@ -402,6 +408,13 @@ impl Agent {
             init: InitMap::new(&m.init, config.closed_loop.fallback_rad_per_px)?,
             reachable: ReachableMap::new(&m.reachable)?,
             nominal: None,
+            adapt: match config.adapt.enabled {
+                true => Some(Box::new([
+                    MapAdapter::new(&config.adapt.forward, "forward")?,
+                    MapAdapter::new(&config.adapt.inverse, "inverse")?,
+                ])),
+                false => None,
+            },
             rng: ChaCha8Rng::seed_from_u64(seed),
             phase: Phase::Attend {
                 after_seq: None,
@@ -487,6 +500,11 @@ impl Agent {
     /// The reachable-space map.
     pub fn reachable_map(&self) -> &ReachableMap {
         &self.reachable
+    }
+
+    /// Change-aware forgetting's state, forward and inverse map, when on.
+    pub fn adapters(&self) -> Option<&[MapAdapter; 2]> {
+        self.adapt.as_deref()
     }
 
     /// Mutable access to the agent's learners, e.g. to freeze or replace
@@ -910,6 +928,14 @@ impl Agent {
             // analytic baseline only measures its model's error), with the
             // joints as they were when the fixating frame was exposed.
             let (q_arm, q_head) = self.frame_q.unwrap_or((obs.q_arm, obs.q_head));
+            if let (Some(a), None) = (&mut self.adapt, &self.nominal) {
+                a[0].before_update(
+                    &mut self.forward,
+                    q_arm.as_slice(),
+                    q_head.as_slice(),
+                    &self.config.maps.forward.norm_out,
+                );
+            }
             let prior = match &self.nominal {
                 Some(m) => Ok(m.head_for_arm(&q_arm).map(|h| h.as_slice().to_vec())),
                 None => self.forward.update(q_arm.as_slice(), q_head.as_slice()),
@@ -974,6 +1000,7 @@ impl Agent {
             fwd_error_before_update_deg: fwd.flatten(),
             closed_loop_ticks: tr.closed_loop_ticks,
             maps: self.map_stats(),
+            alarms: self.adapt.as_ref().map(|a| [a[0].alarms(), a[1].alarms()]),
         });
         self.trials_done += 1;
         self.phase = Phase::Attend {
@@ -1023,6 +1050,15 @@ impl Agent {
         }
         if let (Some(x), Some(xp)) = (x, anchor.hand) {
             let dx = x - xp;
+            if let Some(a) = &mut self.adapt {
+                let input = crate::closed_loop::inverse_input(&anchor.q_arm, &anchor.q_head, &dx);
+                a[1].before_update(
+                    &mut self.inverse.model,
+                    &input,
+                    dq.as_slice(),
+                    &self.config.maps.inverse.norm_out,
+                );
+            }
             let _ = self.inverse.train(&anchor.q_arm, &anchor.q_head, &dx, &dq);
             if dx.norm() > c.broyden_min_dx_px {
                 let _ = self.init.train(&anchor.q_arm, &dx, &dq);

@@ -33,7 +33,8 @@ pub struct InverseMap {
     pub model: Learner,
 }
 
-fn input(q_arm: &Vector4<f64>, q_head: &Vector3<f64>, dx: &Vector3<f64>) -> [f64; 10] {
+/// The inverse map's input `[q_arm, q_head, dx]`.
+pub fn inverse_input(q_arm: &Vector4<f64>, q_head: &Vector3<f64>, dx: &Vector3<f64>) -> [f64; 10] {
     [
         q_arm[0], q_arm[1], q_arm[2], q_arm[3], q_head[0], q_head[1], q_head[2], dx[0], dx[1],
         dx[2],
@@ -67,7 +68,7 @@ impl InverseMap {
         dq: &Vector4<f64>,
     ) -> Result<()> {
         self.model
-            .update(&input(q_arm, q_head, dx), dq.as_slice())
+            .update(&inverse_input(q_arm, q_head, dx), dq.as_slice())
             .map(|_| ())
             .map_err(|source| BehaviorError::Learner {
                 map: "inverse",
@@ -82,7 +83,7 @@ impl InverseMap {
         q_head: &Vector3<f64>,
         dx: &Vector3<f64>,
     ) -> Option<Vector4<f64>> {
-        match self.model.predict(&input(q_arm, q_head, dx)) {
+        match self.model.predict(&inverse_input(q_arm, q_head, dx)) {
             Ok(Some(y)) => to4(&y),
             _ => None,
         }

@@ -5,7 +5,7 @@
 //! degrees and degrees per second in the file, pixels for image quantities,
 //! seconds for times; radians inside the agent.
 
-use autoreach_learn::{LearnerKind, Params};
+use autoreach_learn::{ChangeParams, LearnerKind, Params};
 use autoreach_robot::body_file::toml_error;
 use serde::{Deserialize, Serialize};
 
@@ -419,6 +419,88 @@ impl Default for MapsConfig {
     }
 }
 
+/// Change-aware forgetting of one map (crate::adapt).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct MapAdaptConfig {
+    /// The change detector on the map's prediction errors (outputs divided
+    /// by the map's `norm_out`, Euclidean norm): `autoreach_learn::ChangeParams`,
+    /// its defaults (warm-up 20 samples, scale rate 0.02, allowance 1.5,
+    /// threshold 8, cap 5).
+    pub detector: ChangeParams,
+    /// A sample counts only where the largest activation of a trustworthy
+    /// field reaches this, in [0, 1]. Default 0.3: a field within about
+    /// 1.5 of its widths; beyond, errors are the map's ignorance of a
+    /// region, not evidence of a change.
+    pub min_support: f64,
+    /// At a surprising sample in alarm with score u, each field active at
+    /// it (activation w) keeps `forget_factor^(w s)` of its past, s = (u -
+    /// allowance) / (cap - allowance) in (0, 1]: the more surprising, the
+    /// more is forgotten, and forgetting fades as the map relearns instead
+    /// of discarding the new data too. In (0, 1]. Default 0.5 (the maps
+    /// override it: [`AdaptConfig`]).
+    pub forget_factor: f64,
+}
+
+impl Default for MapAdaptConfig {
+    fn default() -> Self {
+        Self {
+            detector: ChangeParams::default(),
+            min_support: 0.3,
+            forget_factor: 0.5,
+        }
+    }
+}
+
+/// Change-aware forgetting (crate::adapt): a departure from the paper,
+/// whose maps forget only on RFWR's slow annealed schedule.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct AdaptConfig {
+    /// On or off. Default off.
+    pub enabled: bool,
+    /// The arm-head forward map's (one sample per trial). Defaults: the
+    /// detector's warm-up 200 samples (the map is young and its errors fall
+    /// for about 200 trials; with 20 a growth spurt at trial 150-180 raised
+    /// an alarm on seed 1), threshold 12 (at 8, 2 of 20 unperturbed runs of
+    /// 1200 trials had an alarm) and `forget_factor` 0.05 (seeds 1-10 of
+    /// `reaching`, docs/design.md, section The maps' learners).
+    pub forward: MapAdaptConfig,
+    /// The visuo-arm inverse map's (a sample per training pair of frames,
+    /// about 7 per trial). Defaults: warm-up 1000 samples, threshold 40 (at
+    /// 8 it alarmed before the shift on 8 of seeds 1-10: the map learns all
+    /// the time and its errors are heavy-tailed; 40 is at least 12 capped
+    /// samples, two trials of a changed Jacobian), `forget_factor` 0.2.
+    pub inverse: MapAdaptConfig,
+}
+
+impl Default for AdaptConfig {
+    fn default() -> Self {
+        let base = MapAdaptConfig::default();
+        Self {
+            enabled: false,
+            forward: MapAdaptConfig {
+                detector: ChangeParams {
+                    warmup: 200.0,
+                    threshold: 12.0,
+                    ..base.detector
+                },
+                forget_factor: 0.05,
+                ..base
+            },
+            inverse: MapAdaptConfig {
+                detector: ChangeParams {
+                    warmup: 1000.0,
+                    threshold: 40.0,
+                    ..base.detector
+                },
+                forget_factor: 0.2,
+                ..base
+            },
+        }
+    }
+}
+
 /// Everything the agent needs to know, the paper's values by default.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 #[serde(default, deny_unknown_fields)]
@@ -433,6 +515,9 @@ pub struct AgentConfig {
     pub reachable: ReachableConfig,
     /// Learners of the four maps.
     pub maps: MapsConfig,
+    /// Change-aware forgetting of the forward and inverse maps (off by
+    /// default).
+    pub adapt: AdaptConfig,
 }
 
 fn range_err(name: impl Into<String>, range: &'static str, value: f64) -> BehaviorError {
@@ -517,8 +602,12 @@ impl AgentConfig {
         maps.map(|(n, k)| format!("{n} {}", k.name())).join(", ")
     }
 
-    /// Uses `kind` for all four maps, keeping their parameters.
+    /// Uses `kind` for all four maps, keeping their parameters. Change-aware
+    /// forgetting needs RFWR: any other kind turns it off.
     pub fn with_learner(mut self, kind: LearnerKind) -> Self {
+        if kind != LearnerKind::Rfwr {
+            self.adapt.enabled = false;
+        }
         for m in [
             &mut self.maps.forward,
             &mut self.maps.inverse,
@@ -723,6 +812,34 @@ impl AgentConfig {
                 .validate()
                 .map_err(|e| BehaviorError::Toml(format!("{name}: {e}")))?;
         }
+        let a = &self.adapt;
+        for (name, m, learner) in [
+            ("adapt.forward", &a.forward, self.maps.forward.learner),
+            ("adapt.inverse", &a.inverse, self.maps.inverse.learner),
+        ] {
+            m.detector
+                .validate()
+                .map_err(|e| BehaviorError::Toml(format!("{name}.detector: {e}")))?;
+            within(
+                &format!("{name}.min_support"),
+                m.min_support,
+                0.0,
+                1.0,
+                "in [0, 1]",
+            )?;
+            if !(m.forget_factor > 0.0 && m.forget_factor <= 1.0) {
+                return Err(range_err(
+                    format!("{name}.forget_factor"),
+                    "in (0, 1]",
+                    m.forget_factor,
+                ));
+            }
+            if a.enabled && learner != LearnerKind::Rfwr {
+                return Err(BehaviorError::Toml(format!(
+                    "{name}: change-aware forgetting needs an rfwr map, got {learner}"
+                )));
+            }
+        }
         Ok(())
     }
 }
@@ -776,6 +893,35 @@ mod tests {
             e.to_string(),
             "open_loop.synergies must have 4 elements, got 0"
         );
+    }
+
+    #[test]
+    fn change_aware_forgetting_is_validated_and_needs_rfwr() {
+        let e = AgentConfig::from_toml("[adapt.forward]\nforget_factor = 0.0\n").expect_err("0");
+        assert_eq!(
+            e.to_string(),
+            "adapt.forward.forget_factor must be in (0, 1], got 0"
+        );
+        let e = AgentConfig::from_toml("[adapt.inverse]\nmin_support = 1.5\n").expect_err("1.5");
+        assert_eq!(
+            e.to_string(),
+            "adapt.inverse.min_support must be in [0, 1], got 1.5"
+        );
+        let e = AgentConfig::from_toml("[adapt.forward.detector]\nthreshold = -1.0\n")
+            .expect_err("negative threshold");
+        assert!(
+            e.to_string()
+                .contains("threshold must be in (0, 10000], got -1"),
+            "{e}"
+        );
+        let on = AgentConfig::from_toml("[adapt]\nenabled = true\n").expect("on");
+        assert!(on.adapt.enabled);
+        // LWPR has no forget_active: refused when on, and with_learner turns it off
+        let mut lwpr = on.clone();
+        lwpr.maps.inverse.learner = LearnerKind::Lwpr;
+        let e = lwpr.validate().expect_err("lwpr");
+        assert!(e.to_string().contains("needs an rfwr map"), "{e}");
+        assert!(!on.with_learner(LearnerKind::Lwpr).adapt.enabled);
     }
 
     #[test]

@@ -17,9 +17,12 @@
 //! - [`reachable`]: the reachable-space map (5.5);
 //! - [`agent`]: the goal-directed exploration state machine (5.4) that owns
 //!   all four maps: [`Agent::step`] turns an observation into a command;
+//! - [`adapt`]: change-aware forgetting of the forward and inverse maps
+//!   (an option, off by default);
 //! - [`analytic`]: the nominal kinematic model that replaces the learned
 //!   maps in the analytic baseline ([`Agent::analytic`]).
 
+pub mod adapt;
 pub mod agent;
 pub mod analytic;
 pub mod closed_loop;

@@ -163,6 +163,10 @@ pub struct ReachingRecords {
     pub closed_loop: Vec<ClosedLoopStage>,
     /// Captured trajectories (Fig. 4).
     pub trajectories: Vec<TrajectoryPoint>,
+    /// Change-aware forgetting (when on): the alarms of the forward and
+    /// the inverse map's detectors after each trial; empty when off.
+    #[serde(default)]
+    pub alarms: Vec<[u64; 2]>,
 }
 
 /// One trial, like [`run::run_trial`], capturing the hand's (x1, x2) each
@@ -250,6 +254,7 @@ impl ReachingJob {
                 ballistic: Vec::new(),
                 closed_loop: Vec::new(),
                 trajectories: Vec::new(),
+                alarms: Vec::new(),
             },
         };
         job.probe(0);
@@ -322,6 +327,7 @@ impl Job for ReachingJob {
         self.rec
             .trials
             .push(run::row(&self.sim, &o, Some((target, reachable))));
+        self.rec.alarms.extend(o.alarms);
         self.probe(t + 1);
         Ok(())
     }
@@ -359,12 +365,29 @@ impl ReachingRecords {
     /// Trials after the shift until the first probe whose RMSE is back to
     /// at most `factor` times the pre-shift RMSE (`None`: never).
     pub fn trials_to_recover_from_shift(&self, factor: f64) -> Option<u64> {
-        let pre = self.rmse_at_shift()?;
+        self.trials_to_recover_from(self.settings.shift_at, factor)
+    }
+
+    /// Trials after the perturbation before trial `at` until the first
+    /// later probe whose RMSE is at most `factor` times the probe's just
+    /// before it (`None`: never, or no probe before it).
+    pub fn trials_to_recover_from(&self, at: u64, factor: f64) -> Option<u64> {
+        let pre = self.probe(at, false)?.rmse()?;
         self.ballistic
             .iter()
-            .filter(|p| p.stage > self.settings.shift_at)
+            .filter(|p| p.stage > at)
             .find(|p| p.rmse().is_some_and(|r| r <= factor * pre))
-            .map(|p| p.stage - self.settings.shift_at)
+            .map(|p| p.stage - at)
+    }
+
+    /// Change-aware forgetting's detector alarms (forward, inverse map)
+    /// raised before trial `t` (`None`: the option was off).
+    pub fn alarms_before(&self, t: u64) -> Option<[u64; 2]> {
+        if self.alarms.is_empty() {
+            return None;
+        }
+        let n = (t as usize).min(self.alarms.len());
+        Some(n.checked_sub(1).map_or([0, 0], |i| self.alarms[i]))
     }
 
     /// Mean forward-map error before update (deg, Fig. 6) over the last `n`

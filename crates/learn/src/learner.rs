@@ -92,6 +92,30 @@ impl Learner {
         }
     }
 
+    /// [`Rfwr::forget_active`]: forget faster in the fields active at x.
+    /// LWPR: an `Unsupported` error.
+    pub fn forget_active(&mut self, x: &[f64], factor: f64) -> Result<usize> {
+        match self {
+            Learner::Rfwr(m) => m.forget_active(x, factor),
+            Learner::Lwpr(_) => Err(LearnError::Unsupported {
+                learner: "lwpr",
+                what: "forget_active",
+            }),
+        }
+    }
+
+    /// [`Rfwr::support`]: the largest activation of a trustworthy field at
+    /// x. LWPR: an `Unsupported` error.
+    pub fn support(&self, x: &[f64]) -> Result<f64> {
+        match self {
+            Learner::Rfwr(m) => m.support(x),
+            Learner::Lwpr(_) => Err(LearnError::Unsupported {
+                learner: "lwpr",
+                what: "support",
+            }),
+        }
+    }
+
     fn inner(&self) -> &dyn OnlineRegressor {
         match self {
             Learner::Rfwr(m) => m,

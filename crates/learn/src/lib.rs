@@ -41,12 +41,17 @@
 //! `examples/learn_csv.rs` learns a CSV file of your own (`cargo run
 //! --release -p autoreach-learn --example learn_csv -- data.csv 2`).
 //!
+//! [`ChangeDetector`] (module `change`) tells from a learner's own
+//! prediction errors that the function it tracks changed, for change-aware
+//! forgetting with [`Rfwr::forget_active`].
+//!
 //! Modules: `params` (parameters and their ranges), `kernel` and `metric`
 //! (activation, distance metric and its gradient adaptation, shared),
 //! `rfwr`, `lwpr` (the learners), `persist` (file formats), `error`.
 // Small dense linear algebra reads best with explicit indices.
 #![allow(clippy::needless_range_loop)]
 
+pub mod change;
 pub mod csv_data;
 mod error;
 mod kernel;
@@ -59,6 +64,7 @@ mod regressor;
 mod rfwr;
 pub mod workloads;
 
+pub use change::{ChangeDetector, ChangeParams, Verdict};
 pub use error::{LearnError, Result};
 pub use learner::{Learner, LearnerKind};
 pub use lwpr::Lwpr;

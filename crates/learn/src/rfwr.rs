@@ -13,7 +13,7 @@
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 
-use crate::error::{check_sample, check_sample_len, Result};
+use crate::error::{check_sample, check_sample_len, LearnError, Result};
 use crate::kernel::{activation, gaussian_q_for, weight};
 use crate::metric::{Metric, MetricStep, SafetyStyle};
 use crate::params::{MetricKind, Params, UPDATE_THRESHOLD};
@@ -211,6 +211,83 @@ impl Rfwr {
                     .collect()
             })
             .collect()
+    }
+
+    /// Forgets faster where x is: every receptive field active at x (above
+    /// the update threshold, 0.001) discounts its past by `factor^w`, w its
+    /// activation. This is the forgetting one recursive-least-squares step
+    /// with lambda = factor^w would apply, without a sample: the sums of
+    /// weights, of errors and the leave-one-out traces are multiplied by
+    /// it and the inverse covariance P divided by it, so that the next
+    /// samples move the field's offset, slope and means as much as if the
+    /// field had seen that much less data; its estimates themselves are
+    /// unchanged (they are the prior the new data corrects). A field never
+    /// becomes more uncertain than a new one: the factor is limited so that
+    /// no diagonal element of P exceeds `init_p`. `factor` = 1 changes
+    /// nothing. Returns the number of fields touched.
+    ///
+    /// For change-aware forgetting (docs/learners.md, section RFWR): a
+    /// caller that detects from the prediction errors that the function
+    /// changed calls it at the surprising samples.
+    ///
+    /// Errors (model unchanged): `x` of the wrong length or not finite,
+    /// `factor` outside (0, 1].
+    pub fn forget_active(&mut self, x: &[f64], factor: f64) -> Result<usize> {
+        self.check_x(x)?;
+        if !(factor > 0.0 && factor <= 1.0) {
+            return Err(LearnError::OutOfRange {
+                name: "factor",
+                range: "(0, 1]",
+                value: factor,
+            });
+        }
+        let n = self.params.n_in;
+        let mut xn = Vec::with_capacity(n);
+        self.normalise(x, &mut xn);
+        let mut dx = vec![0.0; n];
+        let q_skip = gaussian_q_for(UPDATE_THRESHOLD);
+        let init_p = self.params.init_p;
+        let mut touched = 0;
+        for k in 0..self.fields.len() {
+            let w = self.weight_at(&self.fields[k], &xn, &mut dx, q_skip);
+            if w <= UPDATE_THRESHOLD || factor == 1.0 {
+                continue;
+            }
+            let f = &mut self.fields[k];
+            let max_p = (0..n).map(|i| f.p[i * n + i]).fold(0.0, f64::max);
+            // P / phi must stay within init_p on the diagonal
+            let phi = factor.powf(w).max(max_p / init_p).min(1.0);
+            if phi >= 1.0 {
+                continue;
+            }
+            for v in [&mut f.sum_w, &mut f.n_data, &mut f.sum_e_cv2, &mut f.sum_e2] {
+                *v *= phi;
+            }
+            f.h.iter_mut().chain(f.r.iter_mut()).for_each(|v| *v *= phi);
+            f.p.iter_mut().for_each(|v| *v /= phi);
+            touched += 1;
+        }
+        Ok(touched)
+    }
+
+    /// The largest activation at x of a trustworthy receptive field, 0 when
+    /// none is active: how well the data behind a prediction at x cover it
+    /// (near 1 at a field's centre; the prediction is null at 0). Errors:
+    /// `x` of the wrong length or not finite.
+    pub fn support(&self, x: &[f64]) -> Result<f64> {
+        self.check_x(x)?;
+        let n = self.params.n_in;
+        let mut xn = Vec::with_capacity(n);
+        self.normalise(x, &mut xn);
+        let mut dx = vec![0.0; n];
+        let q_skip = gaussian_q_for(self.params.cutoff);
+        Ok(self
+            .fields
+            .iter()
+            .filter(|f| f.trustworthy)
+            .map(|f| self.weight_at(f, &xn, &mut dx, q_skip))
+            .filter(|&w| w > self.params.cutoff)
+            .fold(0.0, f64::max))
     }
 
     /// Activations below this q cannot matter to any rule.
@@ -682,6 +759,60 @@ mod tests {
             m.update(&[x], &[x.sin()]).expect("sample");
         }
         m
+    }
+
+    #[test]
+    fn forget_active_lets_the_fields_at_x_relearn_a_changed_function_fast() {
+        // 4000 samples of sin(x) on [-1, 1], then the function jumps by 0.5
+        // (a changed body) and 30 samples of the new one arrive; with the
+        // annealed lambda of about 0.999 the old 4000 still weigh most.
+        let train = |forget: bool| {
+            let mut m = Rfwr::new(Params::rfwr(1, 1).with_init_d(10.0)).expect("params");
+            for i in 0..4000 {
+                let x = (i % 100) as f64 / 50.0 - 1.0;
+                m.update(&[x], &[x.sin()]).expect("sample");
+            }
+            for i in 0..30 {
+                let x = (i % 10) as f64 / 4.5 - 1.0;
+                if forget {
+                    m.forget_active(&[x], 0.2).expect("forget");
+                }
+                m.update(&[x], &[x.sin() + 0.5]).expect("sample");
+            }
+            let err = (0..=20)
+                .map(|k| {
+                    let x = k as f64 / 10.0 - 1.0;
+                    let y = m.predict(&[x]).expect("x").expect("trained")[0];
+                    (y - x.sin() - 0.5).abs()
+                })
+                .fold(0.0, f64::max);
+            (m, err)
+        };
+        let (_, slow) = train(false);
+        let (m, fast) = train(true);
+        // without forgetting most of the 0.5 jump is still missing; with it
+        // the fields have relearnt it to a few per cent
+        assert!(slow > 0.3, "slow {slow}");
+        assert!(fast < 0.05, "fast {fast} slow {slow}");
+        // no field became more uncertain than a new one
+        assert!(m
+            .fields
+            .iter()
+            .all(|f| f.p.iter().all(|&p| p <= m.params.init_p)));
+        // factor 1, or a point where no field is active, changes nothing
+        let mut same = trained();
+        let before = same.clone();
+        assert_eq!(same.forget_active(&[0.0], 1.0).expect("factor 1"), 0);
+        assert_eq!(same.forget_active(&[50.0], 0.1).expect("far away"), 0);
+        assert_eq!(same.fields, before.fields);
+        // bad input: a typed error, the model unchanged
+        let e = same.forget_active(&[0.0], 0.0).expect_err("factor 0");
+        assert_eq!(e.to_string(), "factor must be in (0, 1], got 0");
+        assert!(same.forget_active(&[f64::NAN], 0.5).is_err());
+        assert_eq!(same.fields, before.fields);
+        // support: near 1 at the data, 0 far from it
+        assert!(same.support(&[0.0]).expect("x") > 0.5);
+        assert_eq!(same.support(&[50.0]).expect("x"), 0.0);
     }
 
     #[test]

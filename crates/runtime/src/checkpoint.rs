@@ -46,7 +46,9 @@ pub const MAGIC: &[u8; 16] = b"autoreach-ckpt\0\0";
 /// 5, the header names the job (experiment, seed, learner) the state
 /// belongs to, run settings derive the trial time limit, and the
 /// initialization map keeps its latest Broyden estimate.
-pub const FORMAT_VERSION: u32 = 5;
+/// 6, change-aware forgetting: the agent's config and detectors, alarm
+/// counts in the rows and totals.
+pub const FORMAT_VERSION: u32 = 6;
 
 /// Longest excerpt of a file's own bytes an error quotes.
 const EXCERPT: usize = 60;

@@ -239,6 +239,13 @@ pub struct RunSummary {
     pub body_us_p99: f64,
     /// Body time simulated (s).
     pub body_time_s: f64,
+    /// Change-aware forgetting (only when on): alarms of the forward map's
+    /// change detector over the run.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fwd_alarms: Option<u64>,
+    /// Alarms of the inverse map's change detector (when on).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub inv_alarms: Option<u64>,
 }
 
 /// The fields of [`RunSummary`] that report wall-clock time: the only ones
@@ -412,6 +419,9 @@ pub struct Totals {
     trials: u64,
     successes: u64,
     blocks: Vec<BlockSums>,
+    /// The detectors' alarms after the latest trial (change-aware
+    /// forgetting on; [`Totals::set_alarms`]).
+    alarms: (Option<u64>, Option<u64>),
 }
 
 impl Totals {
@@ -422,6 +432,7 @@ impl Totals {
             trials: 0,
             successes: 0,
             blocks: Vec::new(),
+            alarms: (None, None),
         }
     }
 
@@ -444,6 +455,12 @@ impl Totals {
                 b.fwd.1 += 1;
             }
         }
+    }
+
+    /// Records the change detectors' alarm counts (forward, inverse map)
+    /// after the latest trial, `TrialOutcome::alarms`.
+    pub fn set_alarms(&mut self, alarms: Option<[u64; 2]>) {
+        self.alarms = (alarms.map(|a| a[0]), alarms.map(|a| a[1]));
     }
 
     /// Trials counted.
@@ -800,6 +817,7 @@ pub fn next_trial<B: Body + ?Sized>(
     let o = run_trial(body, agent, max_s, ticks)?;
     progress.control_ticks += ticks.total() - before;
     let r = row(body, &o, target);
+    progress.totals.set_alarms(o.alarms);
     progress.record(r.clone());
     Ok(r)
 }
@@ -832,5 +850,7 @@ pub fn summarise(
         agent_us_p99: ticks.part_percentile_us(TickPart::Agent, 0.99),
         body_us_p99: ticks.part_percentile_us(TickPart::Body, 0.99),
         body_time_s: body_time_now - progress.body_time_start,
+        fwd_alarms: t.alarms.0,
+        inv_alarms: t.alarms.1,
     }
 }

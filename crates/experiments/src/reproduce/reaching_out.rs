@@ -148,6 +148,72 @@ pub(super) fn reaching_outputs(
             .map(|r| r.trials_to_recover_from_shift(1.2).map(|t| t as f64))
             .collect(),
     );
+    // change-aware forgetting, when on (the keys are absent when off)
+    let adapt_on = recs
+        .iter()
+        .all(|r| r.alarms_before(r.settings.trials).is_some());
+    let mut adapt_line = None;
+    if adapt_on {
+        let alarms =
+            |r: &ReachingRecords, t: u64, k: usize| r.alarms_before(t).map(|a| a[k] as f64);
+        let mut pre = [None, None];
+        let mut all = [None, None];
+        for (k, name) in ["forward", "inverse"].into_iter().enumerate() {
+            pre[k] = put(
+                metrics,
+                &format!("adapt.{name}_alarms_before_shift"),
+                recs.iter()
+                    .map(|r| alarms(r, r.settings.shift_at, k))
+                    .collect(),
+            );
+            all[k] = put(
+                metrics,
+                &format!("adapt.{name}_alarms"),
+                recs.iter()
+                    .map(|r| alarms(r, r.settings.trials, k))
+                    .collect(),
+            );
+        }
+        // a run that never recovers counts as not within the window
+        let window = (150.0 * set.trials as f64 / 1200.0).round() as u64;
+        let within = put(
+            metrics,
+            "adapt.seeds_recovered_within_150",
+            vec![Some(
+                recs.iter()
+                    .filter(|r| {
+                        r.trials_to_recover_from_shift(1.2)
+                            .is_some_and(|t| t <= window)
+                    })
+                    .count() as f64,
+            )],
+        );
+        let recal = put(
+            metrics,
+            "adapt.trials_to_1.2x_pre_recalibration",
+            recs.iter()
+                .flat_map(|r| {
+                    r.settings
+                        .recalibrations
+                        .iter()
+                        .map(|&t| r.trials_to_recover_from(t, 1.2).map(|n| n as f64))
+                })
+                .collect(),
+        );
+        adapt_line = Some(Comparison {
+            what: "change-aware forgetting (option): detector alarms; recovery".into(),
+            paper: "no such mechanism (forgetting on RFWR's schedule only)".into(),
+            ours: format!(
+                "alarms before the shift: forward {}, inverse {}; in all: forward {}, inverse {}; back to <= 1.2x the pre-shift RMSE within {window} trials on {} of {k} seeds; trials to <= 1.2x the pre-recalibration RMSE (where recovered): {}",
+                fmt_ms(pre[0], "", k),
+                fmt_ms(pre[1], "", k),
+                fmt_ms(all[0], "", k),
+                fmt_ms(all[1], "", k),
+                within.map_or(0.0, |w| w.0),
+                fmt_ms(recal, "trials", k)
+            ),
+        });
+    }
     let straight = put(
         metrics,
         "closed_loop.straightness_at_1200",
@@ -319,7 +385,7 @@ pub(super) fn reaching_outputs(
         title: "Fig. 5: ballistic reaching (open loop only, learning frozen)".into(),
         svg: fig5.write(figs)?,
         text: "The head is put at each Table 1 configuration, the eq. 3 posture planned on a clone of the agent, and |x| of the hand measured there (ground truth). At the shift stage the probe runs before and right after the shift.".into(),
-        comparisons: vec![
+        comparisons: [
             Comparison {
                 what: format!("RMSE after {} trials{}", set.shift_at, stage_note(set.shift_at)),
                 paper: "about 10 px (s.d. 5)".into(),
@@ -345,7 +411,10 @@ pub(super) fn reaching_outputs(
                     fmt_ms(unreachable_end, "", k)
                 ),
             },
-        ],
+        ]
+        .into_iter()
+        .chain(adapt_line)
+        .collect(),
     });
 
     // Table 1
