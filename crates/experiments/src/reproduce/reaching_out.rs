@@ -204,7 +204,7 @@ pub(super) fn reaching_outputs(
             what: "change-aware forgetting (option): detector alarms; recovery".into(),
             paper: "no such mechanism (forgetting on RFWR's schedule only)".into(),
             ours: format!(
-                "alarms before the shift: forward {}, inverse {}; in all: forward {}, inverse {}; back to <= 1.2x the pre-shift RMSE within {window} trials on {} of {k} seeds; trials to <= 1.2x the pre-recalibration RMSE (where recovered): {}",
+                "alarms before the shift: forward {}, inverse {}; in all: forward {}, inverse {}; back to <= 1.2x the pre-shift RMSE within {window} trials on {} of {k} seeds; trials to <= 1.2x the pre-recalibration RMSE (mean over the recalibrations recovered from): {}",
                 fmt_ms(pre[0], "", k),
                 fmt_ms(pre[1], "", k),
                 fmt_ms(all[0], "", k),
