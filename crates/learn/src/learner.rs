@@ -103,6 +103,30 @@ impl Learner {
         }
     }
 
+    /// [`Rfwr::forget_active`]: forget faster in the fields active at x.
+    /// LWPR and ISSGPR: an `Unsupported` error.
+    pub fn forget_active(&mut self, x: &[f64], factor: f64) -> Result<usize> {
+        match self {
+            Learner::Rfwr(m) => m.forget_active(x, factor),
+            other => Err(LearnError::Unsupported {
+                learner: other.kind().name(),
+                what: "forget_active",
+            }),
+        }
+    }
+
+    /// [`Rfwr::support`]: the largest activation of a trustworthy field at
+    /// x. LWPR and ISSGPR: an `Unsupported` error.
+    pub fn support(&self, x: &[f64]) -> Result<f64> {
+        match self {
+            Learner::Rfwr(m) => m.support(x),
+            other => Err(LearnError::Unsupported {
+                learner: other.kind().name(),
+                what: "support",
+            }),
+        }
+    }
+
     fn inner(&self) -> &dyn OnlineRegressor {
         match self {
             Learner::Rfwr(m) => m,
