@@ -44,8 +44,8 @@ pub struct RunArgs {
     #[arg(long)]
     config: Option<PathBuf>,
     /// Learner for every map, overriding the config's choice: rfwr (the
-    /// paper's) or lwpr.
-    #[arg(long, value_name = "rfwr|lwpr")]
+    /// paper's), lwpr or issgpr.
+    #[arg(long, value_name = "rfwr|lwpr|issgpr")]
     learner: Option<LearnerKind>,
     /// Number of reaching trials (at least 1).
     #[arg(long, default_value_t = 300, value_parser = clap::value_parser!(u64).range(1..))]

@@ -157,7 +157,7 @@ enum Progress<'py> {
 ///
 /// Fresh runs take `trials` (default 300), `seed` (default 1), `config`
 /// (a TOML file: the agent's tables and a `[[perturbations]]` schedule),
-/// `learner` ("rfwr" or "lwpr") and `targets` ("reaching" or
+/// `learner` ("rfwr", "lwpr" or "issgpr") and `targets` ("reaching" or
 /// "reachable_space"). `resume=True` continues the run checkpointed in
 /// `out` and takes all of those from the checkpoint.
 #[pyfunction]
