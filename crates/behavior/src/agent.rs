@@ -892,16 +892,6 @@ impl Agent {
             return Command::default();
         };
         let err = x.norm();
-        if std::env::var("DIAG").is_ok() && new_frame {
-            eprintln!(
-                "CL t={:.3} since={:.3} err={:.1} start={:.1} x={:?}",
-                t,
-                since,
-                err,
-                start_error,
-                x.as_slice()
-            );
-        }
         if new_frame || t == since {
             if err < c.success_tol_px {
                 self.trial.ending = Some(Ending::Reached);
@@ -934,9 +924,6 @@ impl Agent {
 
     /// A failed reach: stop the arm and gaze at the hand.
     fn fail(&mut self, ending: Ending, t: f64) {
-        if std::env::var("DIAG").is_ok() {
-            eprintln!("FAIL {:?} t={:.3} hand={:?}", ending, t, self.hand);
-        }
         self.trial.ending = Some(ending);
         self.gaze.reset();
         self.phase = Phase::FixateHand { since: t };
