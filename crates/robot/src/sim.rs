@@ -642,10 +642,36 @@ impl Body for SimHumanoid {
 }
 
 impl SimHumanoid {
-    /// A simulator restored from [`Body::save_state`] bytes.
+    /// A simulator restored from [`Body::save_state`] bytes, checked: its
+    /// body description workable ([`crate::body_file::workable`]) and its
+    /// joint, velocity and clock state finite (bytes that decode can still
+    /// have been edited; this refuses them rather than panicking later).
     pub fn from_state(state: &[u8]) -> Result<Self, BodyError> {
-        postcard::from_bytes(state)
-            .map_err(|e| BodyError::State(format!("not a simulated humanoid's state: {e}")))
+        let s: Self = postcard::from_bytes(state)
+            .map_err(|e| BodyError::State(format!("not a simulated humanoid's state: {e}")))?;
+        crate::body_file::workable(&s.nominal)
+            .map_err(|e| BodyError::State(format!("its body description: {e}")))?;
+        let h = |a: &HeadAngles| [a.vergence, a.yaw, a.pitch];
+        let finite = s
+            .arm
+            .iter()
+            .chain(&h(&s.head))
+            .chain(s.arm_vel.iter())
+            .chain(s.head_vel.iter())
+            .chain(&s.gain_noise)
+            .chain(&[
+                s.visual_rotation,
+                s.frame_period,
+                s.next_frame,
+                s.next_exposure,
+            ])
+            .all(|v| v.is_finite());
+        if !finite || s.frame_period <= 0.0 {
+            return Err(BodyError::State(
+                "its joint, velocity or clock state is not finite".into(),
+            ));
+        }
+        Ok(s)
     }
 }
 

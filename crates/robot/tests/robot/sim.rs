@@ -169,3 +169,24 @@ fn elasticity_deflects_links_by_one_to_two_degrees_smoothly() {
     let shift = (body.marker_position(&m) - rigid).norm();
     assert!(shift > 1e-3 && shift < 0.02, "{shift}");
 }
+
+#[test]
+fn an_edited_state_that_still_decodes_is_refused_not_used() {
+    let mut sim = SimHumanoid::james(3);
+    let saved = sim.save_state().expect("the simulator saves its state");
+    // what an uninterrupted restore gives back
+    let mut other = SimHumanoid::james(9);
+    other.load_state(&saved).expect("its own state");
+    assert_eq!(other.sense(), sim.sense());
+    // a control rate of 0.1 Hz: decodes, but no body can run at it
+    let mut edited: SimHumanoid = postcard::from_bytes(&saved).expect("decode");
+    let mut v = serde_json::to_value(&edited).expect("as JSON");
+    v["nominal"]["control_dt"] = serde_json::json!(10.0);
+    edited = serde_json::from_value(v).expect("still a simulator");
+    let bytes = postcard::to_allocvec(&edited).expect("encode");
+    let before = sim.sense();
+    let e = sim.load_state(&bytes).expect_err("an unworkable body");
+    assert!(e.to_string().contains("control.rate_hz"), "{e}");
+    // and the body is unchanged by the refused restore
+    assert_eq!(sim.sense(), before);
+}
