@@ -19,7 +19,8 @@ use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
 pub use autoreach_runtime::probes::{
-    ballistic_errors, closed_loop_probe, median, probe_goals, servo_to, straightness, ProbeMovement,
+    ballistic_errors, closed_loop_probe, median, probe_goals, rms, servo_to, straightness,
+    ProbeMovement,
 };
 
 /// One ballistic probe: the 8 Table 1 reaches at one learning stage.
@@ -61,11 +62,6 @@ impl BallisticProbe {
             .collect();
         rms(&e)
     }
-}
-
-/// sqrt(mean x^2); `None` if empty.
-fn rms(e: &[f64]) -> Option<f64> {
-    (!e.is_empty()).then(|| (e.iter().map(|x| x * x).sum::<f64>() / e.len() as f64).sqrt())
 }
 
 /// The Fig. 5 probe at `stage` on clones of `body` and `agent`.

@@ -25,7 +25,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
 
-use crate::error::{check_sample, check_sample_len, LearnError, Result};
+use crate::error::{check_sample, LearnError, Result};
 use crate::params::Params;
 use crate::persist::Persist;
 use crate::regressor::OnlineRegressor;
@@ -299,8 +299,12 @@ impl Issgpr {
     }
 
     fn trusted(&self, phi: &[f64]) -> bool {
-        self.n_updates > 0
-            && self.latent_var(phi) <= self.params.null_variance * self.params.signal_var
+        self.trusted_var(self.latent_var(phi))
+    }
+
+    /// The null-output rule on a latent variance already computed.
+    fn trusted_var(&self, var: f64) -> bool {
+        self.n_updates > 0 && var <= self.params.null_variance * self.params.signal_var
     }
 
     /// Prediction (raw units) at features `phi`.
@@ -430,7 +434,7 @@ impl OnlineRegressor for Issgpr {
         let mut phi = Vec::new();
         self.features(x, &mut phi);
         let var = self.latent_var(&phi);
-        if !(self.n_updates > 0 && var <= self.params.null_variance * self.params.signal_var) {
+        if !self.trusted_var(var) {
             return Ok(None);
         }
         let sd = (var + self.params.noise_var).sqrt();
@@ -440,17 +444,6 @@ impl OnlineRegressor for Issgpr {
 
     fn rf_bytes(&self) -> usize {
         8 * (self.freq.len() + self.r.len() + self.b.len() + self.w.len())
-    }
-
-    fn predict_into_slice(&self, x: &[f64], y: &mut [f64]) -> Result<bool> {
-        check_sample_len("y", y.len(), self.params.n_out)?;
-        Ok(match self.predict(x)? {
-            Some(v) => {
-                y.copy_from_slice(&v);
-                true
-            }
-            None => false,
-        })
     }
 }
 

@@ -14,7 +14,7 @@ use autoreach_robot::vision::{RgbImage, Segmenter};
 use autoreach_robot::Body;
 use autoreach_runtime::checkpoint::{write_atomic, Checkpointer};
 use autoreach_runtime::lifelong::{RunCheckpoint, RunError, RunProgress, RunSettings, Targets};
-use autoreach_runtime::probes::{self, ballistic_errors, median};
+use autoreach_runtime::probes::{self, ballistic_errors, median, rms};
 use autoreach_runtime::session::{self, Ending};
 use autoreach_runtime::RunConfig;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -115,11 +115,6 @@ fn write_probes(dir: &Path, p: &Probes) -> PyResult<()> {
     let text = serde_json::to_string_pretty(p).map_err(|e| RunFailed::new_err(e.to_string()))?;
     write_atomic(&dir.join(PROBES_JSON), (text + "\n").as_bytes())
         .map_err(|e| RunFailed::new_err(chain(&e)))
-}
-
-fn rms(e: &[Option<f64>]) -> Option<f64> {
-    let seen: Vec<f64> = e.iter().flatten().copied().collect();
-    (!seen.is_empty()).then(|| (seen.iter().map(|x| x * x).sum::<f64>() / seen.len() as f64).sqrt())
 }
 
 /// The probe head configurations of a body with `ballistic_probes()`.
@@ -353,7 +348,7 @@ pub fn run<'py>(
                     let errors_px = ballistic_errors(w, agent, &probe_points, &q_c);
                     records.ballistic.push(BallisticRecord {
                         trial: done,
-                        rmse_px: rms(&errors_px),
+                        rmse_px: rms(&errors_px.iter().flatten().copied().collect::<Vec<_>>()),
                         reachable: probe_points.iter().map(|q| w.reachable(q)).collect(),
                         errors_px,
                     });

@@ -38,6 +38,11 @@ pub fn ballistic_errors<W: World + ?Sized>(
         .collect()
 }
 
+/// sqrt(mean x^2) of `e`, the probes' RMSE; `None` if empty.
+pub fn rms(e: &[f64]) -> Option<f64> {
+    (!e.is_empty()).then(|| (e.iter().map(|x| x * x).sum::<f64>() / e.len() as f64).sqrt())
+}
+
 /// Median of `v`; `None` if empty.
 pub fn median(mut v: Vec<f64>) -> Option<f64> {
     if v.is_empty() {
