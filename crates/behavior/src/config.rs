@@ -322,7 +322,10 @@ pub struct MapConfig {
     /// Adapt the distance metric.
     #[serde(default = "yes")]
     pub update_d: bool,
-    /// Cap on receptive fields (none = unbounded).
+    /// Cap on receptive fields, >= 1 (none = unbounded). At the cap RFWR
+    /// replaces the field updated longest ago, LWPR adds no field. Default
+    /// 400 (forward, init), 300 (inverse), 100 (reachable-space). In a
+    /// file, a map table without it is unbounded.
     #[serde(default)]
     pub max_rfs: Option<usize>,
     /// Forgetting factor (init, final, annealing rate tau); none = the
@@ -396,14 +399,21 @@ pub struct MapsConfig {
 
 impl Default for MapsConfig {
     fn default() -> Self {
-        let m = |norm_in: Vec<f64>, norm_out: Vec<f64>, init_d: Vec<f64>, w_gen| MapConfig {
+        // Every map's fields are capped (at the cap RFWR replaces the field
+        // updated longest ago), so a lifelong run's memory and cost per
+        // trial stay bounded. The caps are above what any of the paper's
+        // protocols reaches, so those never meet them: the reachable-space
+        // experiment's 1400 trials over its wider box make about 190
+        // inverse, 250 init and 30 reachable-space fields, babbling's 4000
+        // movements over the whole joint space over 100 forward ones.
+        let m = |norm_in: Vec<f64>, norm_out: Vec<f64>, init_d: Vec<f64>, w_gen, cap| MapConfig {
             learner: LearnerKind::Rfwr,
             norm_in,
             norm_out,
             init_d,
             w_gen,
             update_d: true,
-            max_rfs: None,
+            max_rfs: Some(cap),
             forgetting: None,
         };
         let mut inv_norm = vec![1.0; 7];
@@ -411,10 +421,10 @@ impl Default for MapsConfig {
         let mut inv_d = vec![10.0; 7];
         inv_d.extend([0.05; 3]);
         Self {
-            forward: m(vec![1.0; 4], vec![0.1; 3], vec![10.0; 4], 0.1),
-            inverse: m(inv_norm, vec![0.05; 4], inv_d, 0.1),
-            init: m(vec![1.0; 4], vec![1.0 / 257.34; 12], vec![4.0; 4], 0.1),
-            reachable: m(vec![0.2, 1.0, 1.0], vec![1.0], vec![25.0; 3], 0.1),
+            forward: m(vec![1.0; 4], vec![0.1; 3], vec![10.0; 4], 0.1, 400),
+            inverse: m(inv_norm, vec![0.05; 4], inv_d, 0.1, 300),
+            init: m(vec![1.0; 4], vec![1.0 / 257.34; 12], vec![4.0; 4], 0.1, 400),
+            reachable: m(vec![0.2, 1.0, 1.0], vec![1.0], vec![25.0; 3], 0.1, 100),
         }
     }
 }
@@ -602,8 +612,9 @@ impl AgentConfig {
         maps.map(|(n, k)| format!("{n} {}", k.name())).join(", ")
     }
 
-    /// Uses `kind` for all four maps, keeping their parameters. Change-aware
-    /// forgetting needs RFWR: any other kind turns it off.
+    /// Uses `kind` for all four maps, keeping their parameters (ISSGPR: no
+    /// cap on fields, it has none). Change-aware forgetting needs RFWR: any
+    /// other kind turns it off.
     pub fn with_learner(mut self, kind: LearnerKind) -> Self {
         if kind != LearnerKind::Rfwr {
             self.adapt.enabled = false;
@@ -615,6 +626,10 @@ impl AgentConfig {
             &mut self.maps.reachable,
         ] {
             m.learner = kind;
+            if kind == LearnerKind::Issgpr {
+                // No receptive fields: its cost is fixed by its features.
+                m.max_rfs = None;
+            }
         }
         self
     }

@@ -216,7 +216,7 @@ impl Persist for Learner {
 
     fn from_json(text: &str) -> Result<Self> {
         let (header, model) = persist::json_parts(text)?;
-        persist::check_format(&header)?;
+        persist::check_format(&header, true)?;
         match header.learner.as_str() {
             Rfwr::LEARNER => persist::decode_json_model(model).map(Learner::Rfwr),
             Lwpr::LEARNER => persist::decode_json_model(model).map(Learner::Lwpr),
@@ -228,7 +228,7 @@ impl Persist for Learner {
 
     fn from_postcard(bytes: &[u8]) -> Result<Self> {
         let (header, rest) = persist::postcard_parts(bytes)?;
-        persist::check_format(&header)?;
+        persist::check_format(&header, false)?;
         match header.learner.as_str() {
             Rfwr::LEARNER => persist::decode_postcard_model(rest).map(Learner::Rfwr),
             Lwpr::LEARNER => persist::decode_postcard_model(rest).map(Learner::Lwpr),

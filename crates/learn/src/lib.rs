@@ -74,6 +74,6 @@ pub use issgpr::{Issgpr, IssgprParams};
 pub use learner::{Learner, LearnerKind};
 pub use lwpr::Lwpr;
 pub use params::{Kernel, MetricKind, Params};
-pub use persist::{Persist, FORMAT_TAG, FORMAT_VERSION};
+pub use persist::{Persist, FORMAT_TAG, FORMAT_VERSION, OLDEST_JSON_VERSION};
 pub use regressor::OnlineRegressor;
 pub use rfwr::Rfwr;

@@ -170,6 +170,42 @@ impl Metric {
         }
     }
 
+    /// q = (x - c)^T D (x - c), or None as soon as a partial sum exceeds
+    /// `limit` (every term is >= 0, so q would too): far fields cost a few
+    /// dimensions instead of n. Where it returns Some, the value equals
+    /// [`Metric::q`] of `x - c` to the bit (same terms, same order).
+    /// `dx` receives x - c (in full where Some).
+    #[inline]
+    pub fn q_within(&self, x: &[f64], c: &[f64], dx: &mut [f64], limit: f64) -> Option<f64> {
+        if self.full {
+            for ((o, x), c) in dx.iter_mut().zip(x).zip(c) {
+                *o = x - c;
+            }
+            let n = self.n;
+            let mut q = 0.0;
+            for r in 0..n {
+                let row = &self.m[r * n..(r + 1) * n];
+                let z: f64 = (r..n).map(|l| row[l] * dx[l]).sum();
+                q += z * z;
+                if q > limit {
+                    return None;
+                }
+            }
+            Some(q)
+        } else {
+            let mut q = 0.0;
+            for (((o, x), c), d) in dx.iter_mut().zip(x).zip(c).zip(&self.d) {
+                let v = x - c;
+                *o = v;
+                q += d * v * v;
+                if q > limit {
+                    return None;
+                }
+            }
+            Some(q)
+        }
+    }
+
     /// out = D dx (for the Jacobian of the activation).
     pub fn d_times(&self, dx: &[f64], out: &mut [f64]) {
         if self.full {

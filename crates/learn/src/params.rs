@@ -95,8 +95,9 @@ pub struct Params {
     /// Activation below which a receptive field is ignored by predictions;
     /// in (0, 1). Default 0.001 (the value every reference test passes).
     pub cutoff: f64,
-    /// Upper bound on the number of receptive fields (per output for LWPR);
-    /// once reached, no new field is created. None (default) = unbounded.
+    /// Upper bound on the number of receptive fields (per output for LWPR),
+    /// at least 1. Once reached, RFWR replaces the field updated longest ago
+    /// by each new one; LWPR creates no new field. None (default) = unbounded.
     pub max_rfs: Option<usize>,
 }
 

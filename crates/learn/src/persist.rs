@@ -10,8 +10,9 @@ use crate::error::{LearnError, Result};
 
 /// Tag at the head of every model file.
 pub const FORMAT_TAG: &str = "autoreach-learn";
-/// Version of the model file layout written by this build.
-pub const FORMAT_VERSION: u32 = 1;
+/// Version of the model file layout written by this build. History: 1, the
+/// first; 2, RFWR's receptive fields hold `last_update` (the cap on fields).
+pub const FORMAT_VERSION: u32 = 2;
 
 /// The header of a model file.
 #[derive(Serialize, Deserialize)]
@@ -60,14 +61,14 @@ pub trait Persist: Serialize + DeserializeOwned + Sized {
     /// byte-order mark is allowed).
     fn from_json(text: &str) -> Result<Self> {
         let (header, model) = json_parts(text)?;
-        check_header(&header, Self::LEARNER)?;
+        check_header(&header, Self::LEARNER, true)?;
         decode_json_model(model)
     }
 
     /// Decodes a model written by [`Persist::to_postcard`].
     fn from_postcard(bytes: &[u8]) -> Result<Self> {
         let (header, rest) = postcard_parts(bytes)?;
-        check_header(&header, Self::LEARNER)?;
+        check_header(&header, Self::LEARNER, false)?;
         decode_postcard_model(rest)
     }
 
@@ -211,15 +212,22 @@ fn file_ref<T: Persist>(model: &T) -> FileRef<'_, T> {
     }
 }
 
-/// The format tag and version of a header.
-pub(crate) fn check_format(h: &Header) -> Result<()> {
+/// The oldest layout a JSON file may have: JSON is self-describing, so
+/// version 1 files load (their RFWR fields count as last updated at update
+/// 0). A postcard file must be of [`FORMAT_VERSION`] exactly.
+pub const OLDEST_JSON_VERSION: u32 = 1;
+
+/// The format tag and version of a header; `json`: the file is JSON.
+pub(crate) fn check_format(h: &Header, json: bool) -> Result<()> {
     if h.format != FORMAT_TAG {
         return Err(LearnError::Malformed {
             format: "model",
             reason: format!("format tag is `{}`, expected `{FORMAT_TAG}`", h.format),
         });
     }
-    if h.version != FORMAT_VERSION {
+    let readable = h.version == FORMAT_VERSION
+        || (json && (OLDEST_JSON_VERSION..FORMAT_VERSION).contains(&h.version));
+    if !readable {
         return Err(LearnError::Version {
             found: h.version,
             expected: FORMAT_VERSION,
@@ -228,8 +236,8 @@ pub(crate) fn check_format(h: &Header) -> Result<()> {
     Ok(())
 }
 
-fn check_header(h: &Header, learner: &'static str) -> Result<()> {
-    check_format(h)?;
+fn check_header(h: &Header, learner: &'static str, json: bool) -> Result<()> {
+    check_format(h, json)?;
     if h.learner != learner {
         return Err(LearnError::WrongLearner {
             found: h.learner.clone(),

@@ -16,7 +16,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::{check_sample, check_sample_len, LearnError, Result};
 use crate::kernel::{activation, gaussian_q_for, weight};
 use crate::metric::{Metric, MetricStep, SafetyStyle};
-use crate::params::{MetricKind, Params, UPDATE_THRESHOLD};
+use crate::params::{Kernel, MetricKind, Params, UPDATE_THRESHOLD};
 use crate::persist::{check_values, non_negative, unit_interval, Persist};
 use crate::regressor::OnlineRegressor;
 
@@ -61,6 +61,11 @@ struct Field {
     n_data: f64,
     lambda: f64,
     trustworthy: bool,
+    /// The model's update count when this field was last updated (or
+    /// made): at the cap on fields the least recently updated one is
+    /// replaced. 0 in files written before it existed.
+    #[serde(default)]
+    last_update: u64,
 }
 
 impl Field {
@@ -91,7 +96,7 @@ impl Field {
         self.metric.check_values(at)
     }
 
-    fn new(params: &Params, c: &[f64], metric: Metric, b0: Vec<f64>) -> Self {
+    fn new(params: &Params, c: &[f64], metric: Metric, b0: Vec<f64>, now: u64) -> Self {
         let (n, m) = (params.n_in, params.n_out);
         let mut p = vec![0.0; n * n];
         for i in 0..n {
@@ -113,6 +118,7 @@ impl Field {
             n_data: 0.0,
             lambda: params.init_lambda,
             trustworthy: false,
+            last_update: now,
         }
     }
 
@@ -345,9 +351,9 @@ impl Rfwr {
         let m = self.params.n_out;
         y.fill(0.0);
         let mut sum_w = 0.0;
-        for f in &self.fields {
+        for f in self.fields.iter().filter(|f| f.trustworthy) {
             let w = self.weight_at(f, xn, dx, q_skip);
-            if w > self.params.cutoff && f.trustworthy {
+            if w > self.params.cutoff {
                 f.accumulate(xn, w, m, y);
                 sum_w += w;
             }
@@ -427,9 +433,20 @@ impl Rfwr {
         true
     }
 
+    /// The activation of `f` at xn, 0 beyond q_skip (Gaussian) or the
+    /// support (bi-square). Stops summing q once it is past that bound, which
+    /// gives the same weight: the scan over far fields is most of a lifelong
+    /// run's cost. `dx` is scratch.
     fn weight_at(&self, f: &Field, xn: &[f64], dx: &mut [f64], q_skip: f64) -> f64 {
-        Self::dx(&f.c, xn, dx);
-        weight(self.params.kernel, f.metric.q(dx), BISQUARE_SUPPORT, q_skip)
+        let limit = match self.params.kernel {
+            Kernel::Gaussian => q_skip,
+            // weight() is 0 for q >= support; stopping above it is exact.
+            Kernel::BiSquare => BISQUARE_SUPPORT,
+        };
+        match f.metric.q_within(xn, &f.c, dx, limit) {
+            Some(q) => weight(self.params.kernel, q, BISQUARE_SUPPORT, q_skip),
+            None => 0.0,
+        }
     }
 
     /// The recursive-least-squares and metric update of one field
@@ -615,32 +632,47 @@ impl OnlineRegressor for Rfwr {
         let before = self.blend(&s.xn, s.w.iter().copied());
         let params = &self.params;
         let weights = std::mem::take(&mut s.w);
+        let now = self.n_updates;
         for (f, &w) in self.fields.iter_mut().zip(&weights) {
             if w > UPDATE_THRESHOLD {
                 Self::update_field(params, f, &mut s, w);
+                f.last_update = now;
             }
         }
         s.w = weights;
         let w_max = best.0.max(0.0);
         if w_max <= params.w_gen {
-            if params.max_rfs.is_none_or(|cap| self.fields.len() < cap) {
-                let template = (w_max > 0.1 * params.w_gen)
-                    .then(|| &self.fields[best.1])
-                    .filter(|f| f.trustworthy);
-                let field = match template {
-                    Some(t) => Field::new(params, &s.xn, t.metric.clone(), t.b0.clone()),
-                    None => Field::new(
-                        params,
-                        &s.xn,
-                        Metric::new(
-                            &params.init_d,
-                            params.init_alpha,
-                            params.metric == MetricKind::Full,
-                        ),
-                        s.yn.clone(),
+            let template = (w_max > 0.1 * params.w_gen)
+                .then(|| &self.fields[best.1])
+                .filter(|f| f.trustworthy);
+            let field = match template {
+                Some(t) => Field::new(params, &s.xn, t.metric.clone(), t.b0.clone(), now),
+                None => Field::new(
+                    params,
+                    &s.xn,
+                    Metric::new(
+                        &params.init_d,
+                        params.init_alpha,
+                        params.metric == MetricKind::Full,
                     ),
-                };
-                self.fields.push(field);
+                    s.yn.clone(),
+                    now,
+                ),
+            };
+            match params.max_rfs {
+                Some(cap) if self.fields.len() >= cap => {
+                    // At the cap the new region takes the place of the field
+                    // updated longest ago (the first of equals): memory and
+                    // cost stay bounded in a lifelong run, and what is lost
+                    // is what the robot has not needed for the longest time.
+                    let oldest = (0..self.fields.len())
+                        .min_by_key(|&k| self.fields[k].last_update)
+                        .unwrap_or(0);
+                    if let Some(slot) = self.fields.get_mut(oldest) {
+                        *slot = field;
+                    }
+                }
+                _ => self.fields.push(field),
             }
         } else if second.0 > params.w_prune {
             // Two fields overlap too much: remove the narrower (larger trace D).
@@ -743,6 +775,20 @@ impl Persist for Rfwr {
                 ));
             }
             f.check_values(&format!("receptive field {k}"))?;
+            if f.last_update > self.n_updates {
+                return Err(format!(
+                    "receptive field {k}: last_update must be <= the model's update count {}, got {}",
+                    self.n_updates, f.last_update
+                ));
+            }
+        }
+        if let Some(cap) = self.params.max_rfs {
+            if self.fields.len() > cap {
+                return Err(format!(
+                    "{} receptive fields, more than max_rfs {cap}",
+                    self.fields.len()
+                ));
+            }
         }
         Ok(())
     }
@@ -751,6 +797,7 @@ impl Persist for Rfwr {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::persist::{FORMAT_TAG, FORMAT_VERSION};
 
     fn trained() -> Rfwr {
         let mut m = Rfwr::new(Params::rfwr(1, 1).with_init_d(10.0)).expect("params");
@@ -813,6 +860,75 @@ mod tests {
         // support: near 1 at the data, 0 far from it
         assert!(same.support(&[0.0]).expect("x") > 0.5);
         assert_eq!(same.support(&[50.0]).expect("x"), 0.0);
+    }
+
+    #[test]
+    fn at_the_cap_a_new_region_replaces_the_field_updated_longest_ago() {
+        // Four regions far apart (fields of width ~0.3 never reach across
+        // 10), visited in the order 0, 10, 20, 0, 30 with max_rfs 3: region
+        // 30 must take the place of region 10's field, the one updated
+        // longest ago, while 0 (revisited) and 20 keep theirs.
+        let mut m = Rfwr::new(Params {
+            max_rfs: Some(3),
+            init_p: 1e3,
+            ..Params::rfwr(1, 1).with_init_d(10.0)
+        })
+        .expect("params");
+        let visit = |m: &mut Rfwr, at: f64| {
+            for i in 0..200 {
+                let x = at + (i % 20) as f64 / 100.0 - 0.1;
+                m.update(&[x], &[at + x]).expect("sample");
+                assert!(m.fields.len() <= 3, "{} fields", m.fields.len());
+            }
+        };
+        for at in [0.0, 10.0, 20.0, 0.0, 30.0] {
+            visit(&mut m, at);
+        }
+        let at = |x: f64| m.predict(&[x]).expect("x");
+        assert!(at(10.0).is_none(), "region 10 was replaced");
+        for x in [0.0, 20.0, 30.0] {
+            // each region's own field fits y = at + x to a few per cent
+            let y = at(x).expect("kept or new")[0];
+            assert!((y - 2.0 * x).abs() < 0.05, "at {x}: {y}");
+        }
+        // a file whose fields exceed its cap, or claim a future update, is refused
+        let mut bad = m.clone();
+        bad.fields[0].last_update = bad.n_updates + 1;
+        let e = Rfwr::from_json(&bad.to_json().expect("json")).expect_err("future");
+        assert!(e.to_string().contains("last_update"), "{e}");
+        let mut bad = m.clone();
+        bad.params.max_rfs = Some(2);
+        let e = Rfwr::from_json(&bad.to_json().expect("json")).expect_err("over cap");
+        assert!(e.to_string().contains("max_rfs 2"), "{e}");
+    }
+
+    #[test]
+    fn a_version_1_json_file_loads_and_a_version_1_postcard_file_is_refused() {
+        let m = trained();
+        let mut v: serde_json::Value =
+            serde_json::from_str(&m.to_json().expect("json")).expect("v");
+        v["version"] = 1.into();
+        for f in v["model"]["fields"].as_array_mut().expect("fields") {
+            f.as_object_mut().expect("field").remove("last_update");
+        }
+        let old = Rfwr::from_json(&v.to_string()).expect("a version 1 JSON file");
+        assert_eq!(
+            old.predict(&[0.3]).expect("x"),
+            m.predict(&[0.3]).expect("x")
+        );
+        assert!(old.fields.iter().all(|f| f.last_update == 0));
+        // postcard is not self-describing: an older layout cannot be read
+        let mut pc = m.to_postcard().expect("postcard");
+        let at = 1 + FORMAT_TAG.len();
+        assert_eq!(pc[at], FORMAT_VERSION as u8);
+        pc[at] = 1;
+        assert_eq!(
+            Rfwr::from_postcard(&pc).expect_err("v1 postcard"),
+            LearnError::Version {
+                found: 1,
+                expected: FORMAT_VERSION
+            }
+        );
     }
 
     #[test]

@@ -330,12 +330,13 @@ macro_rules! learner_tests {
             fn foreign_and_corrupt_files_are_typed_errors() {
                 let m = trained_2d(build($defaults(2, 1)));
                 let json = m.to_json().expect("json");
-                let other_version = json.replacen("\"version\": 1", "\"version\": 99", 1);
+                let this_version = format!("\"version\": {}", autoreach_learn::FORMAT_VERSION);
+                let other_version = json.replacen(&this_version, "\"version\": 99", 1);
                 assert_eq!(
                     <$ty>::from_json(&other_version).expect_err("version"),
                     LearnError::Version {
                         found: 99,
-                        expected: 1
+                        expected: autoreach_learn::FORMAT_VERSION
                     }
                 );
                 let learner = <$ty as Persist>::LEARNER;

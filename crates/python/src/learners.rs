@@ -222,7 +222,8 @@ const KEYWORDS: &[Keyword] = &[
     Keyword {
         name: "max_rfs",
         ty: "int or None",
-        meaning: "upper bound on the receptive fields (per output for Lwpr); \
+        meaning: "upper bound on the receptive fields (per output for Lwpr); at the \
+                  bound Rfwr replaces the field updated longest ago, Lwpr adds none; \
                   None: unbounded",
         range: ">= 1 or None",
     },

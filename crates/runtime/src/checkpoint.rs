@@ -48,7 +48,9 @@ pub const MAGIC: &[u8; 16] = b"autoreach-ckpt\0\0";
 /// initialization map keeps its latest Broyden estimate.
 /// 6, change-aware forgetting: the agent's config and detectors, alarm
 /// counts in the rows and totals.
-pub const FORMAT_VERSION: u32 = 6;
+/// 7, RFWR fields remember when they were last updated (the cap on fields
+/// replaces the oldest).
+pub const FORMAT_VERSION: u32 = 7;
 
 /// Longest excerpt of a file's own bytes an error quotes.
 const EXCERPT: usize = 60;
