@@ -191,22 +191,24 @@ pub fn run(args: RunArgs) -> Result<()> {
         ),
     };
     let blocks = |v: &[Option<f64>]| {
-        v.iter()
-            .map(|x| x.map_or("-".to_string(), |x| format!("{x:.1}")))
-            .collect::<Vec<_>>()
-            .join(" ")
+        elided(
+            v.iter()
+                .map(|x| x.map_or("-".to_string(), |x| format!("{x:.1}")))
+                .collect(),
+        )
     };
     let line = format!(
         "{} trials, success {:.3}; success by block of {}: {}; ballistic error px by block: {}; wall {:.1} s, tick p50 {:.1} us p99 {:.1} us (agent {:.1}, body {:.1}); wrote {}",
         summary.trials,
         summary.success_rate,
         summary.block,
-        summary
-            .success_rate_by_block
-            .iter()
-            .map(|x| format!("{x:.2}"))
-            .collect::<Vec<_>>()
-            .join(" "),
+        elided(
+            summary
+                .success_rate_by_block
+                .iter()
+                .map(|x| format!("{x:.2}"))
+                .collect()
+        ),
         blocks(&summary.ballistic_error_px_by_block),
         summary.wall_s,
         summary.tick_us_p50,
@@ -224,4 +226,21 @@ pub fn run(args: RunArgs) -> Result<()> {
         );
     }
     Ok(())
+}
+
+/// The blocks of a long run, first and last ones only: a million trials are
+/// 20 000 blocks, and the line is a summary (every block is in
+/// summary.json).
+fn elided(items: Vec<String>) -> String {
+    const HEAD: usize = 4;
+    const TAIL: usize = 8;
+    if items.len() <= HEAD + TAIL + 1 {
+        return items.join(" ");
+    }
+    format!(
+        "{} ... ({} more in summary.json) ... {}",
+        items[..HEAD].join(" "),
+        items.len() - HEAD - TAIL,
+        items[items.len() - TAIL..].join(" ")
+    )
 }

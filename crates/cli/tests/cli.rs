@@ -1011,3 +1011,41 @@ fn bench_learners_scales_a_users_10_input_data_by_its_spread() {
     assert_eq!(r["null_predictions"], r["n_predictions"], "{r}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn a_long_runs_summary_line_shows_its_first_and_last_blocks_only() {
+    // 700 trials are 14 blocks of 50: the line keeps 4 + 8 of them (a
+    // million-trial run would otherwise print 20 000 numbers per list);
+    // summary.json keeps all.
+    let dir = temp_dir("long-line");
+    let ideal = concat!(env!("CARGO_MANIFEST_DIR"), "/../../bodies/james-ideal.toml");
+    let out = autoreach(&[
+        "run",
+        "--robot",
+        ideal,
+        "--trials",
+        "700",
+        "--quiet",
+        "--out",
+        dir.to_str().expect("utf-8"),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let line = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(
+        line.matches("(2 more in summary.json)").count(),
+        2,
+        "{line}"
+    );
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("summary.json")).expect("summary"))
+            .expect("json");
+    assert_eq!(
+        summary["success_rate_by_block"].as_array().map(Vec::len),
+        Some(14)
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
