@@ -63,8 +63,10 @@ pub struct RunArgs {
     #[arg(long)]
     quiet: bool,
     /// Write a checkpoint to OUT/checkpoint.bin after every N trials (0:
-    /// never, the default). With --resume: the new period, kept by later
-    /// resumes (default: the checkpointed run's).
+    /// never, the default); one that falls due while the previous one is
+    /// still being written is skipped, so the run never waits for the disk.
+    /// With --resume: the new period, kept by later resumes (default: the
+    /// checkpointed run's).
     #[arg(long, value_name = "N")]
     checkpoint_every: Option<u64>,
     /// Continue the run checkpointed in DIR, outputs to DIR. Its arguments

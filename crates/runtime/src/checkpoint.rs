@@ -192,6 +192,22 @@ pub fn encode_for<T: Serialize + ?Sized>(
         detail,
     };
     let payload = postcard::to_allocvec(state).map_err(|e| enc(e.to_string()))?;
+    frame(path, kind, job, &payload)
+}
+
+/// The checkpoint file's bytes around an already encoded `payload`
+/// (header, length, checksum): the part of [`encode_for`] that does not
+/// read the state, so it can run on another thread.
+pub fn frame(
+    path: &Path,
+    kind: &str,
+    job: &str,
+    payload: &[u8],
+) -> Result<Vec<u8>, CheckpointError> {
+    let enc = |detail: String| CheckpointError::Encode {
+        path: path.to_path_buf(),
+        detail,
+    };
     let kind_len = u16::try_from(kind.len()).map_err(|_| enc("kind tag too long".into()))?;
     let job_len = u16::try_from(job.len()).map_err(|_| enc("job label too long".into()))?;
     let mut out = Vec::with_capacity(FIXED_HEAD + kind.len() + 2 + job.len() + 16 + payload.len());
@@ -202,8 +218,8 @@ pub fn encode_for<T: Serialize + ?Sized>(
     out.extend_from_slice(&job_len.to_le_bytes());
     out.extend_from_slice(job.as_bytes());
     out.extend_from_slice(&(payload.len() as u64).to_le_bytes());
-    out.extend_from_slice(&fnv1a64(&payload).to_le_bytes());
-    out.extend_from_slice(&payload);
+    out.extend_from_slice(&fnv1a64(payload).to_le_bytes());
+    out.extend_from_slice(payload);
     Ok(out)
 }
 

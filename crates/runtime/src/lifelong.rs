@@ -29,7 +29,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::checkpoint::{CheckpointError, Checkpointer};
+use crate::checkpoint::{self, CheckpointError, Checkpointer};
 use crate::schedule::ScheduledPerturbation;
 
 /// Where targets are drawn (bodies with a [`World`] only).
@@ -722,19 +722,36 @@ pub fn save_checkpoint<B: Body + ?Sized>(
     agent: &Agent,
     progress: &RunProgress,
 ) -> Result<(), CheckpointError> {
+    let (job, payload) = encode_run_state(ckpt, body, agent, progress)?;
+    checkpoint::write_atomic(
+        ckpt.path(),
+        &checkpoint::frame(ckpt.path(), RunCheckpoint::KIND, &job, &payload)?,
+    )
+}
+
+/// The run's state encoded (the payload of a [`RunCheckpoint`] file, to
+/// frame with [`checkpoint::frame`]) and the job label it belongs to:
+/// `ckpt`'s, else the run's own seed and learner.
+pub fn encode_run_state<B: Body + ?Sized>(
+    ckpt: &Checkpointer,
+    body: &B,
+    agent: &Agent,
+    progress: &RunProgress,
+) -> Result<(String, Vec<u8>), CheckpointError> {
     let state = RunCheckpointRef {
         agent,
         body_state: body.save_state(),
         progress,
     };
-    match ckpt.job() {
-        Some(_) => ckpt.save(RunCheckpoint::KIND, &state),
-        // unlabelled: the run's own seed and learner name it
-        None => ckpt
-            .clone()
-            .for_job(run_label(progress.settings.seed, agent))
-            .save(RunCheckpoint::KIND, &state),
-    }
+    let job = match ckpt.job() {
+        Some(j) => j.to_string(),
+        None => run_label(progress.settings.seed, agent),
+    };
+    let payload = postcard::to_allocvec(&state).map_err(|e| CheckpointError::Encode {
+        path: ckpt.path().to_path_buf(),
+        detail: e.to_string(),
+    })?;
+    Ok((job, payload))
 }
 
 /// The job label of a run checkpoint: `run seed S, learner L`.

@@ -15,14 +15,17 @@ use std::fs::{File, OpenOptions};
 use std::io::{BufWriter, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::{sync_channel, SyncSender};
+use std::sync::Arc;
+use std::thread::JoinHandle;
 use std::time::Instant;
 
 use autoreach_behavior::Agent;
 use autoreach_robot::Body;
 
-use crate::checkpoint::{write_atomic, Checkpointer};
+use crate::checkpoint::{frame, write_atomic, Checkpointer};
 use crate::lifelong::{
-    next_trial, save_checkpoint, summarise, RunCheckpoint, RunError, RunProgress, RunSummary,
+    encode_run_state, next_trial, summarise, RunCheckpoint, RunError, RunProgress, RunSummary,
     TickHistogram, Totals, TrialRow,
 };
 
@@ -121,6 +124,11 @@ impl RowFile {
         Ok(())
     }
 
+    /// Handed to the system (a killed process loses nothing of it).
+    fn flush(&mut self) -> Result<(), RunError> {
+        self.out.flush().map_err(|e| io(&self.path, e))
+    }
+
     /// Flushed and on disk: what a checkpoint may point at.
     fn sync(&mut self) -> Result<(), RunError> {
         self.out.flush().map_err(|e| io(&self.path, e))?;
@@ -128,6 +136,112 @@ impl RowFile {
             .get_ref()
             .sync_data()
             .map_err(|e| io(&self.path, e))
+    }
+}
+
+/// One checkpoint for the writer: `trials.csv` (flushed, to be synced
+/// first: the checkpoint points into it), the file, the job label and the
+/// encoded state.
+struct WriteJob {
+    rows: File,
+    path: PathBuf,
+    job: String,
+    payload: Vec<u8>,
+}
+
+/// Writes checkpoints on a thread of its own, so that the disk waits of
+/// one (three fsyncs, several ms each on a busy disk) overlap the trials
+/// after it; the run's thread only encodes the state. A checkpoint that
+/// falls due while the previous one is still being written is skipped
+/// (the next due one is written), so the run never waits for the disk and
+/// the checkpoint on disk is always whole and at most one write behind (a
+/// kill resumes from it to the same outputs). The last checkpoint of a
+/// stopped run is always written, and waited for.
+struct Writer {
+    tx: Option<SyncSender<WriteJob>>,
+    thread: Option<JoinHandle<Result<(), RunError>>>,
+    /// A write is queued or under way.
+    busy: Arc<AtomicBool>,
+    /// A write failed: the thread has ended with the error.
+    failed: Arc<AtomicBool>,
+}
+
+impl Writer {
+    fn start() -> Result<Self, RunError> {
+        let (tx, rx) = sync_channel::<WriteJob>(1);
+        let busy = Arc::new(AtomicBool::new(false));
+        let failed = Arc::new(AtomicBool::new(false));
+        let (b, f) = (Arc::clone(&busy), Arc::clone(&failed));
+        let thread = std::thread::Builder::new()
+            .name("checkpoint-writer".into())
+            .spawn(move || {
+                for j in rx {
+                    let written = j
+                        .rows
+                        .sync_data()
+                        .map_err(|e| io(&j.path, e))
+                        .and_then(|()| {
+                            let bytes = frame(&j.path, RunCheckpoint::KIND, &j.job, &j.payload)?;
+                            write_atomic(&j.path, &bytes).map_err(RunError::from)
+                        });
+                    if written.is_err() {
+                        f.store(true, Ordering::Release);
+                        return written;
+                    }
+                    b.store(false, Ordering::Release);
+                }
+                Ok(())
+            })
+            .map_err(|e| io(Path::new("checkpoint writer thread"), e))?;
+        Ok(Self {
+            tx: Some(tx),
+            thread: Some(thread),
+            busy,
+            failed,
+        })
+    }
+
+    /// Whether to hand over a checkpoint now: no write under way (so the
+    /// state is encoded only when it will be written), or a write failed
+    /// (so [`Writer::submit`] reports it at once).
+    fn ready(&self) -> bool {
+        !self.busy.load(Ordering::Acquire) || self.failed.load(Ordering::Acquire)
+    }
+
+    /// Hands a checkpoint to the thread; the error of an earlier write,
+    /// if one failed.
+    fn submit(&mut self, job: WriteJob) -> Result<(), RunError> {
+        if self.failed.load(Ordering::Acquire) {
+            return self.finish();
+        }
+        self.busy.store(true, Ordering::Release);
+        let sent = self.tx.as_ref().is_some_and(|tx| tx.send(job).is_ok());
+        if sent {
+            Ok(())
+        } else {
+            // the thread ended early: only an error ends it
+            self.finish()
+        }
+    }
+
+    /// Waits until every handed-over checkpoint is on disk.
+    fn finish(&mut self) -> Result<(), RunError> {
+        self.tx = None;
+        match self.thread.take().map(JoinHandle::join) {
+            Some(Ok(result)) => result,
+            Some(Err(_)) => Err(io(
+                Path::new("checkpoint writer thread"),
+                "the writer panicked",
+            )),
+            None => Ok(()),
+        }
+    }
+}
+
+impl Drop for Writer {
+    fn drop(&mut self) {
+        // a run that fails still leaves no write half done behind it
+        let _ = self.finish();
     }
 }
 
@@ -182,28 +296,44 @@ pub fn run_in_dir<B: Body + ?Sized>(
     };
     let mut ticks = TickHistogram::default();
     let wall = Instant::now();
-    let checkpoint = |rows: &mut RowFile, body: &B, agent: &Agent, p: &RunProgress| {
-        rows.sync()?;
-        let mut p = p.clone();
-        p.csv_len = rows.len;
-        p.wall_s_before += wall.elapsed().as_secs_f64();
-        save_checkpoint(&ckpt, body, agent, &p).map_err(RunError::from)
-    };
+    let mut writer = Writer::start()?;
+    let checkpoint =
+        |rows: &mut RowFile, writer: &mut Writer, body: &B, agent: &Agent, p: &RunProgress| {
+            rows.flush()?;
+            let mut p = p.clone();
+            p.csv_len = rows.len;
+            p.wall_s_before += wall.elapsed().as_secs_f64();
+            let (job, payload) = encode_run_state(&ckpt, body, agent, &p)?;
+            let file = rows
+                .out
+                .get_ref()
+                .try_clone()
+                .map_err(|e| io(&rows.path, e))?;
+            writer.submit(WriteJob {
+                rows: file,
+                path: ckpt.path().to_path_buf(),
+                job,
+                payload,
+            })
+        };
     while !progress.finished() {
         let row = next_trial(body, agent, progress, &mut ticks)?;
         rows.append(&row)?;
         progress.csv_len = rows.len;
         on_trial(&row, &progress.totals, body, agent);
         if stop.is_some_and(|s| s.load(Ordering::Relaxed)) {
-            checkpoint(&mut rows, body, agent, progress)?;
+            checkpoint(&mut rows, &mut writer, body, agent, progress)?;
+            writer.finish()?;
             return Ok(Ending::Stopped {
                 trials: progress.trials_done(),
             });
         }
-        if every > 0 && ckpt.due(progress.trials_done()) && !progress.finished() {
-            checkpoint(&mut rows, body, agent, progress)?;
+        if every > 0 && ckpt.due(progress.trials_done()) && !progress.finished() && writer.ready() {
+            checkpoint(&mut rows, &mut writer, body, agent, progress)?;
         }
     }
+    // no checkpoint write may land after the run has removed the file
+    writer.finish()?;
     rows.sync()?;
     let wall_s = progress.wall_s_before + wall.elapsed().as_secs_f64();
     let summary = summarise(progress, wall_s, &ticks, body.time());

@@ -534,3 +534,53 @@ fn the_committed_run_checkpoint_decodes_and_saves_back_to_its_bytes() {
     );
     let _ = std::fs::remove_dir_all(&tmp);
 }
+
+/// Checkpoints are written on a thread of their own: a write that fails
+/// there must still end the run with an error naming the file (at the
+/// next due checkpoint, at the latest when the run ends), never be lost;
+/// and a stopped run's checkpoint is waited for, so its failure is
+/// reported by the stop itself.
+#[test]
+fn a_checkpoint_that_cannot_be_written_ends_the_run_with_an_error_naming_it() {
+    use autoreach_runtime::session;
+    use std::sync::atomic::{AtomicBool, Ordering};
+    let dir = std::env::temp_dir().join(format!("autoreach-rt-unwritable-{}", std::process::id()));
+    for (every, stop_after) in [(1, None), (0, Some(3))] {
+        let _ = std::fs::remove_dir_all(&dir);
+        // a non-empty folder where the checkpoint file should go: the
+        // rename onto it fails
+        let blocker = dir.join("checkpoint.bin");
+        std::fs::create_dir_all(&blocker).expect("folder");
+        std::fs::write(blocker.join("keep"), b"x").expect("file");
+        let mut body = ToyBody::new(3, true);
+        let mut agent = toy_agent(&body, 3);
+        let settings = RunSettings {
+            trials: 50,
+            seed: 17,
+            ..RunSettings::default()
+        };
+        let mut p = run::RunProgress::streaming(settings, body.time());
+        let stop = AtomicBool::new(false);
+        let e = session::run_in_dir(
+            &mut body,
+            &mut agent,
+            &mut p,
+            &dir,
+            false,
+            every,
+            Some(&stop),
+            |_, t, _, _| {
+                if stop_after == Some(t.trials()) {
+                    stop.store(true, Ordering::Relaxed);
+                }
+            },
+        )
+        .expect_err("the checkpoint cannot be written");
+        assert!(e.to_string().contains("checkpoint.bin"), "{e}");
+        assert!(
+            !dir.join("summary.json").exists(),
+            "a failed run is not complete"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
