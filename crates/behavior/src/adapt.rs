@@ -3,21 +3,24 @@
 //! prediction errors, made before a sample is learned, feed a
 //! [`ChangeDetector`]; while it is in alarm, every *surprising* sample
 //! (error above the detector's allowance times its running scale) makes the
-//! receptive fields active at it forget their past ([`Learner::forget_active`]),
-//! so a changed body or changed eyes are relearnt where the robot meets the
-//! change, and the reference's slow schedule holds everywhere else and once
-//! the errors settle.
+//! receptive fields active at it forget their past
+//! ([`autoreach_learn::Learner::forget_active`]), so a changed body or
+//! changed eyes are relearnt where the robot meets the change, and the
+//! reference's slow schedule holds everywhere else and once the errors
+//! settle.
 //!
 //! A sample counts only where the map had data: the largest activation of a
-//! trustworthy field there ([`Learner::support`]) must reach `min_support`.
-//! Errors where the map extrapolates (a posture the robot rarely visits)
-//! are the map's ignorance, not evidence of a change.
+//! trustworthy field there ([`autoreach_learn::Learner::support`]) must
+//! reach `min_support`. Errors where the map extrapolates (a posture the
+//! robot rarely visits) are the map's ignorance, not evidence of a change.
 
-use autoreach_learn::{ChangeDetector, Learner, OnlineRegressor};
+use autoreach_learn::ChangeDetector;
+use nalgebra::SVector;
 use serde::{Deserialize, Serialize};
 
 use crate::config::MapAdaptConfig;
 use crate::error::{BehaviorError, Result};
+use crate::map::Map;
 
 /// The detector and the forgetting of one map.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -61,11 +64,17 @@ impl MapAdapter {
     /// divided by `norm_out`) goes to the detector and, in alarm at a
     /// surprising sample, the fields active at x forget. A null prediction
     /// or a learner error teaches the detector nothing.
-    pub fn before_update(&mut self, map: &mut Learner, x: &[f64], y: &[f64], norm_out: &[f64]) {
-        let Ok(Some(p)) = map.predict(x) else {
+    pub fn before_update<const I: usize, const O: usize>(
+        &mut self,
+        map: &mut Map<I, O>,
+        x: &SVector<f64, I>,
+        y: &SVector<f64, O>,
+        norm_out: &[f64],
+    ) {
+        let Some(p) = map.predict(x) else {
             return;
         };
-        let Ok(support) = map.support(x) else {
+        let Ok(support) = map.learner().support(x.as_slice()) else {
             return;
         };
         let e = p
@@ -89,7 +98,11 @@ impl MapAdapter {
             // fades as the map relearns instead of discarding the new data
             let c = self.detector.params();
             let strength = ((v.score - c.allowance) / (c.cap - c.allowance)).clamp(0.0, 1.0);
-            if map.forget_active(x, self.factor.powf(strength)).is_ok() {
+            if map
+                .learner_mut()
+                .forget_active(x.as_slice(), self.factor.powf(strength))
+                .is_ok()
+            {
                 self.forgets += 1;
             }
         }

@@ -34,29 +34,18 @@ use std::collections::VecDeque;
 
 use crate::adapt::MapAdapter;
 use crate::analytic::NominalModel;
-use crate::closed_loop::{ClosedLoopController, InitMap, InverseMap, Source};
+use crate::closed_loop::{
+    at_limit, respect_limits, ClosedLoopController, InitMap, InverseMap, Source,
+};
 use crate::config::AgentConfig;
 use crate::error::{BehaviorError, Result};
 use crate::gaze::{GazeController, Sight};
-use crate::open_loop::{alpha, ForwardModel, InversionStatus, Inverter, MinJerk, Synergies};
+use crate::map::Map;
+use crate::models::Models;
+use crate::open_loop::{alpha, InversionStatus, Inverter, MinJerk, Synergies};
 use crate::reachable::{shows_unreachable, ReachableMap};
-
-/// A joint this close to its limit (deg) counts as at the limit.
-const LIMIT_MARGIN_DEG: f64 = 0.5;
-/// The self-motion must move the blocked joint by at least this fraction
-/// of its norm to be used (else it would need a huge correction).
-const NULL_COMPONENT_MIN: f64 = 0.2;
-
-/// The null vector of a 3x4 matrix: its signed 3x3 minors (the 4-D
-/// analogue of the cross product).
-fn null_vector(a: &nalgebra::Matrix3x4<f64>) -> Vector4<f64> {
-    Vector4::from_fn(|j, _| {
-        let cols: Vec<usize> = (0..4).filter(|&c| c != j).collect();
-        let m = nalgebra::Matrix3::from_fn(|r, c| a[(r, cols[c])]);
-        let sign = if j % 2 == 0 { 1.0 } else { -1.0 };
-        sign * m.determinant()
-    })
-}
+use crate::trial::Trial;
+pub use crate::trial::{AllMapStats, Ending, MapStats, Phase, TrialOutcome};
 
 /// Tracking gain of the ballistic motion around its minimum-jerk reference
 /// (1/s). With a first-order actuator lag tau the tracking loop has damping
@@ -123,134 +112,6 @@ impl EncoderHistory {
     }
 }
 
-/// Where the agent is within a trial (section 5.4).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub enum Phase {
-    /// Waiting for the first frame newer than `after_seq` and exposed
-    /// after `after_time` (the attention system offers a new object; with
-    /// sensing latency a frame delivered after the trial ended can show
-    /// the scene from before it).
-    Attend {
-        /// Frame sequence number at which the previous trial ended.
-        after_seq: Option<u64>,
-        /// Body time at which it ended (s).
-        after_time: Option<f64>,
-    },
-    /// Gazing at (or searching for) the target.
-    FixateTarget {
-        /// Start time (s).
-        since: f64,
-    },
-    /// Ballistic motion to the eq. 3 posture.
-    OpenLoop {
-        /// The minimum-jerk reference.
-        trajectory: MinJerk,
-    },
-    /// Visual servoing with eqs. 9-10.
-    ClosedLoop {
-        /// Start time (s).
-        since: f64,
-        /// |x| when the closed loop started (px).
-        start_error: f64,
-    },
-    /// Gazing at (or searching for) the hand after the reach.
-    FixateHand {
-        /// Start time (s).
-        since: f64,
-    },
-}
-
-/// How a trial ended.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Ending {
-    /// |x| under the success tolerance.
-    Reached,
-    /// The closed loop's error grew beyond the growth factor, or the hand
-    /// left the images.
-    ErrorGrew,
-    /// The closed loop did not zero the error in time.
-    Timeout,
-    /// The ballistic motion ended with the hand not visible.
-    HandNotVisible,
-    /// The target was not fixated in time.
-    TargetNotFound,
-    /// The reachable-space map rated the target unreachable (option).
-    Skipped,
-}
-
-impl Ending {
-    /// Lower-case name.
-    pub fn name(self) -> &'static str {
-        match self {
-            Ending::Reached => "reached",
-            Ending::ErrorGrew => "error_grew",
-            Ending::Timeout => "timeout",
-            Ending::HandNotVisible => "hand_not_visible",
-            Ending::TargetNotFound => "target_not_found",
-            Ending::Skipped => "skipped",
-        }
-    }
-}
-
-/// Samples and receptive fields of one map.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
-pub struct MapStats {
-    /// Samples learned.
-    pub samples: u64,
-    /// Receptive fields.
-    pub receptive_fields: usize,
-}
-
-/// The four maps' sizes.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
-pub struct AllMapStats {
-    /// Arm-head forward map.
-    pub forward: MapStats,
-    /// Visuo-arm inverse map.
-    pub inverse: MapStats,
-    /// Initialization map.
-    pub init: MapStats,
-    /// Reachable-space map.
-    pub reachable: MapStats,
-}
-
-/// What happened in one trial.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct TrialOutcome {
-    /// Trial number, from 0.
-    pub index: u64,
-    /// Whether the hand reached the target (|x| < tol).
-    pub success: bool,
-    /// How it ended.
-    pub ending: Ending,
-    /// The target's head configuration after fixation (encoder rad).
-    pub target_q_head: Option<Vector3<f64>>,
-    /// Trial duration on the body clock (s).
-    pub duration: f64,
-    /// |x| of the hand (px) when the open loop handed over (central square
-    /// entered or motion over); `None` if the hand was not visible.
-    pub ballistic_error_px: Option<f64>,
-    /// The eq. 3 posture the ballistic motion aimed at.
-    pub ballistic_target: Option<Vector4<f64>>,
-    /// alpha(N) used (eq. 6).
-    pub alpha: f64,
-    /// How the inversion ended, if it ran.
-    pub inversion: Option<InversionStatus>,
-    /// The hand was fixated at the end (a forward-map sample was taken).
-    pub hand_fixated: bool,
-    /// Forward-map prediction error before its update (mean absolute over
-    /// the 3 head joints, deg; Fig. 6); `None` if no sample or null output.
-    pub fwd_error_before_update_deg: Option<f64>,
-    /// Closed-loop ticks driven by each source: inverse map, init map, ones.
-    pub closed_loop_ticks: [u64; 3],
-    /// Map sizes after the trial.
-    pub maps: AllMapStats,
-    /// Change-aware forgetting (when on): the alarms of the forward and the
-    /// inverse map's detectors so far.
-    pub alarms: Option<[u64; 2]>,
-}
-
 /// Bounds of the body in the agent's own serialisable form.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 struct Limits {
@@ -271,37 +132,6 @@ struct FrameMemo {
     moving: bool,
 }
 
-/// The trial in progress.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-struct Trial {
-    start: f64,
-    target_q_head: Option<Vector3<f64>>,
-    ballistic_error_px: Option<f64>,
-    ballistic_target: Option<Vector4<f64>>,
-    alpha: f64,
-    inversion: Option<InversionStatus>,
-    ending: Option<Ending>,
-    closed_loop_ticks: [u64; 3],
-    /// An arm joint was at its range limit when the arm stopped.
-    arm_at_limit: bool,
-}
-
-impl Trial {
-    fn new(start: f64) -> Self {
-        Self {
-            start,
-            target_q_head: None,
-            ballistic_error_px: None,
-            ballistic_target: None,
-            alpha: 1.0,
-            inversion: None,
-            ending: None,
-            closed_loop_ticks: [0; 3],
-            arm_at_limit: false,
-        }
-    }
-}
-
 /// The reaching agent of section 5: controllers, the four maps, the
 /// exploration state machine. Deterministic: the same seed and the same
 /// observations give the same commands. `Clone` and serde-serialisable
@@ -314,12 +144,9 @@ pub struct Agent {
     synergies: Synergies,
     inverter: Inverter,
     closed: ClosedLoopController,
-    forward: Learner,
-    inverse: InverseMap,
-    init: InitMap,
-    reachable: ReachableMap,
-    /// The analytic baseline's model; when set, no map learns or is used.
-    nominal: Option<NominalModel>,
+    /// The four maps, learned or (the analytic baseline) replaced by the
+    /// nominal model.
+    models: Models,
     /// Change-aware forgetting of the forward and inverse maps (option).
     adapt: Option<Box<[MapAdapter; 2]>>,
     rng: ChaCha8Rng,
@@ -336,41 +163,6 @@ pub struct Agent {
     target: Sight,
     outcome: Option<TrialOutcome>,
     ticks: u64,
-}
-
-/// Serde helpers for [`Sight`] (not serialisable itself: it lives in gaze).
-mod sight_serde {
-    use super::Sight;
-    use nalgebra::{Vector2, Vector3};
-    use serde::{Deserialize, Serialize};
-
-    #[derive(Serialize, Deserialize)]
-    enum S {
-        Stereo(Vector3<f64>),
-        Mono(Vector2<f64>),
-        Lost,
-    }
-
-    impl Serialize for Sight {
-        fn serialize<Se: serde::Serializer>(&self, s: Se) -> Result<Se::Ok, Se::Error> {
-            match *self {
-                Sight::Stereo(x) => S::Stereo(x),
-                Sight::Mono(x) => S::Mono(x),
-                Sight::Lost => S::Lost,
-            }
-            .serialize(s)
-        }
-    }
-
-    impl<'de> Deserialize<'de> for Sight {
-        fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-            Ok(match S::deserialize(d)? {
-                S::Stereo(x) => Sight::Stereo(x),
-                S::Mono(x) => Sight::Mono(x),
-                S::Lost => Sight::Lost,
-            })
-        }
-    }
 }
 
 impl Agent {
@@ -391,23 +183,12 @@ impl Agent {
             arm_vmax: body.arm_max_velocity,
             head_vmax: body.head_max_velocity,
         };
-        let m = &config.maps;
-        let forward = Learner::new(m.forward.learner, m.forward.params()).map_err(|source| {
-            BehaviorError::Learner {
-                map: "forward",
-                source,
-            }
-        })?;
         Ok(Self {
             gaze: GazeController::for_body(&config.gaze, body),
             synergies: Synergies::new(&config.open_loop, body),
             inverter: Inverter::new(&config.open_loop),
             closed: ClosedLoopController::new(&config.closed_loop),
-            forward,
-            inverse: InverseMap::new(&m.inverse)?,
-            init: InitMap::new(&m.init, config.closed_loop.fallback_rad_per_px)?,
-            reachable: ReachableMap::new(&m.reachable)?,
-            nominal: None,
+            models: Models::new(&config.maps, config.closed_loop.fallback_rad_per_px)?,
             adapt: match config.adapt.enabled {
                 true => Some(Box::new([
                     MapAdapter::new(&config.adapt.forward, "forward")?,
@@ -448,13 +229,13 @@ impl Agent {
         seed: u64,
     ) -> Result<Self> {
         let mut a = Self::new(config, body, seed)?;
-        a.nominal = Some(model);
+        a.models.use_nominal(model);
         Ok(a)
     }
 
     /// The nominal model when this is the analytic baseline.
     pub fn nominal_model(&self) -> Option<&NominalModel> {
-        self.nominal.as_ref()
+        self.models.nominal()
     }
 
     /// The configuration.
@@ -472,11 +253,12 @@ impl Agent {
         self.config
             .validate()
             .map_err(|e| format!("configuration: {e}"))?;
+        let m = &self.models;
         let maps: [(&str, &Learner, usize, usize); 4] = [
-            ("forward", &self.forward, 4, 3),
-            ("inverse", &self.inverse.model, 10, 4),
-            ("init", &self.init.model, 4, 12),
-            ("reachable", &self.reachable.model, 3, 1),
+            ("forward", m.forward.learner(), 4, 3),
+            ("inverse", m.inverse.model.learner(), 10, 4),
+            ("init", m.init.model.learner(), 4, 12),
+            ("reachable", m.reachable.model.learner(), 3, 1),
         ];
         for (name, m, n_in, n_out) in maps {
             m.check().map_err(|e| format!("{name} map: {e}"))?;
@@ -515,23 +297,23 @@ impl Agent {
     }
 
     /// The arm-head forward map `q_head = fwd(q_arm)`.
-    pub fn forward_map(&self) -> &Learner {
-        &self.forward
+    pub fn forward_map(&self) -> &Map<4, 3> {
+        &self.models.forward
     }
 
     /// The visuo-arm inverse map.
     pub fn inverse_map(&self) -> &InverseMap {
-        &self.inverse
+        &self.models.inverse
     }
 
     /// The initialization map.
     pub fn init_map(&self) -> &InitMap {
-        &self.init
+        &self.models.init
     }
 
     /// The reachable-space map.
     pub fn reachable_map(&self) -> &ReachableMap {
-        &self.reachable
+        &self.models.reachable
     }
 
     /// Change-aware forgetting's state, forward and inverse map, when on.
@@ -544,37 +326,29 @@ impl Agent {
     pub fn maps_mut(
         &mut self,
     ) -> (
-        &mut Learner,
+        &mut Map<4, 3>,
         &mut InverseMap,
         &mut InitMap,
         &mut ReachableMap,
     ) {
+        let m = &mut self.models;
         (
-            &mut self.forward,
-            &mut self.inverse,
-            &mut self.init,
-            &mut self.reachable,
+            &mut m.forward,
+            &mut m.inverse,
+            &mut m.init,
+            &mut m.reachable,
         )
     }
 
     /// Samples and receptive fields of every map.
     pub fn map_stats(&self) -> AllMapStats {
-        let s = |m: &Learner| MapStats {
-            samples: m.n_updates(),
-            receptive_fields: m.n_receptive_fields(),
-        };
-        AllMapStats {
-            forward: s(&self.forward),
-            inverse: s(&self.inverse.model),
-            init: s(&self.init.model),
-            reachable: s(&self.reachable.model),
-        }
+        self.models.stats()
     }
 
     /// alpha(N) of eq. 6 for the forward map's current sample count.
     pub fn alpha(&self) -> f64 {
         let o = &self.config.open_loop;
-        alpha(self.forward.n_updates() as f64, o.alpha_a, o.alpha_b)
+        alpha(self.models.forward.n_updates() as f64, o.alpha_a, o.alpha_b)
     }
 
     /// The eq. 3 posture for head target `q_head` from arm posture `q_c`:
@@ -589,29 +363,16 @@ impl Agent {
         let qs = self.synergies.sample(q_head, &mut self.rng);
         let (lo, hi) = (self.limits.arm_lo, self.limits.arm_hi);
         let seed = self.synergies.nearest(q_head);
-        let (q, a, status) = if let Some(m) = &self.nominal {
-            match self
-                .inverter
-                .invert_seeded(m, q_head, q_c, &lo, &hi, &[seed])
-            {
-                Some(inv) => (inv.q, 0.0, Some(inv.status)),
-                None => (seed, 1.0, None),
-            }
-        } else if self.forward.n_updates() == 0 {
-            (qs, 1.0, None)
-        } else {
-            // the synergy without noise is a second warm start
-            match self
-                .inverter
-                .invert_seeded(&self.forward, q_head, q_c, &lo, &hi, &[seed])
-            {
-                Some(inv) => {
-                    let a = self.alpha();
-                    (qs * a + inv.q * (1.0 - a), a, Some(inv.status))
-                }
-                None => (qs, 1.0, None),
-            }
-        };
+        let (q, a, status) = self.models.open_loop_posture(
+            &self.inverter,
+            qs,
+            seed,
+            self.alpha(),
+            q_head,
+            q_c,
+            &lo,
+            &hi,
+        );
         (Vector4::from_fn(|i, _| q[i].clamp(lo[i], hi[i])), a, status)
     }
 
@@ -711,7 +472,7 @@ impl Agent {
                     moving,
                 });
                 self.frame_q = Some((at.q_arm, at.q_head));
-                if learn && self.nominal.is_none() {
+                if learn && self.models.learns() {
                     self.learn_from_frame(f.seq, &at, &f.hand);
                 } else {
                     self.last_frame = None;
@@ -756,46 +517,8 @@ impl Agent {
         q_head: &Vector3<f64>,
         x: &Vector3<f64>,
     ) -> (Vector4<f64>, Source) {
-        match &self.nominal {
-            Some(m) => self.closed.nominal_command(m, q_arm, q_head, x),
-            None => self
-                .closed
-                .command(&self.inverse, &self.init, q_arm, q_head, x),
-        }
-    }
-
-    /// Redundancy at the joint limits: a closed-loop velocity that pushes a
-    /// joint against its limit (which the body would clamp, stalling the
-    /// reach) is corrected along the arm's self-motion, the null space of
-    /// the learned forward map's Jacobian d fwd / d q_arm (motions that keep
-    /// the hand at the same fixated point, so the same to first order in the
-    /// image), so that the blocked joint stops and the others compensate.
-    /// Without a forward-map answer the blocked component is just zeroed.
-    fn respect_limits(&self, q: &Vector4<f64>, mut v: Vector4<f64>) -> Vector4<f64> {
-        let margin = LIMIT_MARGIN_DEG.to_radians();
-        let (lo, hi) = (self.limits.arm_lo, self.limits.arm_hi);
-        let blocked = |i: usize, v: &Vector4<f64>| {
-            (q[i] <= lo[i] + margin && v[i] < 0.0) || (q[i] >= hi[i] - margin && v[i] > 0.0)
-        };
-        let Some(i) = (0..4).find(|&i| blocked(i, &v)) else {
-            return v;
-        };
-        let fwd = match &self.nominal {
-            Some(m) => m.forward_with_jacobian(q.as_slice()),
-            None => self.forward.forward_with_jacobian(q.as_slice()),
-        };
-        if let Some((_, j)) = fwd {
-            let n = null_vector(&j);
-            if n[i].abs() > NULL_COMPONENT_MIN * n.norm() {
-                v -= n * (v[i] / n[i]);
-            }
-        }
-        for k in 0..4 {
-            if blocked(k, &v) {
-                v[k] = 0.0;
-            }
-        }
-        v
+        self.models
+            .closed_loop_command(&self.closed, q_arm, q_head, x)
     }
 
     fn clamp(&self, mut c: Command) -> Command {
@@ -842,8 +565,9 @@ impl Agent {
             let q_head = self.frame_q.map_or(obs.q_head, |(_, h)| h);
             self.trial.target_q_head = Some(q_head);
             let r = &self.config.reachable;
-            if r.skip_unreachable && self.reachable.model.n_updates() >= r.min_samples {
-                if let Some(p) = self.reachable.probability(&q_head) {
+            let reachable = &self.models.reachable;
+            if r.skip_unreachable && reachable.model.n_updates() >= r.min_samples {
+                if let Some(p) = reachable.probability(&q_head) {
                     if p < r.threshold {
                         self.finish(Ending::Skipped, t, None);
                         return Command::default();
@@ -909,7 +633,8 @@ impl Agent {
             return Command::default();
         }
         let (v, source) = self.closed_loop_command(&obs.q_arm, &obs.q_head, &x);
-        let v = self.respect_limits(&obs.q_arm, v);
+        let (lo, hi) = (&self.limits.arm_lo, &self.limits.arm_hi);
+        let v = respect_limits(self.models.forward_model(), &obs.q_arm, v, lo, hi);
         let k = match source {
             Source::Inverse | Source::Nominal => 0,
             Source::Init => 1,
@@ -938,41 +663,18 @@ impl Agent {
     ) -> Command {
         let sight = self.hand;
         // the arm holds still while the hand is fixated: where it stopped
-        let margin = LIMIT_MARGIN_DEG.to_radians();
-        let (lo, hi) = (self.limits.arm_lo, self.limits.arm_hi);
-        self.trial.arm_at_limit =
-            (0..4).any(|i| obs.q_arm[i] <= lo[i] + margin || obs.q_arm[i] >= hi[i] - margin);
+        self.trial.arm_at_limit = at_limit(&obs.q_arm, &self.limits.arm_lo, &self.limits.arm_hi);
         if new_frame && self.gaze.fixated(&sight) {
             // Hand fixated: the forward map and the reachable map learn (the
             // analytic baseline only measures its model's error), with the
             // joints as they were when the fixating frame was exposed.
             let (q_arm, q_head) = self.frame_q.unwrap_or((obs.q_arm, obs.q_head));
-            if let (Some(a), None) = (&mut self.adapt, &self.nominal) {
-                a[0].before_update(
-                    &mut self.forward,
-                    q_arm.as_slice(),
-                    q_head.as_slice(),
-                    &self.config.maps.forward.norm_out,
-                );
-            }
-            let prior = match &self.nominal {
-                Some(m) => Ok(m.head_for_arm(&q_arm).map(|h| h.as_slice().to_vec())),
-                None => self.forward.update(q_arm.as_slice(), q_head.as_slice()),
-            };
-            let err = match prior {
-                Ok(Some(p)) => Some(
-                    p.iter()
-                        .zip(q_head.iter())
-                        .map(|(a, b)| (a - b).abs())
-                        .sum::<f64>()
-                        .to_degrees()
-                        / 3.0,
-                ),
-                _ => None,
-            };
-            if self.nominal.is_none() {
-                let _ = self.reachable.train(&q_head, true);
-            }
+            let err = self.models.learn_fixated_hand(
+                self.adapt.as_deref_mut().map(|a| &mut a[0]),
+                &self.config.maps.forward.norm_out,
+                &q_arm,
+                &q_head,
+            );
             let ending = self.trial.ending.unwrap_or(Ending::Timeout);
             self.finish(ending, t, Some(err));
             return Command::default();
@@ -992,35 +694,21 @@ impl Agent {
     /// Ends the trial; `fwd` is Some when the hand was fixated (with the
     /// forward map's prior error, if it had a prediction).
     fn finish(&mut self, ending: Ending, t: f64, fwd: Option<Option<f64>>) {
-        let success = ending == Ending::Reached;
         let zero_label = shows_unreachable(
             self.config.reachable.zero_labels,
             ending,
             self.trial.inversion,
             self.trial.arm_at_limit,
         );
-        if zero_label && self.nominal.is_none() {
-            if let Some(q) = self.trial.target_q_head {
-                let _ = self.reachable.train(&q, false);
-            }
+        if let (true, Some(q)) = (zero_label, self.trial.target_q_head) {
+            self.models.learn_unreachable(&q);
         }
-        let tr = &self.trial;
-        self.outcome = Some(TrialOutcome {
-            index: self.trials_done,
-            success,
-            ending,
-            target_q_head: tr.target_q_head,
-            duration: t - tr.start,
-            ballistic_error_px: tr.ballistic_error_px,
-            ballistic_target: tr.ballistic_target,
-            alpha: tr.alpha,
-            inversion: tr.inversion,
-            hand_fixated: fwd.is_some(),
-            fwd_error_before_update_deg: fwd.flatten(),
-            closed_loop_ticks: tr.closed_loop_ticks,
-            maps: self.map_stats(),
-            alarms: self.adapt.as_ref().map(|a| [a[0].alarms(), a[1].alarms()]),
-        });
+        let alarms = self.adapt.as_ref().map(|a| [a[0].alarms(), a[1].alarms()]);
+        self.outcome =
+            Some(
+                self.trial
+                    .outcome(self.trials_done, ending, t, fwd, self.map_stats(), alarms),
+            );
         self.trials_done += 1;
         self.phase = Phase::Attend {
             after_seq: self.last_seq,
@@ -1069,19 +757,15 @@ impl Agent {
         }
         if let (Some(x), Some(xp)) = (x, anchor.hand) {
             let dx = x - xp;
-            if let Some(a) = &mut self.adapt {
-                let input = crate::closed_loop::inverse_input(&anchor.q_arm, &anchor.q_head, &dx);
-                a[1].before_update(
-                    &mut self.inverse.model,
-                    &input,
-                    dq.as_slice(),
-                    &self.config.maps.inverse.norm_out,
-                );
-            }
-            let _ = self.inverse.train(&anchor.q_arm, &anchor.q_head, &dx, &dq);
-            if dx.norm() > c.broyden_min_dx_px {
-                let _ = self.init.train(&anchor.q_arm, &dx, &dq);
-            }
+            self.models.learn_pair(
+                self.adapt.as_deref_mut().map(|a| &mut a[1]),
+                &self.config.maps.inverse.norm_out,
+                c.broyden_min_dx_px,
+                &anchor.q_arm,
+                &anchor.q_head,
+                &dx,
+                &dq,
+            );
         }
         self.last_frame = Some(current);
     }

@@ -2,15 +2,24 @@
 //! `dq_arm = f(q, dx)` (eq. 7), the control law `qdot_arm = K f(q, -x)`
 //! (eq. 9), and its fall-backs: the initialization map `J_init(q_arm)` with
 //! its Broyden-style update (eq. 10 and the four steps at the end of 5.3),
-//! then the constant all-ones matrix.
+//! then the constant all-ones matrix; and the redundancy at the joint
+//! limits ([`respect_limits`]: the arm's self-motion, the null space of the
+//! forward map's Jacobian).
 
-use autoreach_learn::{Learner, OnlineRegressor};
-use nalgebra::{Matrix4x3, Vector3, Vector4};
+use nalgebra::{Matrix3, Matrix3x4, Matrix4x3, SVector, Vector3, Vector4};
 use serde::{Deserialize, Serialize};
 
 use crate::analytic::NominalModel;
 use crate::config::{ClosedLoopConfig, MapConfig};
 use crate::error::{BehaviorError, Result};
+use crate::map::Map;
+use crate::open_loop::ForwardModel;
+
+/// A joint this close to its limit (deg) counts as at the limit.
+pub const LIMIT_MARGIN_DEG: f64 = 0.5;
+/// The self-motion must move the blocked joint by at least this fraction
+/// of its norm to be used (else it would need a huge correction).
+const NULL_COMPONENT_MIN: f64 = 0.2;
 
 /// Which model produced a closed-loop command.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -30,31 +39,26 @@ pub enum Source {
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct InverseMap {
     /// The learner (10 -> 4).
-    pub model: Learner,
+    pub model: Map<10, 4>,
 }
 
 /// The inverse map's input `[q_arm, q_head, dx]`.
-pub fn inverse_input(q_arm: &Vector4<f64>, q_head: &Vector3<f64>, dx: &Vector3<f64>) -> [f64; 10] {
-    [
+pub fn inverse_input(
+    q_arm: &Vector4<f64>,
+    q_head: &Vector3<f64>,
+    dx: &Vector3<f64>,
+) -> SVector<f64, 10> {
+    SVector::from([
         q_arm[0], q_arm[1], q_arm[2], q_arm[3], q_head[0], q_head[1], q_head[2], dx[0], dx[1],
         dx[2],
-    ]
-}
-
-fn to4(v: &[f64]) -> Option<Vector4<f64>> {
-    (v.len() == 4 && v.iter().all(|x| x.is_finite())).then(|| Vector4::from_column_slice(v))
+    ])
 }
 
 impl InverseMap {
     /// An empty map.
     pub fn new(c: &MapConfig) -> Result<Self> {
         Ok(Self {
-            model: Learner::new(c.learner, c.params()).map_err(|source| {
-                BehaviorError::Learner {
-                    map: "inverse",
-                    source,
-                }
-            })?,
+            model: Map::new(c, "inverse")?,
         })
     }
 
@@ -68,7 +72,7 @@ impl InverseMap {
         dq: &Vector4<f64>,
     ) -> Result<()> {
         self.model
-            .update(&inverse_input(q_arm, q_head, dx), dq.as_slice())
+            .update(&inverse_input(q_arm, q_head, dx), dq)
             .map(|_| ())
             .map_err(|source| BehaviorError::Learner {
                 map: "inverse",
@@ -83,10 +87,9 @@ impl InverseMap {
         q_head: &Vector3<f64>,
         dx: &Vector3<f64>,
     ) -> Option<Vector4<f64>> {
-        match self.model.predict(&inverse_input(q_arm, q_head, dx)) {
-            Ok(Some(y)) => to4(&y),
-            _ => None,
-        }
+        self.model
+            .predict(&inverse_input(q_arm, q_head, dx))
+            .filter(|y| y.iter().all(|v| v.is_finite()))
     }
 }
 
@@ -103,7 +106,7 @@ impl InverseMap {
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct InitMap {
     /// The learner (4 -> 12).
-    pub model: Learner,
+    pub model: Map<4, 12>,
     /// Entries of the all-ones fall-back (rad/px).
     pub ones: f64,
     /// The latest Broyden estimate, row-major (rad/px), and the posture
@@ -126,12 +129,7 @@ impl InitMap {
     /// An empty map with fall-back entries `ones`.
     pub fn new(c: &MapConfig, ones: f64) -> Result<Self> {
         Ok(Self {
-            model: Learner::new(c.learner, c.params()).map_err(|source| {
-                BehaviorError::Learner {
-                    map: "init",
-                    source,
-                }
-            })?,
+            model: Map::new(c, "init")?,
             ones,
             latest: None,
         })
@@ -139,12 +137,10 @@ impl InitMap {
 
     /// `J_init(q_arm)`, `None` when the map is null.
     pub fn query(&self, q_arm: &Vector4<f64>) -> Option<Matrix4x3<f64>> {
-        match self.model.predict(q_arm.as_slice()) {
-            Ok(Some(y)) if y.len() == 12 && y.iter().all(|v| v.is_finite()) => {
-                Some(Matrix4x3::from_row_slice(&y))
-            }
-            _ => None,
-        }
+        self.model
+            .predict(q_arm)
+            .filter(|y| y.iter().all(|v| v.is_finite()))
+            .map(|y| Matrix4x3::from_row_slice(y.as_slice()))
     }
 
     /// `J_init(q_arm)`, else the latest Broyden estimate if made within
@@ -182,7 +178,7 @@ impl InitMap {
             }
         }
         self.model
-            .update(q_arm.as_slice(), &y)
+            .update(q_arm, &SVector::from(y))
             .map_err(|source| BehaviorError::Learner {
                 map: "init",
                 source,
@@ -265,6 +261,61 @@ impl ClosedLoopController {
             .unwrap_or_else(Vector4::zeros);
         (self.scaled(&dq), Source::Nominal)
     }
+}
+
+/// The null vector of a 3x4 matrix: its signed 3x3 minors (the 4-D
+/// analogue of the cross product).
+fn null_vector(a: &Matrix3x4<f64>) -> Vector4<f64> {
+    Vector4::from_fn(|j, _| {
+        // the columns other than j, in order
+        let col = |c: usize| if c < j { c } else { c + 1 };
+        let m = Matrix3::from_fn(|r, c| a[(r, col(c))]);
+        let sign = if j % 2 == 0 { 1.0 } else { -1.0 };
+        sign * m.determinant()
+    })
+}
+
+/// Whether arm posture `q` has a joint within [`LIMIT_MARGIN_DEG`] of its
+/// range [`lo`, `hi`].
+pub fn at_limit(q: &Vector4<f64>, lo: &Vector4<f64>, hi: &Vector4<f64>) -> bool {
+    let margin = LIMIT_MARGIN_DEG.to_radians();
+    (0..4).any(|i| q[i] <= lo[i] + margin || q[i] >= hi[i] - margin)
+}
+
+/// Redundancy at the joint limits: a closed-loop velocity `v` at arm
+/// posture `q` that pushes a joint against its limit in [`lo`, `hi`]
+/// (which the body would clamp, stalling the reach) is corrected along the
+/// arm's self-motion, the null space of the forward map's Jacobian
+/// d fwd / d q_arm (motions that keep the hand at the same fixated point,
+/// so the same to first order in the image), so that the blocked joint
+/// stops and the others compensate. Without a forward-map answer the
+/// blocked component is just zeroed.
+pub fn respect_limits<M: ForwardModel + ?Sized>(
+    forward: &M,
+    q: &Vector4<f64>,
+    mut v: Vector4<f64>,
+    lo: &Vector4<f64>,
+    hi: &Vector4<f64>,
+) -> Vector4<f64> {
+    let margin = LIMIT_MARGIN_DEG.to_radians();
+    let blocked = |i: usize, v: &Vector4<f64>| {
+        (q[i] <= lo[i] + margin && v[i] < 0.0) || (q[i] >= hi[i] - margin && v[i] > 0.0)
+    };
+    let Some(i) = (0..4).find(|&i| blocked(i, &v)) else {
+        return v;
+    };
+    if let Some((_, j)) = forward.forward_with_jacobian(q.as_slice()) {
+        let n = null_vector(&j);
+        if n[i].abs() > NULL_COMPONENT_MIN * n.norm() {
+            v -= n * (v[i] / n[i]);
+        }
+    }
+    for k in 0..4 {
+        if blocked(k, &v) {
+            v[k] = 0.0;
+        }
+    }
+    v
 }
 
 #[cfg(test)]

@@ -31,7 +31,7 @@ use crate::config::{GazeConfig, GazeLaw};
 const LIMIT_MARGIN: f64 = 0.5 * std::f64::consts::PI / 180.0;
 
 /// What the eyes report about the object being gazed at.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub enum Sight {
     /// Both images see it: the visual state x = [uL - uR, (uL + uR)/2,
     /// (vL + vR)/2] (eq. 2, px).
@@ -403,5 +403,37 @@ mod tests {
         assert!(!g.fixated(&far));
         assert!(!g.fixated(&near));
         assert!(g.fixated(&near));
+    }
+
+    #[test]
+    fn a_sight_serialises_as_the_mirror_checkpoints_were_written_with() {
+        // the agent's checkpoints stored sights through this enum
+        #[derive(Serialize)]
+        enum S {
+            Stereo(Vector3<f64>),
+            Mono(Vector2<f64>),
+            Lost,
+        }
+        let cases = [
+            (
+                Sight::Stereo(Vector3::new(1.5, -2.0, 0.25)),
+                S::Stereo(Vector3::new(1.5, -2.0, 0.25)),
+            ),
+            (
+                Sight::Mono(Vector2::new(-3.0, 4.5)),
+                S::Mono(Vector2::new(-3.0, 4.5)),
+            ),
+            (Sight::Lost, S::Lost),
+        ];
+        for (sight, mirror) in cases {
+            let bytes = postcard::to_allocvec(&sight).expect("postcard");
+            assert_eq!(bytes, postcard::to_allocvec(&mirror).expect("postcard"));
+            let json = serde_json::to_string(&sight).expect("json");
+            assert_eq!(json, serde_json::to_string(&mirror).expect("json"));
+            assert_eq!(
+                postcard::from_bytes::<Sight>(&bytes).expect("decodes"),
+                sight
+            );
+        }
     }
 }

@@ -13,10 +13,15 @@
 //! - [`open_loop`]: synergies, alpha(N) (eq. 6), the inversion of eqs. 4-5,
 //!   minimum-jerk motion (5.2);
 //! - [`closed_loop`]: the visuo-arm inverse map and the initialization map
-//!   (eqs. 7-10) (5.3);
+//!   (eqs. 7-10) (5.3), and the redundancy at the joint limits (the forward map's null space);
 //! - [`reachable`]: the reachable-space map (5.5);
+//! - [`map`]: [`Map`], a learner typed by its dimensions (fixed-size
+//!   vectors in and out), the form of all four maps;
+//! - [`trial`]: a trial's phases, endings and [`TrialOutcome`];
 //! - [`agent`]: the goal-directed exploration state machine (5.4) that owns
 //!   all four maps: [`Agent::step`] turns an observation into a command;
+//!   the maps and the choice between them and the nominal model live in a
+//!   private module (`models`), the one place that tells the two apart;
 //! - [`adapt`]: change-aware forgetting of the forward and inverse maps
 //!   (an option, off by default);
 //! - [`analytic`]: the nominal kinematic model that replaces the learned
@@ -29,9 +34,14 @@ pub mod closed_loop;
 pub mod config;
 mod error;
 pub mod gaze;
+pub mod map;
+mod models;
 pub mod open_loop;
 pub mod reachable;
+pub mod trial;
 
-pub use agent::{Agent, Phase, TrialOutcome};
+pub use agent::Agent;
 pub use config::AgentConfig;
 pub use error::{BehaviorError, Result};
+pub use map::Map;
+pub use trial::{Phase, TrialOutcome};

@@ -4,14 +4,14 @@
 //! clipped to [0, 1], estimates the probability that the fixated point is
 //! reachable.
 
-use autoreach_learn::{Learner, OnlineRegressor};
-use nalgebra::Vector3;
+use nalgebra::{Vector1, Vector3};
 use serde::{Deserialize, Serialize};
 
-use crate::agent::Ending;
 use crate::config::{MapConfig, ZeroLabels};
 use crate::error::{BehaviorError, Result};
+use crate::map::Map;
 use crate::open_loop::InversionStatus;
+use crate::trial::Ending;
 
 /// Whether a failed reach of a fixated target teaches `(target, S = 0)`
 /// under `rule`: the trial's `ending`, how the open loop's inversion ended
@@ -49,19 +49,14 @@ pub fn shows_unreachable(
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct ReachableMap {
     /// The learner (3 -> 1).
-    pub model: Learner,
+    pub model: Map<3, 1>,
 }
 
 impl ReachableMap {
     /// An empty map.
     pub fn new(c: &MapConfig) -> Result<Self> {
         Ok(Self {
-            model: Learner::new(c.learner, c.params()).map_err(|source| {
-                BehaviorError::Learner {
-                    map: "reachable",
-                    source,
-                }
-            })?,
+            model: Map::new(c, "reachable")?,
         })
     }
 
@@ -69,7 +64,7 @@ impl ReachableMap {
     pub fn train(&mut self, q_head: &Vector3<f64>, reachable: bool) -> Result<()> {
         let s = if reachable { 1.0 } else { 0.0 };
         self.model
-            .update(q_head.as_slice(), &[s])
+            .update(q_head, &Vector1::new(s))
             .map(|_| ())
             .map_err(|source| BehaviorError::Learner {
                 map: "reachable",
@@ -79,10 +74,11 @@ impl ReachableMap {
 
     /// Estimated P(reachable) in [0, 1]; `None` where the map is null.
     pub fn probability(&self, q_head: &Vector3<f64>) -> Option<f64> {
-        match self.model.predict(q_head.as_slice()) {
-            Ok(Some(y)) if y.len() == 1 && y[0].is_finite() => Some(y[0].clamp(0.0, 1.0)),
-            _ => None,
-        }
+        self.model
+            .predict(q_head)
+            .map(|y| y[0])
+            .filter(|p| p.is_finite())
+            .map(|p| p.clamp(0.0, 1.0))
     }
 }
 

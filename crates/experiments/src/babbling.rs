@@ -24,7 +24,6 @@
 use autoreach_behavior::{Agent, BehaviorError};
 
 use crate::setup::Setup;
-use autoreach_learn::OnlineRegressor;
 use autoreach_robot::{Body, SimHumanoid};
 use nalgebra::Vector4;
 use rand::{Rng, SeedableRng};
@@ -236,7 +235,7 @@ fn babble(sim: &mut SimHumanoid, agent: &mut Agent, rng: &mut ChaCha8Rng) -> boo
     }
     let q_head = desc.encode_head(&h);
     let (fwd, _, _, reach) = agent.maps_mut();
-    let _ = fwd.update(q_arm.as_slice(), q_head.as_slice());
+    let _ = fwd.update(&q_arm, &q_head);
     let _ = reach.train(&q_head, true);
     true
 }
