@@ -1,5 +1,8 @@
-//! Integration tests of `autoreach-learn`: every learner through the
-//! `OnlineRegressor` trait and `Persist`, on properties a user relies on.
+//! Integration tests of `autoreach-learn`, one test binary: every learner
+//! through the `OnlineRegressor` trait and `Persist`, on properties a user
+//! relies on (the shared suite below, run for RFWR and LWPR; ISSGPR's own
+//! in `learners/issgpr.rs`), the fixed-size predictions (`into`), model
+//! files (`model_files`) and the fuzzing of CSV data and model files.
 
 use autoreach_learn::workloads::{self, SplitMix64, Workload};
 use autoreach_learn::{Kernel, LearnError, MetricKind, OnlineRegressor, Params, Persist};
@@ -505,3 +508,6 @@ mod fuzz_csv;
 
 #[path = "learners/issgpr.rs"]
 mod issgpr;
+
+mod into;
+mod model_files;

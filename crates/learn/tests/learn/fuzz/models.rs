@@ -5,7 +5,7 @@
 //! queried, updated and saved again. No input may panic, take longer than
 //! the harness's time bound or hold more than its heap bound
 //! (autoreach_fuzzing::MAX_LIVE_BYTES, MAX_INPUT_TIME). The long mode:
-//! `AUTOREACH_FUZZ_SECS=600 cargo test --release -p autoreach-learn --test model_files fuzz -- --nocapture`.
+//! `AUTOREACH_FUZZ_SECS=600 cargo test --release -p autoreach-learn --test learn fuzz_model_files -- --nocapture`.
 
 use std::path::Path;
 

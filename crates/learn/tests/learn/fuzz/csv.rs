@@ -5,7 +5,7 @@
 //! sample `n_in` inputs and the rest outputs, all finite); no input may
 //! panic, take longer than the harness's time bound or hold more than its
 //! heap bound (autoreach_fuzzing::MAX_LIVE_BYTES, MAX_INPUT_TIME). The long
-//! mode: `AUTOREACH_FUZZ_SECS=600 cargo test --release -p autoreach-learn --test learn fuzz -- --nocapture`.
+//! mode: `AUTOREACH_FUZZ_SECS=600 cargo test --release -p autoreach-learn --test learn fuzz_csv -- --nocapture`.
 
 use std::path::Path;
 
