@@ -50,7 +50,8 @@
 //!
 //! Modules: `params` (parameters and their ranges), `kernel` and `metric`
 //! (activation, distance metric and its gradient adaptation, shared),
-//! `rfwr`, `lwpr`, `issgpr` (the learners), `persist` (file formats), `error`.
+//! `rfwr`, `lwpr` (a folder: receptive field, per-output fields, update,
+//! query, files), `issgpr` (the learners), `persist` (file formats), `error`.
 // Small dense linear algebra reads best with explicit indices.
 #![allow(clippy::needless_range_loop)]
 
