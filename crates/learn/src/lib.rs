@@ -48,13 +48,19 @@
 //! prediction errors that the function it tracks changed, for change-aware
 //! forgetting with [`Rfwr::forget_active`].
 //!
+//! [`bench`] is the evaluation harness of `autoreach bench learners`: a
+//! learner trained and scored (nMSE, CPU time per call) on a built-in
+//! workload or on CSV data, with a parameter file merged over its defaults.
+//!
 //! Modules: `params` (parameters and their ranges), `kernel` and `metric`
 //! (activation, distance metric and its gradient adaptation, shared),
 //! `rfwr`, `lwpr` (a folder: receptive field, per-output fields, update,
-//! query, files), `issgpr` (the learners), `persist` (file formats), `error`.
+//! query, files), `issgpr` (the learners), `persist` (file formats), `error`,
+//! `workloads` and `csv_data` (benchmark data), `bench`.
 // Small dense linear algebra reads best with explicit indices.
 #![allow(clippy::needless_range_loop)]
 
+pub mod bench;
 pub mod change;
 pub mod csv_data;
 mod error;
