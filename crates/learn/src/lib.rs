@@ -48,7 +48,7 @@
 //! prediction errors that the function it tracks changed, for change-aware
 //! forgetting with [`Rfwr::forget_active`].
 //!
-//! [`bench`] is the evaluation harness of `autoreach bench learners`: a
+//! [`mod@bench`] is the evaluation harness of `autoreach bench learners`: a
 //! learner trained and scored (nMSE, CPU time per call) on a built-in
 //! workload or on CSV data, with a parameter file merged over its defaults.
 //!
