@@ -332,7 +332,8 @@ fn run_custom(
                     }
                     LearnerKind::Lwpr => "",
                     LearnerKind::Issgpr => {
-                        ", or lower null_variance's threshold by a longer length scale                          (a smaller init_d)"
+                        ", or give ISSGPR a longer length scale (a smaller init_d), so that its \
+                         variance stays below the null threshold farther from the data"
                     }
                 }
             );
