@@ -174,7 +174,7 @@ impl Metric {
     /// `limit` (every term is >= 0, so q would too): far fields cost a few
     /// dimensions instead of n. Where it returns Some, the value equals
     /// [`Metric::q`] of `x - c` to the bit (same terms, same order).
-    /// `dx` receives x - c (in full where Some).
+    /// `dx`: scratch of length n (a full metric needs x - c whole).
     #[inline]
     pub fn q_within(&self, x: &[f64], c: &[f64], dx: &mut [f64], limit: f64) -> Option<f64> {
         if self.full {
@@ -193,11 +193,25 @@ impl Metric {
             }
             Some(q)
         } else {
+            // Two terms between tests: half the branches, and the partial
+            // sums stay the same (the test is exact at any stride).
+            let n = self.d.len().min(x.len()).min(c.len());
+            let term = |i: usize| {
+                let v = x[i] - c[i];
+                self.d[i] * v * v
+            };
             let mut q = 0.0;
-            for (((o, x), c), d) in dx.iter_mut().zip(x).zip(c).zip(&self.d) {
-                let v = x - c;
-                *o = v;
-                q += d * v * v;
+            let mut i = 0;
+            while i + 1 < n {
+                q += term(i);
+                q += term(i + 1);
+                if q > limit {
+                    return None;
+                }
+                i += 2;
+            }
+            if i < n {
+                q += term(i);
                 if q > limit {
                     return None;
                 }
