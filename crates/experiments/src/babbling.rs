@@ -24,6 +24,7 @@
 use autoreach_behavior::{Agent, BehaviorError};
 
 use crate::setup::Setup;
+use crate::stats;
 use autoreach_learn::OnlineRegressor;
 use autoreach_robot::{Body, SimHumanoid};
 use nalgebra::Vector4;
@@ -267,7 +268,7 @@ pub fn babbling(settings: &BabblingSettings, seed: u64) -> Result<BabblingRecord
 
     // babbling
     let (mut sim, mut agent) = fresh(settings, seed)?;
-    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x6261_6262_6c65);
+    let mut rng = ChaCha8Rng::seed_from_u64(stats::stream_seed(seed, b"babble"));
     let max_b = m * settings.babble_factor.max(1);
     let (mut done, mut fixated) = (0u64, 0u64);
     let mut babble_stages = stages(max_b);
@@ -285,7 +286,7 @@ pub fn babbling(settings: &BabblingSettings, seed: u64) -> Result<BabblingRecord
 
     // babble then reach, same budget
     let (mut sim, mut agent) = fresh(settings, seed)?;
-    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x6261_6262_6c65);
+    let mut rng = ChaCha8Rng::seed_from_u64(stats::stream_seed(seed, b"babble"));
     for _ in 0..m / 2 {
         babble(&mut sim, &mut agent, &mut rng);
     }

@@ -452,21 +452,6 @@ fn tick(v: f64, span: f64) -> String {
     format!("{v:.d$}")
 }
 
-/// Mean and sample standard deviation (0 for one value); `None` if empty.
-pub fn mean_sd(v: &[f64]) -> Option<(f64, f64)> {
-    if v.is_empty() {
-        return None;
-    }
-    let n = v.len() as f64;
-    let m = v.iter().sum::<f64>() / n;
-    let sd = if v.len() > 1 {
-        (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1.0)).sqrt()
-    } else {
-        0.0
-    };
-    Some((m, sd))
-}
-
 #[cfg(test)]
 mod tests {
     #[test]
@@ -507,12 +492,5 @@ mod tests {
         let png = std::fs::read(dir.join("t.png")).expect("png");
         assert!(png.starts_with(b"\x89PNG"));
         let _ = std::fs::remove_dir_all(&dir);
-    }
-
-    #[test]
-    fn mean_sd_of_known_values() {
-        let (m, s) = mean_sd(&[1.0, 2.0, 3.0]).expect("values");
-        assert!((m - 2.0).abs() < 1e-12 && (s - 1.0).abs() < 1e-12);
-        assert!(mean_sd(&[]).is_none());
     }
 }

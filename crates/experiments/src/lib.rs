@@ -18,6 +18,7 @@
 //! - [`reachable_space`]: the reachable-space map experiment (Figs. 9-10).
 //! - [`babbling`]: motor babbling against goal-directed learning.
 //! - [`setup`]: the body, agent and schedule an experiment runs with.
+//! - [`stats`]: means, medians, fractions, ROC AUC, calibration, stream seeds.
 
 pub mod babbling;
 pub mod figures;
@@ -30,3 +31,4 @@ pub mod reaching;
 pub mod report;
 pub mod reproduce;
 pub mod setup;
+pub mod stats;

@@ -19,9 +19,10 @@ use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
 pub use autoreach_runtime::probes::{
-    ballistic_errors, closed_loop_probe, median, probe_goals, rms, servo_to, straightness,
-    ProbeMovement,
+    ballistic_errors, closed_loop_probe, probe_goals, servo_to, straightness, ProbeMovement,
 };
+
+use crate::stats::{median, rms};
 
 /// One ballistic probe: the 8 Table 1 reaches at one learning stage.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -14,8 +14,9 @@ use autoreach_robot::{Body, Perturbation, SimHumanoid};
 use serde::{Deserialize, Serialize};
 
 use crate::job::Job;
-use crate::probes::{closed_loop_probe, median, ProbeMovement};
+use crate::probes::{closed_loop_probe, ProbeMovement};
 use crate::setup::Setup;
+use crate::stats::median;
 use autoreach_runtime::lifelong::{self as run, RunError, RunProgress, RunSettings, Targets};
 
 /// Settings of the `rotation` experiment.

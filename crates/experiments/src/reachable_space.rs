@@ -38,11 +38,13 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::job::{self, Job};
+use crate::job::Job;
+use crate::stats;
+pub use crate::stats::CalibrationBin;
 use autoreach_robot::ground_truth::REACH_TOLERANCE_M;
 
 use crate::setup::Setup;
-use autoreach_runtime::checkpoint::{CheckpointError, Checkpointer};
+use autoreach_runtime::checkpoint::CheckpointError;
 use autoreach_runtime::lifelong::{
     self as run, RunError, RunProgress, RunSettings, Targets, TrialRow,
 };
@@ -170,19 +172,11 @@ pub struct HoldoutPoint {
     pub reachable: bool,
 }
 
-/// One bin of the calibration table.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct CalibrationBin {
-    /// Lower edge of predicted probability.
-    pub p_lo: f64,
-    /// Upper edge.
-    pub p_hi: f64,
-    /// Held-out points in the bin.
-    pub count: usize,
-    /// Mean predicted probability (None if empty).
-    pub mean_predicted: Option<f64>,
-    /// Fraction truly reachable (None if empty).
-    pub observed_reachable: Option<f64>,
+impl HoldoutPoint {
+    /// (probability, ground truth) with a null map answer as probability 0.
+    pub fn scored(&self) -> (f64, bool) {
+        (self.p.unwrap_or(0.0), self.reachable)
+    }
 }
 
 /// Scores of the map on a set of held-out points.
@@ -308,31 +302,6 @@ pub struct ReachableSpaceRecords {
     pub calibration: Vec<CalibrationBin>,
     /// Metrics.
     pub metrics: ReachableMetrics,
-}
-
-/// Runs the experiment from scratch, without checkpoints.
-pub fn reachable_space(
-    settings: &ReachableSpaceSettings,
-    seed: u64,
-) -> Result<ReachableSpaceRecords, ReachableSpaceError> {
-    reachable_space_with(settings, seed, None, false, &|_, _| {})
-}
-
-/// Runs the experiment; the learning run checkpoints with `ckpt` (a
-/// [`ReachableSpaceJob`]) and, when `resume`, continues from its
-/// checkpoint (which must exist). `progress(trials done, trials)`.
-pub fn reachable_space_with(
-    settings: &ReachableSpaceSettings,
-    seed: u64,
-    ckpt: Option<&Checkpointer>,
-    resume: bool,
-    progress: &dyn Fn(u64, u64),
-) -> Result<ReachableSpaceRecords, ReachableSpaceError> {
-    let job = match (ckpt, resume) {
-        (Some(c), true) => job::load(c).map_err(RunError::from)?,
-        _ => ReachableSpaceJob::new(settings, seed)?,
-    };
-    job::drive(job, ckpt, progress)?.evaluate()
 }
 
 /// The learning run of the experiment as a resumable [`Job`], one unit per
@@ -520,7 +489,8 @@ pub fn evaluate(
             }
         }
     }
-    let calibration = calibration(&holdout, settings.calibration_bins);
+    let scored: Vec<(f64, bool)> = holdout.iter().map(HoldoutPoint::scored).collect();
+    let calibration = stats::calibration(&scored, settings.calibration_bins);
     let band = settings.fixation_band_yaw_deg;
     let t = settings.threshold;
     let all: Vec<&HoldoutPoint> = holdout.iter().collect();
@@ -528,11 +498,7 @@ pub fn evaluate(
     let inside: Vec<&HoldoutPoint> = holdout.iter().filter(|h| h.yaw_deg >= band).collect();
     let scores_all = scores(&all, t);
     let rate = |rows: &[&TrialRow], f: &dyn Fn(&TrialRow) -> bool| {
-        if rows.is_empty() {
-            0.0
-        } else {
-            rows.iter().filter(|r| f(r)).count() as f64 / rows.len() as f64
-        }
+        stats::fraction(rows, |r| f(r)).unwrap_or(0.0)
     };
     let nf = |r: &TrialRow| r.outcome == "target_not_found";
     let rows: Vec<&TrialRow> = trials.iter().collect();
@@ -551,12 +517,7 @@ pub fn evaluate(
     let zero_labels: Vec<&TrialRow> = zero_labelled(&trials);
     let stats = agent.map_stats().reachable;
     let clean_labels = clean_label_scores(settings, &trials, &holdout);
-    let total: usize = calibration.iter().map(|b| b.count).sum();
-    let calibration_error = calibration
-        .iter()
-        .filter_map(|b| Some(b.count as f64 * (b.mean_predicted? - b.observed_reachable?).abs()))
-        .sum::<f64>()
-        / total.max(1) as f64;
+    let calibration_error = stats::calibration_error(&calibration);
     let metrics = ReachableMetrics {
         accuracy: scores_all.accuracy,
         auc: scores_all.auc,
@@ -640,80 +601,20 @@ fn clean_label_scores(
 
 /// Scores of points at threshold `t` (null = probability 0).
 pub fn scores(points: &[&HoldoutPoint], t: f64) -> Scores {
-    let n = points.len();
-    if n == 0 {
-        return Scores {
-            n,
-            accuracy: 0.0,
-            auc: None,
-            brier: 0.0,
-            null_fraction: 0.0,
-            reachable_fraction: 0.0,
-        };
-    }
-    let p = |h: &HoldoutPoint| h.p.unwrap_or(0.0);
-    let y = |h: &HoldoutPoint| if h.reachable { 1.0 } else { 0.0 };
-    let right = points.iter().filter(|h| (p(h) >= t) == h.reachable).count();
-    let brier = points.iter().map(|h| (p(h) - y(h)).powi(2)).sum::<f64>() / n as f64;
-    let pairs: Vec<(f64, bool)> = points.iter().map(|h| (p(h), h.reachable)).collect();
+    let pairs: Vec<(f64, bool)> = points.iter().map(|h| h.scored()).collect();
+    let squared: Vec<f64> = pairs
+        .iter()
+        .map(|&(p, y)| (p - if y { 1.0 } else { 0.0 }).powi(2))
+        .collect();
+    // an empty set scores 0 everywhere and has no AUC
     Scores {
-        n,
-        accuracy: right as f64 / n as f64,
-        auc: roc_auc(&pairs),
-        brier,
-        null_fraction: points.iter().filter(|h| h.p.is_none()).count() as f64 / n as f64,
-        reachable_fraction: points.iter().filter(|h| h.reachable).count() as f64 / n as f64,
+        n: points.len(),
+        accuracy: stats::fraction(&pairs, |&(p, y)| (p >= t) == y).unwrap_or(0.0),
+        auc: stats::roc_auc(&pairs),
+        brier: stats::mean(&squared).unwrap_or(0.0),
+        null_fraction: stats::fraction(points, |h| h.p.is_none()).unwrap_or(0.0),
+        reachable_fraction: stats::fraction(&pairs, |&(_, y)| y).unwrap_or(0.0),
     }
-}
-
-/// ROC AUC of scores against labels (Mann-Whitney U, ties count half);
-/// None if either class is absent.
-pub fn roc_auc(scored: &[(f64, bool)]) -> Option<f64> {
-    let mut v: Vec<(f64, bool)> = scored.to_vec();
-    v.sort_by(|a, b| a.0.total_cmp(&b.0));
-    let pos = v.iter().filter(|x| x.1).count();
-    let neg = v.len() - pos;
-    if pos == 0 || neg == 0 {
-        return None;
-    }
-    // average ranks (1-based) over ties
-    let mut rank_sum = 0.0;
-    let mut i = 0;
-    while i < v.len() {
-        let mut j = i;
-        while j + 1 < v.len() && v[j + 1].0 == v[i].0 {
-            j += 1;
-        }
-        let avg = (i + j) as f64 / 2.0 + 1.0;
-        rank_sum += avg * v[i..=j].iter().filter(|x| x.1).count() as f64;
-        i = j + 1;
-    }
-    let u = rank_sum - (pos * (pos + 1)) as f64 / 2.0;
-    Some(u / (pos as f64 * neg as f64))
-}
-
-/// Calibration table with `bins` equal bins of predicted probability (null
-/// = 0; the last bin includes 1).
-pub fn calibration(points: &[HoldoutPoint], bins: usize) -> Vec<CalibrationBin> {
-    let b = bins.max(1);
-    let mut sums = vec![(0usize, 0.0f64, 0usize); b];
-    for h in points {
-        let p = h.p.unwrap_or(0.0);
-        let k = ((p * b as f64).floor() as usize).min(b - 1);
-        sums[k].0 += 1;
-        sums[k].1 += p;
-        sums[k].2 += usize::from(h.reachable);
-    }
-    sums.iter()
-        .enumerate()
-        .map(|(k, &(count, sp, sr))| CalibrationBin {
-            p_lo: k as f64 / b as f64,
-            p_hi: (k + 1) as f64 / b as f64,
-            count,
-            mean_predicted: (count > 0).then(|| sp / count as f64),
-            observed_reachable: (count > 0).then(|| sr as f64 / count as f64),
-        })
-        .collect()
 }
 
 const JOINTS: [&str; 3] = ["vergence", "yaw", "pitch"];

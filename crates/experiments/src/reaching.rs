@@ -22,6 +22,7 @@ use autoreach_runtime::lifelong::{self as run, RunError, TargetSampler, Targets,
 use autoreach_runtime::{schedule, ScheduledPerturbation};
 
 use crate::setup::Setup;
+use crate::stats;
 
 /// Settings of the `reaching` experiment.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -340,8 +341,7 @@ impl Job for ReachingJob {
 impl ReachingRecords {
     /// Success rate over trials from index `from` on (`reaching.success_rate_after_25`).
     pub fn success_rate_from(&self, from: usize) -> Option<f64> {
-        let r = self.trials.get(from..)?;
-        (!r.is_empty()).then(|| r.iter().filter(|r| r.success).count() as f64 / r.len() as f64)
+        stats::fraction(self.trials.get(from..)?, |r| r.success)
     }
 
     /// The ballistic probe at `stage` (after the perturbation when `after`).
@@ -404,7 +404,7 @@ impl ReachingRecords {
             .filter_map(|t| t.fwd_error_before_update_deg)
             .take(n)
             .collect();
-        (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+        stats::mean(&v)
     }
 
     /// Median closed-loop straightness at the last probe stage.

@@ -4,6 +4,7 @@
 
 use autoreach_experiments::job::Job;
 use autoreach_experiments::reaching::{ReachingJob, ReachingRecords, ReachingSettings};
+use autoreach_experiments::stats::mean;
 
 fn run(adapt: bool) -> ReachingRecords {
     let mut s = ReachingSettings::quick();
@@ -43,7 +44,7 @@ fn the_detectors_find_the_marker_shift_and_the_maps_relearn_faster() {
             .iter()
             .filter_map(|t| t.ballistic_error_px)
             .collect();
-        v.iter().sum::<f64>() / v.len() as f64
+        mean(&v).expect("ballistic errors")
     };
     let (a, b) = (late(&off), late(&on));
     assert!(

@@ -3,9 +3,26 @@
 //! configurations on a held-out grid, its scores are computed right, and
 //! its outputs are written.
 
+use autoreach_experiments::job;
 use autoreach_experiments::reachable_space::{
-    self, calibration, roc_auc, HoldoutPoint, ReachableSpaceSettings,
+    self, HoldoutPoint, ReachableSpaceJob, ReachableSpaceRecords, ReachableSpaceSettings,
 };
+use autoreach_experiments::stats::{calibration, roc_auc};
+use autoreach_runtime::checkpoint::Checkpointer;
+
+/// The experiment for `seed`, checkpointing with `ckpt` if given.
+fn run(
+    settings: &ReachableSpaceSettings,
+    seed: u64,
+    ckpt: Option<&Checkpointer>,
+    progress: &dyn Fn(u64, u64),
+) -> ReachableSpaceRecords {
+    let job = ReachableSpaceJob::new(settings, seed).expect("job");
+    job::drive(job, ckpt, progress)
+        .expect("trials")
+        .evaluate()
+        .expect("evaluation")
+}
 
 #[test]
 fn roc_auc_and_calibration_on_known_cases() {
@@ -39,7 +56,7 @@ fn roc_auc_and_calibration_on_known_cases() {
         pt(Some(1.0), true),
         pt(Some(0.95), false),
     ];
-    let c = calibration(&pts, 2);
+    let c = calibration(&pts.map(|h| h.scored()), 2);
     assert_eq!(c.len(), 2);
     assert_eq!((c[0].count, c[1].count), (2, 2));
     assert_eq!(c[0].observed_reachable, Some(0.5));
@@ -49,7 +66,7 @@ fn roc_auc_and_calibration_on_known_cases() {
 #[test]
 fn quick_reachable_space_map_matches_ground_truth_and_writes_outputs() {
     let settings = ReachableSpaceSettings::quick();
-    let rec = reachable_space::reachable_space(&settings, 1).expect("experiment");
+    let rec = run(&settings, 1, None, &|_, _| {});
     let m = &rec.metrics;
     eprintln!("quick metrics: {m:#?}");
     assert_eq!(rec.trials.len() as u64, settings.trials);
@@ -100,7 +117,6 @@ fn quick_reachable_space_map_matches_ground_truth_and_writes_outputs() {
 
 #[test]
 fn a_resumed_reachable_space_run_gives_the_same_records() {
-    use autoreach_runtime::checkpoint::Checkpointer;
     let settings = ReachableSpaceSettings {
         trials: 120,
         slice_cells: 5,
@@ -111,26 +127,19 @@ fn a_resumed_reachable_space_run_gives_the_same_records() {
     let _ = std::fs::remove_dir_all(&dir);
     let ckpt = Checkpointer::in_dir(&dir, 50);
     let copy = dir.join("at50.bin");
-    let full =
-        reachable_space::reachable_space_with(&settings, 4, Some(&ckpt), false, &|done, _| {
-            if done == 60 {
-                std::fs::copy(ckpt.path(), &copy).expect("copy checkpoint");
-            }
-        })
-        .expect("full run");
-    let resumed = reachable_space::reachable_space_with(
-        &settings,
-        4,
-        Some(&Checkpointer::new(&copy, 50)),
-        true,
-        &|_, _| {},
-    )
-    .expect("resumed run");
+    let full = run(&settings, 4, Some(&ckpt), &|done, _| {
+        if done == 60 {
+            std::fs::copy(ckpt.path(), &copy).expect("copy checkpoint");
+        }
+    });
+    let at50 = Checkpointer::new(&copy, 50);
+    let loaded: ReachableSpaceJob = job::load(&at50).expect("checkpoint");
+    let resumed = job::drive(loaded, Some(&at50), &|_, _| {})
+        .expect("resumed trials")
+        .evaluate()
+        .expect("evaluation");
     assert_eq!(resumed, full);
     // and the same as without checkpoints at all
-    assert_eq!(
-        reachable_space::reachable_space(&settings, 4).expect("plain"),
-        full
-    );
+    assert_eq!(run(&settings, 4, None, &|_, _| {}), full);
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -4,6 +4,7 @@
 
 use autoreach_behavior::{Agent, AgentConfig};
 use autoreach_experiments::probes::closed_loop_probe;
+use autoreach_experiments::stats::{fraction, median};
 use autoreach_robot::{Body, Perturbation, SimHumanoid};
 use autoreach_runtime::lifelong::{self as run, RunSettings, Targets};
 
@@ -43,8 +44,7 @@ fn a_300_trial_run_learns_to_reach_and_is_reproducible() {
     // The bar: success >= 0.95 over trials 100-300. The paper saw failures
     // only among the first 25 trials, so by trial 100 nearly every reach must
     // succeed; 0.95 allows a few failures (seeds 1-3 measured 0.98-1.0).
-    let late = &rows[100..];
-    let rate = late.iter().filter(|r| r.success).count() as f64 / late.len() as f64;
+    let rate = fraction(&rows[100..], |r| r.success).expect("trials");
     assert!(rate >= 0.95, "success over trials 100-300: {rate}");
     // Ballistic error (ground truth at the planned posture): the first
     // block moves by the synergies (alpha ~ 0.95, ~40 px measured), the
@@ -69,10 +69,8 @@ fn a_300_trial_run_learns_to_reach_and_is_reproducible() {
 
 /// Median straightness of the movements: robust to the odd movement that
 /// starts next to its goal (tiny straight distance).
-fn mean_straightness(m: &[autoreach_experiments::probes::ProbeMovement]) -> f64 {
-    let mut v: Vec<f64> = m.iter().map(|m| m.straightness).collect();
-    v.sort_by(f64::total_cmp);
-    0.5 * (v[(v.len() - 1) / 2] + v[v.len() / 2])
+fn median_straightness(m: &[autoreach_experiments::probes::ProbeMovement]) -> f64 {
+    median(m.iter().map(|m| m.straightness).collect()).expect("movements")
 }
 
 #[test]
@@ -95,7 +93,7 @@ fn rotation_case(seed: u64) -> Result<(), String> {
     run::run(&mut sim, &mut agent, &settings(300), |_, _| {}).expect("training run");
     // the trial ended with the hand fixated: probe around the fixation point
     let before = closed_loop_probe(&mut sim, &mut agent, true).expect("probe before");
-    let s0 = mean_straightness(&before);
+    let s0 = median_straightness(&before);
     sim.apply(Perturbation::VisualRotation(45f64.to_radians()))
         .expect("rotation");
     let mut s = Vec::new();
@@ -105,7 +103,7 @@ fn rotation_case(seed: u64) -> Result<(), String> {
         // back if the previous iteration lost it, and learns as usual)
         run::run_trial(&mut sim, &mut agent, 60.0, &mut Default::default()).expect("re-reach");
         let it = closed_loop_probe(&mut sim, &mut agent, true).expect("probe after");
-        s.push(mean_straightness(&it));
+        s.push(median_straightness(&it));
     }
     // Closed-loop reaching still succeeds: 100 more reaching trials with
     // the rotation on (the paper: the perturbed robot goes on reaching).
@@ -114,7 +112,7 @@ fn rotation_case(seed: u64) -> Result<(), String> {
         ..settings(100)
     };
     let (rows, _) = run::run(&mut sim, &mut agent, &rotated, |_, _| {}).expect("rotated run");
-    let rate = rows.iter().filter(|r| r.success).count() as f64 / rows.len() as f64;
+    let rate = fraction(&rows, |r| r.success).expect("trials");
     eprintln!(
         "seed {seed}: median straightness before {s0:.3}, after the rotation by iteration {s:.3?}; reaching success with the rotation {rate:.2}"
     );
@@ -131,9 +129,7 @@ fn rotation_case(seed: u64) -> Result<(), String> {
     // it on the four seeds. Their median, since single iterations can blip
     // (seed 1: 1.9 at iteration 11).
     let peak = s[0].max(s[1]);
-    let mut tail = s[7..].to_vec();
-    tail.sort_by(f64::total_cmp);
-    let late = tail[2];
+    let late = median(s[7..].to_vec()).expect("5 iterations");
     if peak <= s0 + 0.15 {
         return Err(format!(
             "seed {seed}: rotation did not bend the paths: {s0} -> {peak}"
@@ -179,7 +175,7 @@ fn late_success(body: autoreach_robot::BodyDescription, seed: u64) -> (f64, Vec<
         .filter(|r| !r.success)
         .map(|r| format!("{} {}", r.index, r.outcome))
         .collect();
-    let rate = late.iter().filter(|r| r.success).count() as f64 / late.len() as f64;
+    let rate = fraction(late, |r| r.success).expect("trials");
     (rate, failures)
 }
 

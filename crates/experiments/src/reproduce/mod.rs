@@ -17,7 +17,7 @@ use serde::{Deserialize, Serialize};
 use autoreach_learn::LearnerKind;
 
 use crate::babbling::{babbling, BabblingError, BabblingRecords, BabblingSettings};
-use crate::figures::{mean_sd, FigureError};
+use crate::figures::FigureError;
 use crate::job::{self, Job};
 use crate::probes_init_map::{run_init_map, InitMapRecords, InitMapSettings};
 use crate::probes_rotation::{rotation_units, RotationJob, RotationRecords, RotationSettings};
@@ -26,6 +26,7 @@ use crate::reachable_space::{
 };
 use crate::reaching::{ReachingJob, ReachingRecords, ReachingSettings};
 use crate::report;
+use crate::stats::mean_sd;
 use autoreach_runtime::checkpoint::{self, CheckpointError, Checkpointer};
 use autoreach_runtime::RunError;
 
@@ -193,7 +194,7 @@ pub struct Options {
     pub quick: bool,
     /// Checkpoint every job after this many units (trials, iterations)
     /// into `out/checkpoints/` (0: never). A finished job's records are
-    /// kept there too, so [`resume`] reruns nothing that was done; the
+    /// kept there too, so [`resume_with`] reruns nothing that was done; the
     /// folder is removed once every output is written.
     #[serde(default)]
     pub checkpoint_every: u64,
@@ -510,16 +511,9 @@ pub fn checkpointed_options(dir: &Path) -> Result<Options, ExperimentError> {
 
 /// Continues the checkpointed run in `dir` to the same outputs as an
 /// uninterrupted run (wall time aside): finished jobs are reloaded, the
-/// others continue from their last checkpoint or start again.
-pub fn resume(
-    dir: &Path,
-    progress: &(dyn Fn(Progress) + Sync),
-) -> Result<Outcome, ExperimentError> {
-    run_all(&checkpointed_options(dir)?, true, progress)
-}
-
-/// [`resume`] with a new checkpoint period `every` (None: the
-/// checkpointed run's), kept for later resumes.
+/// others continue from their last checkpoint or start again. `every`: a
+/// new checkpoint period (None: the checkpointed run's), kept for later
+/// resumes.
 pub fn resume_with(
     dir: &Path,
     every: Option<u64>,

@@ -6,10 +6,11 @@ use std::path::Path;
 
 use super::{fmt_ms, io, put, write_csv, ExperimentError};
 use crate::babbling::BabblingRecords;
-use crate::figures::{mean_sd, Figure, Legend, Panel, Series};
+use crate::figures::{Figure, Legend, Panel, Series};
 use crate::reachable_space::ReachableSpaceRecords;
 use crate::reaching::ReachingRecords;
 use crate::report::{Comparison, Section};
+use crate::stats::mean_sd;
 fn put_entries(metrics: &mut BTreeMap<String, f64>, per_seed: &[Vec<(String, f64)>]) {
     let mut keys: Vec<&String> = per_seed.iter().flatten().map(|(k, _)| k).collect();
     keys.sort();

@@ -7,11 +7,12 @@ use std::path::Path;
 use serde::Serialize;
 
 use super::{fmt_ms, put, write_csv, ExperimentError};
-use crate::figures::{mean_sd, Figure, Legend, Panel, Series, Style};
+use crate::figures::{Figure, Legend, Panel, Series, Style};
 use crate::probes::ProbeMovement;
 use crate::probes_init_map::InitMapRecords;
 use crate::probes_rotation::RotationRecords;
 use crate::report::{Comparison, Section};
+use crate::stats::mean_sd;
 #[derive(Serialize)]
 struct MovementCsvRow<'a> {
     seed: u64,

@@ -7,10 +7,11 @@ use serde::Serialize;
 
 use super::probes_out::path_text;
 use super::{fmt_ms, put, write_csv, ExperimentError};
-use crate::figures::{mean_sd, Figure, Legend, Panel, Series, Style};
+use crate::figures::{Figure, Legend, Panel, Series, Style};
 use crate::probes::table1_points;
 use crate::reaching::ReachingRecords;
 use crate::report::{Comparison, Section};
+use crate::stats::mean_sd;
 #[derive(Serialize)]
 struct ProbeCsvRow {
     seed: u64,
