@@ -17,12 +17,8 @@ use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 /// Arguments of `autoreach experiment`.
 #[derive(Debug, Args)]
 pub struct ExperimentArgs {
-    /// The experiment: init-map (Fig. 3), reaching (Figs. 4-7, Table 1),
-    /// rotation (Fig. 8), reachable-space (Figs. 9-10), babbling,
-    /// reaching-lwpr and reaching-issgpr (learner comparisons; reproduce
-    /// leaves out reaching-issgpr, the slowest) or analytic (nominal
-    /// model); not needed with --resume (the checkpoint names it).
-    #[arg(required_unless_present = "resume")]
+    // the help lists the registry's experiments
+    #[arg(required_unless_present = "resume", help = name_help(), long_help = name_long_help())]
     name: Option<String>,
     /// Output folder (created if missing).
     #[arg(long, default_value = "experiment-out", conflicts_with = "resume")]
@@ -32,6 +28,26 @@ pub struct ExperimentArgs {
     seed: u64,
     #[command(flatten)]
     run: RunArgs,
+}
+
+/// The short help of `experiment NAME` (`-h`): the registry's names.
+fn name_help() -> String {
+    let names: Vec<&str> = ExperimentName::ALL.iter().map(|e| e.name()).collect();
+    format!(
+        "The experiment, one of {}; not needed with --resume (the checkpoint names it)",
+        names.join(", ")
+    )
+}
+
+/// The long help of `experiment NAME` (`--help`): each registered
+/// experiment with what it reproduces.
+fn name_long_help() -> String {
+    let mut text =
+        "The experiment; not needed with --resume (the checkpoint names it):".to_string();
+    for e in ExperimentName::ALL {
+        text.push_str(&format!("\n  {:16} {}", e.name(), e.help()));
+    }
+    text
 }
 
 /// Options shared by `experiment` and `reproduce`.
@@ -178,7 +194,7 @@ fn go(opts: Options, quiet: bool, resume: bool) -> Result<()> {
     let mut bars = HashMap::new();
     for &e in &opts.experiments {
         for &s in &opts.seeds {
-            let b = multi.add(ProgressBar::new(reproduce::total_units(e, opts.quick)));
+            let b = multi.add(ProgressBar::new(e.total_units(opts.quick)));
             b.set_style(style.clone());
             b.set_prefix(format!("{} seed {s}", e.name()));
             bars.insert((e.name(), s), b);

@@ -3,9 +3,10 @@
 //! seeds in parallel (rayon), written as `DIR/data/*.csv`,
 //! `DIR/figures/*.png|svg`, `DIR/metrics.json` and `DIR/report.html`.
 //!
-//! Each experiment is a function from settings and a seed to a records
-//! struct ([`Records`]); figures, metrics and report sections are drawn
-//! from the records of all seeds afterwards.
+//! Each experiment is declared once in the registry (`registry.rs`: its
+//! name, help, units, job and outputs); a job is a function from settings
+//! and a seed to a records struct ([`Records`]); figures, metrics and
+//! report sections are drawn from the records of all seeds afterwards.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -14,17 +15,12 @@ use std::time::Instant;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use autoreach_learn::LearnerKind;
-
-use crate::babbling::{babbling, BabblingError, BabblingRecords, BabblingSettings};
+use crate::babbling::{BabblingError, BabblingRecords};
 use crate::figures::FigureError;
-use crate::job::{self, Job};
-use crate::probes_init_map::{run_init_map, InitMapRecords, InitMapSettings};
-use crate::probes_rotation::{rotation_units, RotationJob, RotationRecords, RotationSettings};
-use crate::reachable_space::{
-    ReachableSpaceError, ReachableSpaceJob, ReachableSpaceRecords, ReachableSpaceSettings,
-};
-use crate::reaching::{ReachingJob, ReachingRecords, ReachingSettings};
+use crate::probes_init_map::InitMapRecords;
+use crate::probes_rotation::RotationRecords;
+use crate::reachable_space::{ReachableSpaceError, ReachableSpaceRecords};
+use crate::reaching::ReachingRecords;
 use crate::report;
 use crate::stats::mean_sd;
 use autoreach_runtime::checkpoint::{self, CheckpointError, Checkpointer};
@@ -35,13 +31,9 @@ use crate::setup::Setup;
 mod other_out;
 mod probes_out;
 mod reaching_out;
+mod registry;
 
-use other_out::{
-    babbling_outputs, comparison_outputs, reachable_outputs, ANALYTIC_COMPARISON,
-    ISSGPR_COMPARISON, LEARNER_COMPARISON,
-};
-use probes_out::{init_map_outputs, rotation_outputs};
-use reaching_out::reaching_outputs;
+use registry::{JobRun, Outputs};
 
 /// Why an experiment or its outputs failed.
 #[derive(Debug, thiserror::Error)]
@@ -120,22 +112,23 @@ impl ExperimentName {
     pub fn reproduced() -> Vec<ExperimentName> {
         Self::ALL
             .into_iter()
-            .filter(|e| *e != ExperimentName::ReachingIssgpr)
+            .filter(|e| e.experiment().reproduced())
             .collect()
     }
 
     /// The command-line name.
     pub fn name(self) -> &'static str {
-        match self {
-            ExperimentName::Reaching => "reaching",
-            ExperimentName::Rotation => "rotation",
-            ExperimentName::InitMap => "init-map",
-            ExperimentName::ReachableSpace => "reachable-space",
-            ExperimentName::Babbling => "babbling",
-            ExperimentName::ReachingLwpr => "reaching-lwpr",
-            ExperimentName::ReachingIssgpr => "reaching-issgpr",
-            ExperimentName::Analytic => "analytic",
-        }
+        self.experiment().name()
+    }
+
+    /// What it reproduces, in a few words (for `experiment --help`).
+    pub fn help(self) -> &'static str {
+        self.experiment().help()
+    }
+
+    /// The work units of one seed's job (for progress bars).
+    pub fn total_units(self, quick: bool) -> u64 {
+        self.experiment().units(quick)
     }
 
     /// Parses a command-line name.
@@ -203,43 +196,6 @@ pub struct Options {
     pub setup: Setup,
 }
 
-/// The total work units of `e` (for progress bars).
-pub fn total_units(e: ExperimentName, quick: bool) -> u64 {
-    match e {
-        ExperimentName::Reaching
-        | ExperimentName::ReachingLwpr
-        | ExperimentName::ReachingIssgpr
-        | ExperimentName::Analytic => reaching_settings(quick).trials,
-        ExperimentName::Rotation => rotation_units(&rotation_settings(quick)),
-        ExperimentName::InitMap | ExperimentName::Babbling => 1,
-        ExperimentName::ReachableSpace => reachable_settings(quick).trials,
-    }
-}
-
-fn reachable_settings(quick: bool) -> ReachableSpaceSettings {
-    if quick {
-        ReachableSpaceSettings::quick()
-    } else {
-        ReachableSpaceSettings::default()
-    }
-}
-
-fn rotation_settings(quick: bool) -> RotationSettings {
-    if quick {
-        RotationSettings::quick()
-    } else {
-        RotationSettings::paper()
-    }
-}
-
-fn reaching_settings(quick: bool) -> ReachingSettings {
-    if quick {
-        ReachingSettings::quick()
-    } else {
-        ReachingSettings::paper()
-    }
-}
-
 /// Where the checkpoints of one (experiment, seed) job live and how often
 /// they are written; `resume`: continue from what is there. `quick` and
 /// `learner` (the setup's maps) go into each job's label, so a file of
@@ -256,12 +212,7 @@ struct JobCheckpoints {
 impl JobCheckpoints {
     /// The label of job (e, seed): `experiment reaching-lwpr seed 1, learner lwpr`.
     fn label(&self, e: ExperimentName, seed: u64) -> String {
-        let learner = match e {
-            ExperimentName::ReachingLwpr => LearnerKind::Lwpr.name(),
-            ExperimentName::ReachingIssgpr => LearnerKind::Issgpr.name(),
-            ExperimentName::Analytic => "none (nominal model)",
-            _ => &self.learner,
-        };
+        let learner = e.experiment().learner().unwrap_or(&self.learner);
         let quick = if self.quick { ", quick" } else { "" };
         format!(
             "experiment {} seed {seed}{quick}, learner {learner}",
@@ -289,26 +240,6 @@ const OPTIONS_KIND: &str = "reproduce-options";
 /// Folder of the checkpoints under the output folder.
 pub const CHECKPOINT_DIR: &str = "checkpoints";
 
-/// Steps `job` (loaded from its checkpoint when resuming and one exists)
-/// to the end.
-fn drive_job<J: Job>(
-    fresh: impl FnOnce() -> Result<J, J::Error>,
-    ckpt: Option<(&JobCheckpoints, Checkpointer)>,
-    progress: &dyn Fn(u64, u64),
-) -> Result<J, J::Error> {
-    match ckpt {
-        Some((c, state)) => {
-            let job = if c.resume && state.path().exists() {
-                job::load(&state)?
-            } else {
-                fresh()?
-            };
-            job::drive(job, Some(&state), progress)
-        }
-        None => job::drive(fresh()?, None, progress),
-    }
-}
-
 /// Runs (or, resuming, continues or reloads) experiment `e` for `seed`.
 fn run_job(
     e: ExperimentName,
@@ -322,7 +253,7 @@ fn run_job(
         let done = c.done(e, seed);
         if c.resume && done.exists() {
             let r: Records = checkpoint::load_for(&done, RECORDS_KIND, &c.label(e, seed))?;
-            let total = total_units(e, quick);
+            let total = e.total_units(quick);
             progress(Progress {
                 experiment: e,
                 seed,
@@ -340,68 +271,13 @@ fn run_job(
             total,
         })
     };
-    let state = ckpt.map(|c| (c, c.state(e, seed)));
-    let records = match e {
-        ExperimentName::Reaching
-        | ExperimentName::ReachingLwpr
-        | ExperimentName::ReachingIssgpr
-        | ExperimentName::Analytic => {
-            let mut s = reaching_settings(quick);
-            s.setup = setup.clone();
-            match e {
-                ExperimentName::ReachingLwpr => s.learner = Some(LearnerKind::Lwpr),
-                ExperimentName::ReachingIssgpr => s.learner = Some(LearnerKind::Issgpr),
-                _ => {}
-            }
-            s.analytic = e == ExperimentName::Analytic;
-            let r = drive_job(|| ReachingJob::new(&s, seed), state, &report)?.records();
-            match e {
-                ExperimentName::ReachingLwpr => Records::ReachingLwpr(r),
-                ExperimentName::ReachingIssgpr => Records::ReachingIssgpr(r),
-                ExperimentName::Analytic => Records::Analytic(r),
-                _ => Records::Reaching(r),
-            }
-        }
-        ExperimentName::Rotation => {
-            let s = RotationSettings {
-                setup: setup.clone(),
-                ..rotation_settings(quick)
-            };
-            let r = drive_job(|| RotationJob::new(&s, seed), state, &report)?.records();
-            Records::Rotation(r)
-        }
-        ExperimentName::ReachableSpace => {
-            let s = ReachableSpaceSettings {
-                setup: setup.clone(),
-                ..reachable_settings(quick)
-            };
-            let job = drive_job(|| ReachableSpaceJob::new(&s, seed), state, &report)?;
-            Records::ReachableSpace(Box::new(job.evaluate()?))
-        }
-        // single units of a few seconds: checkpointed only once done
-        ExperimentName::InitMap => {
-            let s = InitMapSettings {
-                setup: setup.clone(),
-                ..InitMapSettings::default()
-            };
-            let r = run_init_map(&s, seed)?;
-            report(1, 1);
-            Records::InitMap(r)
-        }
-        ExperimentName::Babbling => {
-            let s = BabblingSettings {
-                setup: setup.clone(),
-                ..if quick {
-                    BabblingSettings::quick()
-                } else {
-                    BabblingSettings::default()
-                }
-            };
-            let r = babbling(&s, seed)?;
-            report(1, 1);
-            Records::Babbling(Box::new(r))
-        }
-    };
+    let records = e.experiment().run(JobRun {
+        quick,
+        setup,
+        seed,
+        state: ckpt.map(|c| (c, c.state(e, seed))),
+        report: &report,
+    })?;
     if let Some(c) = ckpt {
         checkpoint::save_for(&c.done(e, seed), RECORDS_KIND, &c.label(e, seed), &records)?;
         let state = c.state(e, seed);
@@ -557,74 +433,25 @@ fn run_all(
             checkpoint::save(&c.dir.join("options.bin"), OPTIONS_KIND, opts)?;
         }
     }
-    let results: Vec<Records> = jobs
+    let results: Vec<(ExperimentName, Records)> = jobs
         .par_iter()
-        .map(|&(e, s)| run_job(e, opts.quick, &opts.setup, s, ckpt.as_ref(), progress))
-        .collect::<Result<_, _>>()?;
+        .map(|&(e, s)| {
+            let r = run_job(e, opts.quick, &opts.setup, s, ckpt.as_ref(), progress)?;
+            Ok((e, r))
+        })
+        .collect::<Result<_, ExperimentError>>()?;
     let mut metrics = BTreeMap::new();
     let mut sections = Vec::new();
-    let init: Vec<&InitMapRecords> = pick(&results, |r| match r {
-        Records::InitMap(r) => Some(r),
-        _ => None,
-    });
-    if !init.is_empty() {
-        sections.extend(init_map_outputs(&init, &data, &figs)?);
-    }
-    let reaching: Vec<&ReachingRecords> = pick(&results, |r| match r {
-        Records::Reaching(r) => Some(r),
-        _ => None,
-    });
-    if !reaching.is_empty() {
-        sections.extend(reaching_outputs(&reaching, &data, &figs, &mut metrics)?);
-    }
-    let rotation: Vec<&RotationRecords> = pick(&results, |r| match r {
-        Records::Rotation(r) => Some(r),
-        _ => None,
-    });
-    if !rotation.is_empty() {
-        sections.extend(rotation_outputs(&rotation, &data, &figs, &mut metrics)?);
-    }
-    let reach: Vec<&ReachableSpaceRecords> = pick(&results, |r| match r {
-        Records::ReachableSpace(r) => Some(r.as_ref()),
-        _ => None,
-    });
-    if !reach.is_empty() {
-        sections.extend(reachable_outputs(&reach, &opts.out, &mut metrics)?);
-    }
-    let babble: Vec<&BabblingRecords> = pick(&results, |r| match r {
-        Records::Babbling(r) => Some(r.as_ref()),
-        _ => None,
-    });
-    if !babble.is_empty() {
-        sections.extend(babbling_outputs(&babble, &opts.out, &mut metrics)?);
-    }
-    // the comparisons the paper lacked: variants of the reaching protocol
-    let lwpr = pick(&results, |r| match r {
-        Records::ReachingLwpr(r) => Some(r),
-        _ => None,
-    });
-    let issgpr = pick(&results, |r| match r {
-        Records::ReachingIssgpr(r) => Some(r),
-        _ => None,
-    });
-    let analytic = pick(&results, |r| match r {
-        Records::Analytic(r) => Some(r),
-        _ => None,
-    });
-    for (variant, spec) in [
-        (lwpr, &LEARNER_COMPARISON),
-        (issgpr, &ISSGPR_COMPARISON),
-        (analytic, &ANALYTIC_COMPARISON),
-    ] {
-        if !variant.is_empty() {
-            sections.extend(comparison_outputs(
-                &reaching,
-                &variant,
-                spec,
-                &data,
-                &figs,
-                &mut metrics,
-            )?);
+    let outputs = Outputs {
+        out: &opts.out,
+        data: &data,
+        figs: &figs,
+        results: &results,
+    };
+    // in report order, each experiment that ran
+    for e in ExperimentName::ALL {
+        if results.iter().any(|(n, _)| *n == e) {
+            sections.extend(e.experiment().outputs(&outputs, &mut metrics)?);
         }
     }
     let wall_s = wall.elapsed().as_secs_f64();
@@ -680,14 +507,6 @@ fn run_all(
         std::fs::remove_dir_all(&c.dir).map_err(|e| io(&c.dir, e))?;
     }
     Ok(outcome)
-}
-
-/// The records of one experiment, in job order.
-fn pick<'a, T: ?Sized>(
-    results: &'a [Records],
-    f: impl Fn(&'a Records) -> Option<&'a T>,
-) -> Vec<&'a T> {
-    results.iter().filter_map(f).collect()
 }
 
 /// Mean over seeds of the values that exist, inserted as `key` (and
