@@ -15,11 +15,14 @@
 //! - [`task`]: a body's task geometry (target boxes, ballistic probes,
 //!   motor synergies, gaze search), from its file or derived from it;
 //! - [`ground_truth`]: fixation, reachability, box fractions (tests and
-//!   metrics only; the agent never sees them).
+//!   metrics only; the agent never sees them);
+//! - [`check`]: the report of `autoreach robot check` (can a body run the
+//!   task?) from them.
 
 pub mod body;
 pub mod body_file;
 pub mod camera;
+pub mod check;
 pub mod ground_truth;
 pub mod head;
 pub mod kinematics;

@@ -3,6 +3,7 @@
 
 mod robot {
     pub mod body_file;
+    pub mod check;
     pub mod common;
     pub mod fuzz;
     pub mod ground_truth;
