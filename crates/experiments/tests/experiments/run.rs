@@ -181,7 +181,7 @@ fn late_success(body: autoreach_robot::BodyDescription, seed: u64) -> (f64, Vec<
 
 #[test]
 fn the_mirrored_left_arm_body_learns_with_no_agent_config() {
-    let text = include_str!("../../../bodies/james-left.toml");
+    let text = include_str!("../../../../bodies/james-left.toml");
     let mut body = autoreach_robot::BodyDescription::from_toml(text).expect("james-left");
     // in the ideal world, like the james tests above: james's bar (0.95);
     // 1200-trial runs of seeds 1-3 measured 0.996-1.0 over trials 100-1200

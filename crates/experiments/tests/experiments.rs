@@ -1,0 +1,10 @@
+//! Integration tests of `autoreach-experiments` (one entry point, modules by
+//! topic).
+
+mod experiments {
+    mod adapt;
+    mod checkpoint;
+    mod reachable_space;
+    mod reproduce;
+    mod run;
+}
