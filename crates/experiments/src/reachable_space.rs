@@ -34,8 +34,6 @@ use autoreach_behavior::{Agent, BehaviorError};
 use autoreach_robot::ground_truth::{ReachOptions, Reacher};
 use autoreach_robot::{Body, SimHumanoid};
 use nalgebra::Vector3;
-use plotters::coord::Shift;
-use plotters::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::job::{self, Job};
@@ -716,12 +714,10 @@ pub fn calibration(points: &[HoldoutPoint], bins: usize) -> Vec<CalibrationBin> 
         .collect()
 }
 
-const JOINTS: [&str; 3] = ["vergence", "yaw", "pitch"];
-
 /// Writes `DIR/data/reachable_{trials,slices,holdout,calibration}.csv`,
 /// `DIR/data/reachable_metrics.json` and the figures
-/// `DIR/figures/reachable_fig9.{png,svg}` and `reachable_fig10.{png,svg}`;
-/// returns the paths written.
+/// `DIR/figures/reachable_fig9.{png,svg}` and `reachable_fig10.{png,svg}`
+/// (with the `figures` feature); returns the paths written.
 pub fn write_outputs(
     dir: &Path,
     rec: &ReachableSpaceRecords,
@@ -790,117 +786,40 @@ pub fn write_outputs(
     std::fs::write(&mpath, text + "\n").map_err(|e| io(&mpath, &e))?;
     written.push(mpath);
 
-    let fig9: Vec<&Slice> = rec.slices.iter().take(1).collect();
-    let fig10: Vec<&Slice> = rec.slices.iter().skip(1).collect();
-    for (name, title, panels) in [
-        (
-            "reachable_fig9",
-            "Fig. 9: pitch/vergence at yaw 90 deg",
-            fig9,
-        ),
-        (
-            "reachable_fig10",
-            "Fig. 10: reachable-space map, vergence/yaw at five pitches",
-            fig10,
-        ),
-    ] {
-        if panels.is_empty() {
-            continue;
+    #[cfg(feature = "figures")]
+    {
+        let fig9: Vec<&Slice> = rec.slices.iter().take(1).collect();
+        let fig10: Vec<&Slice> = rec.slices.iter().skip(1).collect();
+        // Fig. 10's five slices three to a row, the key in the sixth slot
+        for (name, title, panels, cols, panel) in [
+            (
+                "reachable_fig9",
+                "Fig. 9: pitch/vergence at yaw 90 deg",
+                fig9,
+                1,
+                (560, 460),
+            ),
+            (
+                "reachable_fig10",
+                "Fig. 10: vergence/yaw at five pitches",
+                fig10,
+                3,
+                (390, 370),
+            ),
+        ] {
+            if panels.is_empty() {
+                continue;
+            }
+            let t = format!("{title} ({} trials)", rec.trials.len());
+            crate::figures::heat_maps(&figs, name, &t, &panels, cols, panel).map_err(|e| {
+                ReachableSpaceError::Io {
+                    path: figs.join(name),
+                    reason: e.to_string(),
+                }
+            })?;
+            written.push(figs.join(format!("{name}.png")));
+            written.push(figs.join(format!("{name}.svg")));
         }
-        let t = format!(
-            "{title} ({} trials; black: P = 1; red: true boundary, reachable side)",
-            rec.trials.len()
-        );
-        let png = figs.join(format!("{name}.png"));
-        let svg = figs.join(format!("{name}.svg"));
-        let size = ((40 + 300 * panels.len() as u32).max(640), 380);
-        heat_maps(
-            BitMapBackend::new(&png, size).into_drawing_area(),
-            &t,
-            &panels,
-        )
-        .map_err(|e| io(&png, &e))?;
-        heat_maps(SVGBackend::new(&svg, size).into_drawing_area(), &t, &panels)
-            .map_err(|e| io(&svg, &e))?;
-        written.push(png);
-        written.push(svg);
     }
     Ok(written)
-}
-
-/// Draws slices side by side as grey-level heat maps (black = 1), with the
-/// ground-truth boundary as red dots (cells whose truth differs from a
-/// neighbour's), and presents the drawing.
-pub fn heat_maps<DB: DrawingBackend>(
-    root: DrawingArea<DB, Shift>,
-    title: &str,
-    slices: &[&Slice],
-) -> Result<(), String> {
-    crate::figures::register_font();
-    let e = |x: &dyn std::fmt::Display| x.to_string();
-    root.fill(&WHITE).map_err(|x| e(&x))?;
-    let root = root.titled(title, ("sans-serif", 15)).map_err(|x| e(&x))?;
-    let panels = root.split_evenly((1, slices.len().max(1)));
-    for (area, s) in panels.iter().zip(slices) {
-        let (x0, x1) = (s.xs_deg[0], s.xs_deg[s.xs_deg.len() - 1]);
-        let (y0, y1) = (s.ys_deg[0], s.ys_deg[s.ys_deg.len() - 1]);
-        let (dx, dy) = (
-            (x1 - x0) / (s.xs_deg.len() - 1) as f64,
-            (y1 - y0) / (s.ys_deg.len() - 1) as f64,
-        );
-        let mut chart = ChartBuilder::on(area)
-            .caption(
-                format!("{} = {} deg", JOINTS[s.fixed.0], s.fixed.1),
-                ("sans-serif", 14),
-            )
-            .margin(8)
-            .x_label_area_size(34)
-            .y_label_area_size(40)
-            .build_cartesian_2d(x0 - dx / 2.0..x1 + dx / 2.0, y0 - dy / 2.0..y1 + dy / 2.0)
-            .map_err(|x| e(&x))?;
-        chart
-            .configure_mesh()
-            .disable_mesh()
-            .x_desc(format!("{} (deg)", JOINTS[s.x_joint]))
-            .y_desc(format!("{} (deg)", JOINTS[s.y_joint]))
-            .label_style(("sans-serif", 12))
-            .draw()
-            .map_err(|x| e(&x))?;
-        let cells = s.ys_deg.iter().enumerate().flat_map(|(iy, &y)| {
-            s.xs_deg.iter().enumerate().map(move |(ix, &x)| {
-                let p = s.p[iy][ix].unwrap_or(0.0);
-                let g = (255.0 * (1.0 - p)).round() as u8;
-                Rectangle::new(
-                    [(x - dx / 2.0, y - dy / 2.0), (x + dx / 2.0, y + dy / 2.0)],
-                    RGBColor(g, g, g).filled(),
-                )
-            })
-        });
-        chart.draw_series(cells).map_err(|x| e(&x))?;
-        let mut edge = Vec::new();
-        for iy in 0..s.ys_deg.len() {
-            for ix in 0..s.xs_deg.len() {
-                let t = s.truth[iy][ix];
-                let differs = (ix + 1 < s.xs_deg.len() && s.truth[iy][ix + 1] != t)
-                    || (iy + 1 < s.ys_deg.len() && s.truth[iy + 1][ix] != t);
-                if differs && t {
-                    edge.push((s.xs_deg[ix], s.ys_deg[iy]));
-                }
-                if differs && !t {
-                    // mark the reachable side of the boundary
-                    if ix + 1 < s.xs_deg.len() && s.truth[iy][ix + 1] {
-                        edge.push((s.xs_deg[ix + 1], s.ys_deg[iy]));
-                    }
-                    if iy + 1 < s.ys_deg.len() && s.truth[iy + 1][ix] {
-                        edge.push((s.xs_deg[ix], s.ys_deg[iy + 1]));
-                    }
-                }
-            }
-        }
-        chart
-            .draw_series(edge.into_iter().map(|c| Circle::new(c, 2, RED.filled())))
-            .map_err(|x| e(&x))?;
-    }
-    root.present().map_err(|x| e(&x))?;
-    Ok(())
 }

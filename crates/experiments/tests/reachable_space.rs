@@ -79,22 +79,32 @@ fn quick_reachable_space_map_matches_ground_truth_and_writes_outputs() {
     let dir = std::env::temp_dir().join(format!("autoreach-reach-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let written = reachable_space::write_outputs(&dir, &rec).expect("write");
+    let figures: &[&str] = if cfg!(feature = "figures") {
+        &["figures/reachable_fig9.png", "figures/reachable_fig10.svg"]
+    } else {
+        &[]
+    };
     for name in [
         "data/reachable_trials.csv",
         "data/reachable_slices.csv",
         "data/reachable_holdout.csv",
         "data/reachable_calibration.csv",
         "data/reachable_metrics.json",
-        "figures/reachable_fig9.png",
-        "figures/reachable_fig10.svg",
-    ] {
+    ]
+    .iter()
+    .chain(figures)
+    {
         let p = dir.join(name);
         assert!(written.contains(&p), "{name} not reported");
         let len = std::fs::metadata(&p).map(|m| m.len()).unwrap_or(0);
         assert!(len > 100, "{name}: {len} bytes");
     }
-    let svg = std::fs::read_to_string(dir.join("figures/reachable_fig10.svg")).expect("svg");
-    assert!(svg.contains("vergence (deg)") && svg.contains("pitch = 30 deg"));
+    if cfg!(feature = "figures") {
+        let svg = std::fs::read_to_string(dir.join("figures/reachable_fig10.svg")).expect("svg");
+        // the slices, their axes and the key of the colours and the hatching
+        assert!(svg.contains("vergence (deg)") && svg.contains("pitch = 30 deg"));
+        assert!(svg.contains("P(reachable)") && svg.contains("truly unreachable"));
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }
 

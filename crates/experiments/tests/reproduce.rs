@@ -52,6 +52,7 @@ fn quick_reproduce_is_complete_deterministic_and_learns() {
 
     // Every figure as PNG and SVG; the report inlines SVG; every headline
     // metric is measured.
+    #[cfg(feature = "figures")]
     for f in [
         "fig3_init_map",
         "fig4_trajectories",
@@ -69,9 +70,31 @@ fn quick_reproduce_is_complete_deterministic_and_learns() {
             let p = a.join("figures").join(format!("{f}.{ext}"));
             assert!(std::fs::metadata(&p).expect("figure").len() > 1000, "{p:?}");
         }
+        // shown unscaled by the report, every text at least 12 px
+        let svg = std::fs::read_to_string(a.join("figures").join(format!("{f}.svg"))).expect("svg");
+        let attr = |text: &str, key: &str| -> Vec<f64> {
+            text.split(key)
+                .skip(1)
+                .filter_map(|r| r.split('"').next()?.parse().ok())
+                .collect()
+        };
+        let width = attr(&svg, "<svg width=\"");
+        assert!(
+            width
+                .first()
+                .is_some_and(|&w| w <= f64::from(autoreach_experiments::figures::MAX_WIDTH_PX)),
+            "{f}: width {width:?}"
+        );
+        let small: Vec<f64> = attr(&svg, "font-size=\"")
+            .into_iter()
+            .filter(|&s| s < 12.0)
+            .collect();
+        assert!(small.is_empty(), "{f}: font sizes {small:?}");
     }
     let html = std::fs::read_to_string(a.join("report.html")).expect("report");
-    assert!(html.contains("<svg") && html.contains("Headline metrics"));
+    assert!(
+        html.contains("<svg") == cfg!(feature = "figures") && html.contains("Headline metrics")
+    );
     let file: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(a.join("metrics.json")).expect("metrics"))
             .expect("json");

@@ -6,7 +6,7 @@ use std::path::Path;
 
 use super::{fmt_ms, io, put, write_csv, ExperimentError};
 use crate::babbling::BabblingRecords;
-use crate::figures::{mean_sd, Figure, Legend, Panel, Series};
+use crate::figures::{mean_sd, render, Figure, Legend, Panel, Series};
 use crate::reachable_space::ReachableSpaceRecords;
 use crate::reaching::ReachingRecords;
 use crate::report::{Comparison, Section};
@@ -54,7 +54,11 @@ pub(super) fn reachable_outputs(
         ),
     ] {
         let path = out.join("figures").join(format!("{name}.svg"));
-        let svg = std::fs::read_to_string(&path).map_err(|e| io(&path, e))?;
+        let svg = if cfg!(feature = "figures") {
+            std::fs::read_to_string(&path).map_err(|e| io(&path, e))?
+        } else {
+            String::new()
+        };
         let comparisons = if name == "reachable_fig9" {
             vec![
                 Comparison {
@@ -137,19 +141,26 @@ pub(super) fn babbling_outputs(
         .collect::<Vec<Series>>();
     // the comparison on the goal-directed budget, then babbling's whole run
     let budget = first.settings.budget as f64;
-    let panel = |title: &str, x_range| Panel {
+    // one legend, in the first panel's lower left, below every curve
+    let panel = |title: &str, x_range, no_legend| Panel {
         title: title.into(),
         x_label: "arm movements".into(),
         y_label: "RMSE over the 8 Table 1 targets (px)".into(),
         series: series.clone(),
         x_range,
+        legend: Legend::LowerLeft,
+        no_legend,
         ..Panel::default()
     };
     let fig = Figure {
         name: "babbling_curves".into(),
         panels: vec![
-            panel("on the goal-directed budget", Some((0.0, 1.1 * budget))),
-            panel("babbling's whole run", None),
+            panel(
+                "on the goal-directed budget",
+                Some((0.0, 1.1 * budget)),
+                false,
+            ),
+            panel("babbling's whole run", None, true),
         ],
         cols: 2,
         panel_size: (540, 400),
@@ -158,7 +169,7 @@ pub(super) fn babbling_outputs(
     Ok(vec![Section {
         columns: None,
         title: "Comparison the paper lacked: motor babbling".into(),
-        svg: fig.write(&figs)?,
+        svg: render(&fig, &figs)?,
         text: format!(
             "Goal-directed learning ({} movements) against babbling (up to {}x as many) and babble-then-reach on the same budget; seed {}. Module `babbling`.",
             first.settings.budget, first.settings.babble_factor, first.seed
@@ -332,7 +343,7 @@ pub(super) fn comparison_outputs(
     Ok(vec![Section {
         columns: Some([spec.baseline.into(), spec.variant.into()]),
         title: spec.title.into(),
-        svg: fig.write(figs)?,
+        svg: render(&fig, figs)?,
         text: spec.text.into(),
         comparisons,
     }])

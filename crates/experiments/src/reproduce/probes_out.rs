@@ -7,7 +7,7 @@ use std::path::Path;
 use serde::Serialize;
 
 use super::{fmt_ms, put, write_csv, ExperimentError};
-use crate::figures::{mean_sd, Figure, Legend, Panel, Series, Style};
+use crate::figures::{mean_sd, render, Figure, Legend, Panel, Series, Style};
 use crate::probes::ProbeMovement;
 use crate::probes_init_map::InitMapRecords;
 use crate::probes_rotation::RotationRecords;
@@ -48,6 +48,25 @@ pub(super) fn path_text(m: &ProbeMovement) -> String {
         .map(|p| format!("{:.2}:{:.2}", p[0], p[1]))
         .collect::<Vec<_>>()
         .join(" ")
+}
+
+/// Half-width (px) of axes that hold every path and goal of `ms`, with a
+/// margin, in steps of 10 px (Figs. 7-8 share it across panels).
+pub(super) fn movement_lim<'a>(ms: impl IntoIterator<Item = &'a ProbeMovement>) -> f64 {
+    let mut top = 0.0f64;
+    for m in ms {
+        for v in m
+            .path
+            .iter()
+            .flat_map(|p| [p[0], p[1]])
+            .chain([m.goal[1], m.goal[2]])
+        {
+            if v.is_finite() {
+                top = top.max(v.abs());
+            }
+        }
+    }
+    (1.08 * top / 10.0).ceil().max(1.0) * 10.0
 }
 
 /// One panel of closed-loop test movements (Figs. 7-8): each path thin,
@@ -193,22 +212,25 @@ pub(super) fn rotation_outputs(
             shown.push(("rotated", it));
         }
     }
-    for (phase, it) in shown {
-        if let Some(i) = pick(phase, it) {
-            let st = i.straightness.map_or("-".into(), |s| format!("{s:.2}"));
-            let title = if phase == "before" {
-                format!("before the rotation: straightness {st}")
-            } else {
-                format!("rotated, iteration {it}: straightness {st}")
-            };
-            panels.push(movement_panel(title, &i.movements, 80.0));
-        }
+    let shown: Vec<_> = shown
+        .into_iter()
+        .filter_map(|(phase, it)| Some((phase, it, pick(phase, it)?)))
+        .collect();
+    let lim = movement_lim(shown.iter().flat_map(|(_, _, i)| &i.movements));
+    for (phase, it, i) in shown {
+        let st = i.straightness.map_or("-".into(), |s| format!("{s:.2}"));
+        let title = if phase == "before" {
+            format!("before the rotation: straightness {st}")
+        } else {
+            format!("rotated, iteration {it}: straightness {st}")
+        };
+        panels.push(movement_panel(title, &i.movements, lim));
     }
     let fig8 = Figure {
         name: "fig8_rotation".into(),
         panels,
         cols: 3,
-        panel_size: (380, 340),
+        panel_size: (390, 370),
     };
     Ok(vec![Section {
         columns: None,
@@ -216,7 +238,7 @@ pub(super) fn rotation_outputs(
             "Fig. 8: closed loop after a {} deg CCW rotation of the visual space",
             first.settings.angle_deg
         ),
-        svg: fig8.write(figs)?,
+        svg: render(&fig8, figs)?,
         text: format!(
             "After {} training trials, the test movement is repeated with learning on, one reaching trial before each iteration; seed {} in the panels. Recovered: median straightness at most {} x the one before the rotation.",
             first.settings.train_trials, first.seed, first.settings.recover_factor
@@ -316,7 +338,7 @@ pub(super) fn init_map_outputs(
     Ok(vec![Section {
         columns: None,
         title: "Fig. 3: the initialization map".into(),
-        svg: fig3.write(figs)?,
+        svg: render(&fig3, figs)?,
         text: format!(
             "A fresh agent (no maps) drives the hand to the fixation point by the closed loop: the all-ones fallback matrix without any update, and with the initialization map learning online; head at Table 1 configuration 3, seed {}.",
             first.seed

@@ -7,7 +7,7 @@ use serde::Serialize;
 
 use super::probes_out::path_text;
 use super::{fmt_ms, put, write_csv, ExperimentError};
-use crate::figures::{mean_sd, Figure, Legend, Panel, Series, Style};
+use crate::figures::{mean_sd, render, Figure, Legend, Panel, Series, Style};
 use crate::probes::table1_points;
 use crate::reaching::ReachingRecords;
 use crate::report::{Comparison, Section};
@@ -291,24 +291,25 @@ pub(super) fn reaching_outputs(
                 rects: vec![((-half, -half), (half, half))],
                 x_range: Some((-160.0, 160.0)),
                 y_range: Some((-120.0, 120.0)),
-                // one legend, in the first panel's lower left, clear of
-                // the paths (which end at the centre)
-                legend: Legend::LowerLeft,
+                // one legend, in the grid's free slot, clear of the paths
+                legend: Legend::FreeSlot,
                 no_legend: k > 0,
                 ..Panel::default()
             }
         })
         .collect();
+    // four to a row, or three when that leaves the legend's slot free
+    let cols = if tr.len().is_multiple_of(4) { 3 } else { 4 };
     let fig4 = Figure {
         name: "fig4_trajectories".into(),
         panels,
-        cols: 4,
-        panel_size: (330, 270),
+        cols,
+        panel_size: if cols == 3 { (380, 300) } else { (300, 270) },
     };
     sections.push(Section {
         columns: None,
         title: "Fig. 4: visual trajectories of early reaching trials".into(),
-        svg: fig4.write(figs)?,
+        svg: render(&fig4, figs)?,
         text: format!(
             "Hand (x1, x2) relative to the fixated target, ground truth, seed {}; the central square (half-width {half} px) where the closed loop starts is shaded.",
             first.seed
@@ -358,7 +359,7 @@ pub(super) fn reaching_outputs(
         }
     }
     let band_name = if k == 1 {
-        "RMSE over the 8 (band: mean +- s.d. of the 8)".to_string()
+        "RMSE (band: mean +- s.d. of the 8)".to_string()
     } else {
         format!("RMSE, mean +- s.d. over {k} seeds")
     };
@@ -383,7 +384,7 @@ pub(super) fn reaching_outputs(
     sections.push(Section {
         columns: None,
         title: "Fig. 5: ballistic reaching (open loop only, learning frozen)".into(),
-        svg: fig5.write(figs)?,
+        svg: render(&fig5, figs)?,
         text: "The head is put at each Table 1 configuration, the eq. 3 posture planned on a clone of the agent, and |x| of the hand measured there (ground truth). At the shift stage the probe runs before and right after the shift.".into(),
         comparisons: [
             Comparison {
@@ -527,7 +528,7 @@ pub(super) fn reaching_outputs(
     sections.push(Section {
         columns: None,
         title: "Fig. 6: arm-head forward map estimation error".into(),
-        svg: fig6.write(figs)?,
+        svg: render(&fig6, figs)?,
         text: format!(
             "Prequential error: each new sample is predicted, then learned. Recalibration: encoder offsets of s.d. {} deg on all 7 joints (the paper gives no value).",
             set.recalibration_sigma_deg
@@ -540,6 +541,7 @@ pub(super) fn reaching_outputs(
     });
 
     // Fig. 7
+    let lim = super::probes_out::movement_lim(first.closed_loop.iter().flat_map(|c| &c.movements));
     let panels = first
         .closed_loop
         .iter()
@@ -553,20 +555,21 @@ pub(super) fn reaching_outputs(
                         .map_or("-".into(), |s| format!("{s:.2}"))
                 ),
                 &c.movements,
-                80.0,
+                lim,
             )
         })
         .collect();
     let fig7 = Figure {
         name: "fig7_closed_loop".into(),
         panels,
-        cols: 4,
-        panel_size: (360, 340),
+        // two to a row: the long titles fit and the paths stay legible
+        cols: 2,
+        panel_size: (520, 420),
     };
     sections.push(Section {
         columns: None,
         title: "Fig. 7: closed-loop test movement at learning stages".into(),
-        svg: fig7.write(figs)?,
+        svg: render(&fig7, figs)?,
         text: format!("Gaze still, the hand driven from the fixation point to (x1, x2) in {{-50, 0, 50}}^2 and back, learning frozen (a clone), seed {}. Straightness = path length / straight distance, median of the 16 movements.", first.seed),
         comparisons: vec![Comparison {
             what: format!("straightness after {} trials", set.trials),
