@@ -253,6 +253,18 @@ pub(super) fn reaching_outputs(
         .fresh(None, false, first.seed)
         .map(|(_, a)| a.config().closed_loop.central_half_width_px)
         .unwrap_or(60.0);
+    // shared axes holding every plotted point, at least the image's
+    // central 320 x 240 px (a path that leaves them was clipped before)
+    let lim = |v: fn(&crate::reaching::TrajectoryPoint) -> f64, least: f64| {
+        let top = first
+            .trajectories
+            .iter()
+            .map(v)
+            .filter(|x| x.is_finite())
+            .fold(0.0f64, |a, x| a.max(x.abs()));
+        ((1.08 * top / 10.0).ceil() * 10.0).max(least)
+    };
+    let (x_lim, y_lim) = (lim(|p| p.x1, 160.0), lim(|p| p.x2, 120.0));
     let panels = tr
         .iter()
         .enumerate()
@@ -290,8 +302,8 @@ pub(super) fn reaching_outputs(
                     Series::line("goal", 6, vec![(0.0, 0.0)]).styled(Style::Points),
                 ],
                 rects: vec![((-half, -half), (half, half))],
-                x_range: Some((-160.0, 160.0)),
-                y_range: Some((-120.0, 120.0)),
+                x_range: Some((-x_lim, x_lim)),
+                y_range: Some((-y_lim, y_lim)),
                 // one legend, in the grid's free slot, clear of the paths
                 legend: Legend::FreeSlot,
                 no_legend: k > 0,
