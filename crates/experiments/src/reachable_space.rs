@@ -615,7 +615,6 @@ pub fn scores(points: &[&HoldoutPoint], t: f64) -> Scores {
     }
 }
 
-
 /// Writes `DIR/data/reachable_{trials,slices,holdout,calibration}.csv`,
 /// `DIR/data/reachable_metrics.json` and the figures
 /// `DIR/figures/reachable_fig9.{png,svg}` and `reachable_fig10.{png,svg}`
