@@ -157,14 +157,9 @@ impl Metric {
     #[inline]
     pub fn q(&self, dx: &[f64]) -> f64 {
         if self.full {
-            let n = self.n;
-            let mut q = 0.0;
-            for r in 0..n {
-                let row = &self.m[r * n..(r + 1) * n];
-                let z: f64 = (r..n).map(|l| row[l] * dx[l]).sum();
-                q += z * z;
-            }
-            q
+            // no bound: the sum runs to the end
+            self.full_q_within(dx, f64::INFINITY)
+                .unwrap_or(f64::INFINITY)
         } else {
             self.d.iter().zip(dx).map(|(d, x)| d * x * x).sum()
         }
@@ -181,17 +176,7 @@ impl Metric {
             for ((o, x), c) in dx.iter_mut().zip(x).zip(c) {
                 *o = x - c;
             }
-            let n = self.n;
-            let mut q = 0.0;
-            for r in 0..n {
-                let row = &self.m[r * n..(r + 1) * n];
-                let z: f64 = (r..n).map(|l| row[l] * dx[l]).sum();
-                q += z * z;
-                if q > limit {
-                    return None;
-                }
-            }
-            Some(q)
+            self.full_q_within(dx, limit)
         } else {
             // Two terms between tests: half the branches, and the partial
             // sums stay the same (the test is exact at any stride).
@@ -218,6 +203,23 @@ impl Metric {
             }
             Some(q)
         }
+    }
+
+    /// q = |M dx|^2 row by row (M upper triangular), None once a partial
+    /// sum exceeds `limit`.
+    #[inline]
+    fn full_q_within(&self, dx: &[f64], limit: f64) -> Option<f64> {
+        let n = self.n;
+        let mut q = 0.0;
+        for r in 0..n {
+            let row = &self.m[r * n..(r + 1) * n];
+            let z: f64 = (r..n).map(|l| row[l] * dx[l]).sum();
+            q += z * z;
+            if q > limit {
+                return None;
+            }
+        }
+        Some(q)
     }
 
     /// out = D dx (for the Jacobian of the activation).
