@@ -147,7 +147,10 @@ fn an_edited_checkpoint_that_passes_its_checksum_is_refused_not_a_panic() {
     // the forward map's input scales cut to one element: every prediction
     // would index past it
     let mut v = serde_json::to_value(&agent).expect("agent as JSON");
-    v["forward"]["rfwr"]["params"]["norm_in"] = serde_json::json!([1.0]);
+    let norm_in = v
+        .pointer_mut("/models/forward/rfwr/params/norm_in")
+        .expect("the forward map's input scales");
+    *norm_in = serde_json::json!([1.0]);
     let edited: Agent = serde_json::from_value(v).expect("still decodes");
     let dir = std::env::temp_dir().join(format!("autoreach-edited-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("dir");
