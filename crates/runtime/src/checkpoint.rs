@@ -187,12 +187,16 @@ pub fn encode_for<T: Serialize + ?Sized>(
     job: &str,
     state: &T,
 ) -> Result<Vec<u8>, CheckpointError> {
-    let enc = |detail: String| CheckpointError::Encode {
+    frame(path, kind, job, &payload(path, state)?)
+}
+
+/// `state` encoded as a checkpoint's payload (postcard), to [`frame`];
+/// `path` names the file in errors.
+pub fn payload<T: Serialize + ?Sized>(path: &Path, state: &T) -> Result<Vec<u8>, CheckpointError> {
+    postcard::to_allocvec(state).map_err(|e| CheckpointError::Encode {
         path: path.to_path_buf(),
-        detail,
-    };
-    let payload = postcard::to_allocvec(state).map_err(|e| enc(e.to_string()))?;
-    frame(path, kind, job, &payload)
+        detail: e.to_string(),
+    })
 }
 
 /// The checkpoint file's bytes around an already encoded `payload`

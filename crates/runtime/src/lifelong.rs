@@ -747,11 +747,7 @@ pub fn encode_run_state<B: Body + ?Sized>(
         Some(j) => j.to_string(),
         None => run_label(progress.settings.seed, agent),
     };
-    let payload = postcard::to_allocvec(&state).map_err(|e| CheckpointError::Encode {
-        path: ckpt.path().to_path_buf(),
-        detail: e.to_string(),
-    })?;
-    Ok((job, payload))
+    Ok((job, checkpoint::payload(ckpt.path(), &state)?))
 }
 
 /// The job label of a run checkpoint: `run seed S, learner L`.

@@ -54,19 +54,21 @@ pub(super) fn path_text(m: &ProbeMovement) -> String {
 /// Half-width (px) of axes that hold every path and goal of `ms`, with a
 /// margin, in steps of 10 px (Figs. 7-8 share it across panels).
 pub(super) fn movement_lim<'a>(ms: impl IntoIterator<Item = &'a ProbeMovement>) -> f64 {
-    let mut top = 0.0f64;
-    for m in ms {
-        for v in m
-            .path
+    half_width(ms.into_iter().flat_map(|m| {
+        m.path
             .iter()
             .flat_map(|p| [p[0], p[1]])
             .chain([m.goal[1], m.goal[2]])
-        {
-            if v.is_finite() {
-                top = top.max(v.abs());
-            }
-        }
-    }
+    }))
+}
+
+/// Half-width (px) of axes centred on 0 that hold every finite value, with
+/// an 8% margin, in steps of 10 px (at least 10).
+pub(super) fn half_width(values: impl IntoIterator<Item = f64>) -> f64 {
+    let top = values
+        .into_iter()
+        .filter(|v| v.is_finite())
+        .fold(0.0f64, |a, v| a.max(v.abs()));
     (1.08 * top / 10.0).ceil().max(1.0) * 10.0
 }
 

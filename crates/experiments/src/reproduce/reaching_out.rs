@@ -5,7 +5,7 @@ use std::path::Path;
 
 use serde::Serialize;
 
-use super::probes_out::path_text;
+use super::probes_out::{half_width, path_text};
 use super::{fmt_ms, put, write_csv, ExperimentError};
 use crate::figures::{render, Figure, Legend, Panel, Series, Style};
 use crate::probes::table1_points;
@@ -255,16 +255,9 @@ pub(super) fn reaching_outputs(
         .unwrap_or(60.0);
     // shared axes holding every plotted point, at least the image's
     // central 320 x 240 px (a path that leaves them was clipped before)
-    let lim = |v: fn(&crate::reaching::TrajectoryPoint) -> f64, least: f64| {
-        let top = first
-            .trajectories
-            .iter()
-            .map(v)
-            .filter(|x| x.is_finite())
-            .fold(0.0f64, |a, x| a.max(x.abs()));
-        ((1.08 * top / 10.0).ceil() * 10.0).max(least)
-    };
-    let (x_lim, y_lim) = (lim(|p| p.x1, 160.0), lim(|p| p.x2, 120.0));
+    let tp = &first.trajectories;
+    let x_lim = half_width(tp.iter().map(|p| p.x1)).max(160.0);
+    let y_lim = half_width(tp.iter().map(|p| p.x2)).max(120.0);
     let panels = tr
         .iter()
         .enumerate()
