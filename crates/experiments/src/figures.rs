@@ -141,6 +141,10 @@ pub enum Legend {
     /// In the figure's first free grid slot, off the data (upper right
     /// when the grid has none).
     FreeSlot,
+    /// Whichever of eight places along the edges (the upper ones below
+    /// the event labels) covers the fewest data points: for scatters that
+    /// leave no corner empty.
+    Clearest,
 }
 
 /// A grid of panels written as PNG and SVG.

@@ -300,6 +300,47 @@ fn draw_slot_legend<DB: DrawingBackend>(
     Ok(())
 }
 
+/// The legend box's size (px) as plotters lays it out: the widest label
+/// plus the swatch area (30) and twice the margin (10), the lines' height
+/// plus twice the margin.
+fn legend_size<DB: DrawingBackend>(p: &Panel, area: &DrawingArea<DB, Shift>) -> (i32, i32) {
+    let font: TextStyle = ("sans-serif", TEXT_FONT).into();
+    let (mut w, mut h) = (0, 0);
+    for s in p.series.iter().filter(|s| !s.name.is_empty()) {
+        let (tw, th) = area.estimate_text_size(&s.name, &font).unwrap_or((0, 0));
+        w = w.max(tw as i32);
+        h += (th as i32).max((1.2 * TEXT_FONT) as i32);
+    }
+    (w + 30 + 20, h + 20)
+}
+
+/// Upper-left corner (plot-area px) of the legend box of `size` among eight
+/// places 5 px inside the edges of a plot of `dim` (the upper row starting
+/// at `top`), the one with the fewest of `pts` inside; ties go to the
+/// earlier place (right before left, top before bottom).
+fn clearest_place(pts: &[(i32, i32)], size: (i32, i32), dim: (i32, i32), top: i32) -> (i32, i32) {
+    let (w, h) = size;
+    let xs = [dim.0 - w - 5, 5, (dim.0 - w) / 2];
+    let ys = [top.max(5), (dim.1 - h) / 2, dim.1 - h - 5];
+    let mut best = (usize::MAX, (xs[0], ys[0]));
+    for &y in &ys {
+        for (i, &x) in xs.iter().enumerate() {
+            // the centre of the plot is never a legend's place
+            if i == 2 && y == ys[1] {
+                continue;
+            }
+            let n = pts
+                .iter()
+                .filter(|&&(px, py)| px >= x && px <= x + w && py >= y && py <= y + h)
+                .count();
+            if n < best.0 {
+                best = (n, (x, y));
+            }
+        }
+    }
+    best.1
+}
+
 fn draw_panel<DB: DrawingBackend>(
     p: &Panel,
     area: &DrawingArea<DB, Shift>,
@@ -437,15 +478,35 @@ fn draw_panel<DB: DrawingBackend>(
         if let (Legend::FreeSlot, Some(slot)) = (p.legend, free) {
             return draw_slot_legend(p, slot);
         }
+        let position = match p.legend {
+            Legend::UpperRight | Legend::FreeSlot => SeriesLabelPosition::UpperRight,
+            Legend::UpperLeft => SeriesLabelPosition::UpperLeft,
+            Legend::LowerRight => SeriesLabelPosition::LowerRight,
+            Legend::LowerLeft => SeriesLabelPosition::LowerLeft,
+            Legend::MiddleRight => SeriesLabelPosition::MiddleRight,
+            Legend::Clearest => {
+                let plot = chart.plotting_area();
+                let base = plot.get_pixel_range();
+                let pts: Vec<(i32, i32)> = p
+                    .series
+                    .iter()
+                    .flat_map(|s| s.points.iter())
+                    .filter(|(x, y)| x.is_finite() && y.is_finite())
+                    .map(|pt| {
+                        let (px, py) = chart.backend_coord(pt);
+                        (px - base.0.start, py - base.1.start)
+                    })
+                    .collect();
+                let size = legend_size(p, area);
+                let dim = (base.0.end - base.0.start, base.1.end - base.1.start);
+                let below_events = (n_rows as f64 * line).round() as i32 + 8;
+                let (x, y) = clearest_place(&pts, size, dim, below_events);
+                SeriesLabelPosition::Coordinate(x, y)
+            }
+        };
         chart
             .configure_series_labels()
-            .position(match p.legend {
-                Legend::UpperRight | Legend::FreeSlot => SeriesLabelPosition::UpperRight,
-                Legend::UpperLeft => SeriesLabelPosition::UpperLeft,
-                Legend::LowerRight => SeriesLabelPosition::LowerRight,
-                Legend::LowerLeft => SeriesLabelPosition::LowerLeft,
-                Legend::MiddleRight => SeriesLabelPosition::MiddleRight,
-            })
+            .position(position)
             .background_style(WHITE.mix(0.85))
             .border_style(BLACK.mix(0.4))
             .label_font(("sans-serif", TEXT_FONT))
@@ -471,6 +532,19 @@ mod tests {
             ]
         );
         assert!(clip_x(&[(30.0, 1.0), (40.0, 2.0)], 0.0, 20.0).is_empty());
+    }
+
+    #[test]
+    fn the_clearest_legend_place_avoids_the_points() {
+        // a 100 x 100 plot with points everywhere but the lower-left corner
+        let pts: Vec<(i32, i32)> = (0..100)
+            .step_by(5)
+            .flat_map(|x| (0..100).step_by(5).map(move |y| (x, y)))
+            .filter(|&(x, y)| !(x < 40 && y > 60))
+            .collect();
+        assert_eq!(clearest_place(&pts, (30, 30), (100, 100), 5), (5, 65));
+        // no points: the first place, upper right, below the event rows
+        assert_eq!(clearest_place(&[], (30, 30), (100, 100), 20), (65, 20));
     }
 
     #[test]

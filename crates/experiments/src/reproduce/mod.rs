@@ -68,7 +68,7 @@ pub enum ExperimentError {
 
 /// The experiments of the registry; `reaching-lwpr` and `analytic` rerun
 /// the reaching protocol with another learner or no learning, for the
-/// comparisons the paper lacked. A headline metric ([`METRIC_KEYS`]) whose
+/// comparisons the paper lacked. A headline metric ([`metric_keys`]) whose
 /// experiment did not run is listed in the report as not yet measured,
 /// never given a value.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -293,7 +293,7 @@ fn run_job(
 pub struct Outcome {
     /// The metrics that were measured (`metrics.json`).
     pub metrics: BTreeMap<String, f64>,
-    /// Headline keys ([`METRIC_KEYS`]) not measured by this run.
+    /// Headline keys ([`metric_keys`]) not measured by this run.
     pub not_measured: Vec<String>,
     /// Wall time (s).
     pub wall_s: f64,
@@ -301,20 +301,29 @@ pub struct Outcome {
 
 /// The headline metrics, each with the experiment that measures it: one per
 /// quantitative claim of the paper's section 6 and the babbling ratio
-/// (docs/design.md, section Experiments). The wall time is not a result:
-/// it is printed and shown in the report, never written to `metrics.json`
-/// (whose bytes depend only on the options).
-pub const METRIC_KEYS: [(&str, &str); 9] = [
-    ("reaching.success_rate_after_25", "reaching"),
-    ("ballistic.rmse_px_at_500", "reaching"),
-    ("ballistic.rmse_px_after_shift", "reaching"),
-    ("ballistic.rmse_px_at_1200", "reaching"),
-    ("closed_loop.straightness_at_1200", "reaching"),
-    ("rotation.iterations_to_recover", "rotation"),
-    ("reachable.accuracy", "reachable-space"),
-    ("reachable.auc", "reachable-space"),
-    ("babbling.movements_ratio", "babbling"),
-];
+/// (docs/design.md, section Experiments). Keys that name a trial carry the
+/// protocol's own trial number: `ballistic.rmse_px_at_500` in the full
+/// protocol is `ballistic.rmse_px_at_125` with `quick` (the shift at trial
+/// 125 of 300). The wall time is not a result: it is printed and shown in
+/// the report, never written to `metrics.json` (whose bytes depend only on
+/// the options).
+pub fn metric_keys(quick: bool) -> [(String, &'static str); 9] {
+    let s = registry::reaching_settings(quick);
+    [
+        ("reaching.success_rate_after_25".into(), "reaching"),
+        (format!("ballistic.rmse_px_at_{}", s.shift_at), "reaching"),
+        ("ballistic.rmse_px_after_shift".into(), "reaching"),
+        (format!("ballistic.rmse_px_at_{}", s.trials), "reaching"),
+        (
+            format!("closed_loop.straightness_at_{}", s.trials),
+            "reaching",
+        ),
+        ("rotation.iterations_to_recover".into(), "rotation"),
+        ("reachable.accuracy".into(), "reachable-space"),
+        ("reachable.auc".into(), "reachable-space"),
+        ("babbling.movements_ratio".into(), "babbling"),
+    ]
+}
 
 /// The contents of `metrics.json`: what was run, then the numbers (with
 /// several seeds, each the mean over seeds, and `KEY.sd` beside it).
@@ -324,8 +333,8 @@ pub struct MetricsFile {
     pub autoreach_version: String,
     /// The seeds.
     pub seeds: Vec<u64>,
-    /// The shrunken protocols: every trial number scaled by `trial_scale`,
-    /// keys still named by the full protocol's trial numbers.
+    /// The shrunken protocols: every trial number scaled by `trial_scale`;
+    /// keys that name a trial carry the scaled number (see [`metric_keys`]).
     pub quick: bool,
     /// 1 for the full protocols, 0.25 with `quick`.
     pub trial_scale: f64,
@@ -455,9 +464,10 @@ fn run_all(
         }
     }
     let wall_s = wall.elapsed().as_secs_f64();
-    let not_measured: Vec<String> = METRIC_KEYS
+    let headline = metric_keys(opts.quick);
+    let not_measured: Vec<String> = headline
         .iter()
-        .filter(|(k, _)| !metrics.contains_key(*k))
+        .filter(|(k, _)| !metrics.contains_key(k))
         .map(|(k, e)| format!("{k} (experiment `{e}`)"))
         .collect();
     let outcome = Outcome {
@@ -499,7 +509,7 @@ fn run_all(
         sections: &sections,
         metrics: &outcome.metrics,
         not_measured: &outcome.not_measured,
-        headline: &METRIC_KEYS.map(|(k, _)| k),
+        headline: &headline.each_ref().map(|(k, _)| k.as_str()),
     });
     let rpath = opts.out.join("report.html");
     std::fs::write(&rpath, html).map_err(|e| io(&rpath, e))?;

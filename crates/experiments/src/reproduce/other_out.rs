@@ -267,19 +267,32 @@ pub(super) fn comparison_outputs(
             &r.trials,
         )?;
     }
-    let rows: [(&str, &str, ReachingMetric); 6] = [
-        ("reaching.success_rate_after_25", "", |r| {
+    // keys named by the protocol's own trial numbers (quick: 125, 300)
+    let Some(first) = variant.first() else {
+        return Ok(Vec::new());
+    };
+    let set = &first.settings;
+    let rows: [(String, &str, ReachingMetric); 6] = [
+        ("reaching.success_rate_after_25".into(), "", |r| {
             r.success_rate_from(25)
         }),
-        ("ballistic.rmse_px_at_500", "px", |r| r.rmse_at_shift()),
-        ("ballistic.rmse_px_after_shift", "px", |r| {
+        (
+            format!("ballistic.rmse_px_at_{}", set.shift_at),
+            "px",
+            |r| r.rmse_at_shift(),
+        ),
+        ("ballistic.rmse_px_after_shift".into(), "px", |r| {
             r.rmse_after_shift()
         }),
-        ("ballistic.rmse_px_at_1200", "px", |r| r.rmse_at_end()),
-        ("closed_loop.straightness_at_1200", "", |r| {
-            r.straightness_at_end()
+        (format!("ballistic.rmse_px_at_{}", set.trials), "px", |r| {
+            r.rmse_at_end()
         }),
-        ("forward.error_deg_last_100", "deg", |r| {
+        (
+            format!("closed_loop.straightness_at_{}", set.trials),
+            "",
+            |r| r.straightness_at_end(),
+        ),
+        ("forward.error_deg_last_100".into(), "deg", |r| {
             r.forward_error_last(100)
         }),
     ];
@@ -292,7 +305,7 @@ pub(super) fn comparison_outputs(
         );
         let v: Vec<f64> = baseline.iter().filter_map(|r| f(r)).collect();
         comparisons.push(Comparison {
-            what: key.to_string(),
+            what: key,
             paper: fmt_ms(mean_sd(&v), unit, baseline.len()),
             ours: fmt_ms(l, unit, k),
         });

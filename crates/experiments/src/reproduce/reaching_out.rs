@@ -112,7 +112,7 @@ pub(super) fn reaching_outputs(
     );
     let at500 = put(
         metrics,
-        "ballistic.rmse_px_at_500",
+        &format!("ballistic.rmse_px_at_{}", set.shift_at),
         recs.iter().map(|r| r.rmse_at_shift()).collect(),
     );
     let after = put(
@@ -122,19 +122,19 @@ pub(super) fn reaching_outputs(
     );
     let end = put(
         metrics,
-        "ballistic.rmse_px_at_1200",
+        &format!("ballistic.rmse_px_at_{}", set.trials),
         recs.iter().map(|r| r.rmse_at_end()).collect(),
     );
     let end_r = put(
         metrics,
-        "ballistic.rmse_px_at_1200_reachable_only",
+        &format!("ballistic.rmse_px_at_{}_reachable_only", set.trials),
         recs.iter()
             .map(|r| r.probe(r.settings.trials, false)?.rmse_reachable())
             .collect(),
     );
     let unreachable_end = put(
         metrics,
-        "ballistic.unreachable_configs_at_1200",
+        &format!("ballistic.unreachable_configs_at_{}", set.trials),
         recs.iter()
             .map(|r| {
                 r.probe(r.settings.trials, false)
@@ -179,7 +179,7 @@ pub(super) fn reaching_outputs(
         let window = (150.0 * set.trials as f64 / 1200.0).round() as u64;
         let within = put(
             metrics,
-            "adapt.seeds_recovered_within_150",
+            &format!("adapt.seeds_recovered_within_{window}"),
             vec![Some(
                 recs.iter()
                     .filter(|r| {
@@ -217,7 +217,7 @@ pub(super) fn reaching_outputs(
     }
     let straight = put(
         metrics,
-        "closed_loop.straightness_at_1200",
+        &format!("closed_loop.straightness_at_{}", set.trials),
         recs.iter().map(|r| r.straightness_at_end()).collect(),
     );
     // the RFWR twin of the comparisons' `lwpr.` / `analytic.` key
@@ -526,7 +526,7 @@ pub(super) fn reaching_outputs(
             y_label: "error, mean of the 3 outputs (deg)".into(),
             series,
             markers,
-            legend: Legend::MiddleRight,
+            legend: Legend::Clearest,
             x_range: Some((0.0, set.trials as f64)),
             ..Panel::default()
         },

@@ -128,7 +128,7 @@ impl ExperimentName {
     }
 }
 
-fn reaching_settings(quick: bool) -> ReachingSettings {
+pub(super) fn reaching_settings(quick: bool) -> ReachingSettings {
     if quick {
         ReachingSettings::quick()
     } else {

@@ -109,12 +109,15 @@ fn quick_reproduce_is_complete_deterministic_and_learns() {
     );
     let metrics = &file["metrics"];
     assert!(metrics.get("wall_s").is_none(), "wall time is not a metric");
+    // quick: keys carry the quick protocol's trial numbers (shift at 125 of
+    // 300), never the full protocol's
+    assert!(metrics.get("ballistic.rmse_px_at_500").is_none());
     for k in [
         "reaching.success_rate_after_25",
-        "ballistic.rmse_px_at_500",
+        "ballistic.rmse_px_at_125",
         "ballistic.rmse_px_after_shift",
-        "ballistic.rmse_px_at_1200",
-        "closed_loop.straightness_at_1200",
+        "ballistic.rmse_px_at_300",
+        "closed_loop.straightness_at_300",
         "rotation.iterations_to_recover",
         "reachable.accuracy",
         "reachable.auc",
@@ -141,9 +144,9 @@ fn quick_reproduce_is_complete_deterministic_and_learns() {
     // ballistic RMSE 21 px before the shift, and 47 px right after it.
     let m = &oa.metrics;
     assert!(m["reaching.success_rate_after_25"] >= 0.9, "{m:?}");
-    assert!(m["ballistic.rmse_px_at_500"] < 30.0, "{m:?}");
+    assert!(m["ballistic.rmse_px_at_125"] < 30.0, "{m:?}");
     assert!(
-        m["ballistic.rmse_px_after_shift"] > 2.0 * m["ballistic.rmse_px_at_500"],
+        m["ballistic.rmse_px_after_shift"] > 2.0 * m["ballistic.rmse_px_at_125"],
         "{m:?}"
     );
     // Rotation (quick: 300 training trials, 8 iterations): the rotation
@@ -160,10 +163,10 @@ fn quick_reproduce_is_complete_deterministic_and_learns() {
     // 1-3: the gaze's 2 px fixation tolerance and pixel noise), blind to the
     // shift (72 px) and still off at the end (78 px; 65, 75 on seeds 2, 3)
     // where the learned maps have come back (4, 18, 7 px).
-    assert!(m["analytic.ballistic.rmse_px_at_500"] < 3.0, "{m:?}");
+    assert!(m["analytic.ballistic.rmse_px_at_125"] < 3.0, "{m:?}");
     assert!(m["analytic.ballistic.rmse_px_after_shift"] > 30.0, "{m:?}");
     assert!(
-        m["analytic.ballistic.rmse_px_at_1200"] > 2.0 * m["ballistic.rmse_px_at_1200"],
+        m["analytic.ballistic.rmse_px_at_300"] > 2.0 * m["ballistic.rmse_px_at_300"],
         "{m:?}"
     );
     let _ = std::fs::remove_dir_all(&a);
