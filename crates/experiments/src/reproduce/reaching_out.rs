@@ -149,6 +149,10 @@ pub(super) fn reaching_outputs(
             .map(|r| r.trials_to_recover_from_shift(1.2).map(|t| t as f64))
             .collect(),
     );
+    let recovered = recs
+        .iter()
+        .filter(|r| r.trials_to_recover_from_shift(1.2).is_some())
+        .count();
     // change-aware forgetting, when on (the keys are absent when off)
     let adapt_on = recs
         .iter()
@@ -406,7 +410,7 @@ pub(super) fn reaching_outputs(
             Comparison {
                 what: "trials after the shift to <= 1.2x the pre-shift RMSE".into(),
                 paper: "\"decreases again\" (no number)".into(),
-                ours: fmt_ms(recover, "trials", k),
+                ours: recovery_text(recover, recovered, k, set.trials),
             },
             Comparison {
                 what: format!("RMSE after {} trials", set.trials),
@@ -584,4 +588,17 @@ pub(super) fn reaching_outputs(
         }],
     });
     Ok(sections)
+}
+
+/// The recovery row: the mean over the seeds that got back, saying how
+/// many did; "not measured" would hide that none did.
+fn recovery_text(mean: Option<(f64, f64)>, recovered: usize, k: usize, trials: u64) -> String {
+    match mean {
+        None => format!("not back within the run (no probe up to trial {trials} within 1.2x)"),
+        Some(_) if recovered < k => format!(
+            "{} on the {recovered} of {k} seeds that got back",
+            fmt_ms(mean, "trials", recovered)
+        ),
+        Some(_) => fmt_ms(mean, "trials", k),
+    }
 }
