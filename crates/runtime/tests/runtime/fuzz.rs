@@ -200,8 +200,18 @@ fn checkpoint_exec(bytes: &[u8]) -> bool {
         return false;
     };
     let mut sim = james().0.clone();
-    if let Ok((agent, progress)) = c.restore(&mut sim) {
+    if let Ok((mut agent, progress)) = c.restore(&mut sim) {
         let _ = (progress.trials_done(), agent.map_stats(), sim.time());
+        // a restored state must also run (restore re-validates the agent
+        // and the body): a few hundred control ticks, a few ms
+        for _ in 0..300 {
+            let obs = sim.sense();
+            let cmd = agent.step(&obs);
+            let _ = sim.act(&cmd);
+            if agent.take_outcome().is_some() {
+                break;
+            }
+        }
     }
     true
 }
