@@ -106,7 +106,13 @@ enum WorkloadChoice {
     /// 15,000-sample 10-input/4-output robot-like stream, prequential.
     #[value(name = "robot10x4")]
     Robot10x4,
-    /// All three.
+    /// robot10x4's samples with a full metric and meta learning.
+    #[value(name = "robot10x4_full")]
+    Robot10x4Full,
+    /// 15,000-sample 20-input/4-output robot-like stream, full metric, prequential.
+    #[value(name = "robot20x4")]
+    Robot20x4,
+    /// The first three (cross2d_m, cross2d_c, robot10x4).
     All,
 }
 
@@ -117,6 +123,8 @@ impl WorkloadChoice {
             Self::Cross2dM => vec![workloads::cross2d_m],
             Self::Cross2dC => vec![workloads::cross2d_c],
             Self::Robot10x4 => vec![workloads::robot_stream],
+            Self::Robot10x4Full => vec![workloads::robot_stream_full],
+            Self::Robot20x4 => vec![workloads::robot_stream_20],
             Self::All => vec![
                 workloads::cross2d_m,
                 workloads::cross2d_c,

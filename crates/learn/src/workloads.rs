@@ -7,7 +7,9 @@
 //!   Box-Muller with u1 drawn first; shuffles by Fisher-Yates from the top.
 //! - [`cross2d_m`], [`cross2d_c`]: the LWPR library's `cross` examples.
 //! - [`robot_stream`]: a 10-input, 4-output stream shaped like the visuo-arm
-//!   inverse map of the paper (eq. 7), to be learned prequentially.
+//!   inverse map of the paper (eq. 7), to be learned prequentially;
+//!   [`robot_stream_full`] the same with a full metric and meta learning,
+//!   [`robot_stream_20`] a 20-input variant with a full metric.
 
 use crate::params::{MetricKind, Params};
 use crate::LearnerKind;
@@ -75,7 +77,8 @@ pub type Sample = (Vec<f64>, Vec<f64>);
 /// A training stream, a test set and the learner settings it was run with.
 #[derive(Debug, Clone)]
 pub struct Workload {
-    /// Name (`cross2d_m`, `cross2d_c`, `robot10x4`).
+    /// Name (`cross2d_m`, `cross2d_c`, `robot10x4`, `robot10x4_full`,
+    /// `robot20x4`).
     pub name: &'static str,
     /// Training samples in presentation order.
     pub train: Vec<Sample>,
@@ -190,46 +193,9 @@ pub const ROBOT_SAMPLES: usize = 15_000;
 /// (an arm's Jacobian changes over about a radian, not faster), p_ij in [-pi, pi]. Scored prequentially: each sample is
 /// predicted, then learned.
 pub fn robot_stream(seed: u64) -> Workload {
-    const SEGMENT: usize = 400;
-    let mut rng = SplitMix64::new(seed);
-    let mut coef = Vec::with_capacity(12);
-    for _ in 0..12 {
-        let c = rng.range(-1.0, 1.0);
-        let a: Vec<f64> = (0..7).map(|_| rng.range(-0.5, 0.5)).collect();
-        let p = rng.range(-std::f64::consts::PI, std::f64::consts::PI);
-        coef.push((c, a, p));
-    }
-    let mut from: Vec<f64> = (0..7).map(|_| rng.range(-1.0, 1.0)).collect();
-    let mut to: Vec<f64> = (0..7).map(|_| rng.range(-1.0, 1.0)).collect();
-    let mut train = Vec::with_capacity(ROBOT_SAMPLES);
-    for k in 0..ROBOT_SAMPLES {
-        let step = k % SEGMENT;
-        if step == 0 && k > 0 {
-            from = std::mem::take(&mut to);
-            to = (0..7).map(|_| rng.range(-1.0, 1.0)).collect();
-        }
-        let t = step as f64 / SEGMENT as f64;
-        let s = t * t * t * (10.0 - 15.0 * t + 6.0 * t * t);
-        let q: Vec<f64> = from.iter().zip(&to).map(|(a, b)| a + (b - a) * s).collect();
-        let dx: Vec<f64> = (0..3).map(|_| rng.range(-1.0, 1.0)).collect();
-        let y: Vec<f64> = (0..4)
-            .map(|i| {
-                let mut v = 0.0;
-                for (j, d) in dx.iter().enumerate() {
-                    let (c, a, p) = &coef[i * 3 + j];
-                    let phase: f64 = a.iter().zip(&q).map(|(a, q)| a * q).sum::<f64>() + p;
-                    v += (c + 0.5 * phase.sin()) * d;
-                }
-                v + 0.01 * rng.normal()
-            })
-            .collect();
-        let mut x = q;
-        x.extend(dx);
-        train.push((x, y));
-    }
     Workload {
         name: "robot10x4",
-        train,
+        train: robot_samples(seed, 7),
         test: Vec::new(),
         tune: |kind, p| match kind {
             // smooth in the joints, linear in dx: one long length scale
@@ -251,7 +217,103 @@ pub fn robot_stream(seed: u64) -> Workload {
     }
 }
 
+/// `robot10x4_full`: the samples of [`robot_stream`] with a full distance
+/// metric and meta learning (rate 250), the setting whose O(n^2) metric the
+/// diagonal one avoids; otherwise as `robot10x4`.
+pub fn robot_stream_full(seed: u64) -> Workload {
+    Workload {
+        name: "robot10x4_full",
+        tune: |kind, p| match kind {
+            LearnerKind::Issgpr => p.with_init_d(0.5),
+            _ => full_metric(kind, p),
+        },
+        ..robot_stream(seed)
+    }
+}
+
+/// `robot20x4`: as [`robot_stream_full`] with 17 joints instead of 7
+/// (input [q (17), dx (3)], 20 in all, output 4), a full metric without
+/// meta learning.
+pub fn robot_stream_20(seed: u64) -> Workload {
+    Workload {
+        name: "robot20x4",
+        train: robot_samples(seed, 17),
+        test: Vec::new(),
+        tune: |kind, p| match kind {
+            LearnerKind::Issgpr => p.with_init_d(0.5),
+            _ => Params {
+                meta: false,
+                ..full_metric(kind, p)
+            },
+        },
+    }
+}
+
+/// The robot streams' settings with a full metric and meta learning.
+fn full_metric(kind: LearnerKind, p: Params) -> Params {
+    Params {
+        w_gen: 0.2,
+        metric: MetricKind::Full,
+        meta: true,
+        meta_rate: 250.0,
+        init_p: match kind {
+            LearnerKind::Rfwr => 1e3,
+            _ => p.init_p,
+        },
+        ..p.with_init_d(0.5)
+    }
+}
+
+/// The samples of the robot streams with `joints` joints: input [q, dx (3)],
+/// output dq (4); for 7 joints, `robot10x4`'s.
+fn robot_samples(seed: u64, joints: usize) -> Vec<Sample> {
+    const SEGMENT: usize = 400;
+    let mut rng = SplitMix64::new(seed);
+    let mut coef = Vec::with_capacity(12);
+    for _ in 0..12 {
+        let c = rng.range(-1.0, 1.0);
+        let a: Vec<f64> = (0..joints).map(|_| rng.range(-0.5, 0.5)).collect();
+        let p = rng.range(-std::f64::consts::PI, std::f64::consts::PI);
+        coef.push((c, a, p));
+    }
+    let mut from: Vec<f64> = (0..joints).map(|_| rng.range(-1.0, 1.0)).collect();
+    let mut to: Vec<f64> = (0..joints).map(|_| rng.range(-1.0, 1.0)).collect();
+    let mut train = Vec::with_capacity(ROBOT_SAMPLES);
+    for k in 0..ROBOT_SAMPLES {
+        let step = k % SEGMENT;
+        if step == 0 && k > 0 {
+            from = std::mem::take(&mut to);
+            to = (0..joints).map(|_| rng.range(-1.0, 1.0)).collect();
+        }
+        let t = step as f64 / SEGMENT as f64;
+        let s = t * t * t * (10.0 - 15.0 * t + 6.0 * t * t);
+        let q: Vec<f64> = from.iter().zip(&to).map(|(a, b)| a + (b - a) * s).collect();
+        let dx: Vec<f64> = (0..3).map(|_| rng.range(-1.0, 1.0)).collect();
+        let y: Vec<f64> = (0..4)
+            .map(|i| {
+                let mut v = 0.0;
+                for (j, d) in dx.iter().enumerate() {
+                    let (c, a, p) = &coef[i * 3 + j];
+                    let phase: f64 = a.iter().zip(&q).map(|(a, q)| a * q).sum::<f64>() + p;
+                    v += (c + 0.5 * phase.sin()) * d;
+                }
+                v + 0.01 * rng.normal()
+            })
+            .collect();
+        let mut x = q;
+        x.extend(dx);
+        train.push((x, y));
+    }
+    train
+}
+
 /// All built-in workloads for `seed`.
 pub fn all(seed: u64) -> Vec<Workload> {
-    vec![cross2d_m(seed), cross2d_c(seed), robot_stream(seed)]
+    vec![
+        cross2d_m(seed),
+        cross2d_c(seed),
+        robot_stream(seed),
+        robot_stream_full(seed),
+        robot_stream_20(seed),
+    ]
 }
