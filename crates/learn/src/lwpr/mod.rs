@@ -55,7 +55,7 @@ use crate::persist::{check_values, non_negative, unit_interval, Persist};
 use crate::regressor::OnlineRegressor;
 
 use field::Field;
-use output::{derivatives, q_limit, SubModel};
+use output::{derivatives, q_limit, ScanBufs, SubModel};
 use update::{Scratch, TEMPS};
 
 /// BiSquare support in LWPR: w = (1 - q/4)^2 for q < 4 (the library's code;
@@ -289,14 +289,14 @@ impl OnlineRegressor for Lwpr {
         check_sample_len("y", y.len(), self.params.n_out)?;
         // As predict_all, into y (the query buffers are thread-local and
         // reused, so nothing is allocated once they have grown).
-        Ok(self.with_query(x, |xn, z, q, active| {
+        Ok(self.with_query(x, |xn, z, bufs| {
             for ((sub, s), yo) in self.subs.iter().zip(&self.params.norm_out).zip(y) {
                 let blended = match self.params.n_in {
-                    1 => self.blend::<1>(sub, xn, z, (q, active), false),
-                    2 => self.blend::<2>(sub, xn, z, (q, active), false),
-                    3 => self.blend::<3>(sub, xn, z, (q, active), false),
-                    4 => self.blend::<4>(sub, xn, z, (q, active), false),
-                    _ => self.blend::<0>(sub, xn, z, (q, active), false),
+                    1 => self.blend::<1>(sub, xn, z, bufs, false),
+                    2 => self.blend::<2>(sub, xn, z, bufs, false),
+                    3 => self.blend::<3>(sub, xn, z, bufs, false),
+                    4 => self.blend::<4>(sub, xn, z, bufs, false),
+                    _ => self.blend::<0>(sub, xn, z, bufs, false),
                 };
                 match blended {
                     Some((v, _)) => *yo = v * s,
@@ -329,11 +329,16 @@ impl OnlineRegressor for Lwpr {
         Ok(self.predict_all(x, true))
     }
 
+    /// The fields' own memory and the activation scan's copy of their
+    /// centres and metrics (with room for `cap` fields per output).
     fn rf_bytes(&self) -> usize {
-        self.subs
+        let fields: usize = self
+            .subs
             .iter()
             .flat_map(|s| &s.fields)
             .map(Field::heap_bytes)
-            .sum()
+            .sum();
+        let scans: usize = self.subs.iter().map(|s| 8 * s.scan.len()).sum();
+        fields + scans
     }
 }

@@ -6,10 +6,11 @@ use super::*;
 /// The receptive fields of one output dimension (the library's
 /// `LWPR_SubModel`): each output is learned independently.
 ///
-/// `scan` holds each field's centre and metric (D's diagonal, or the full M)
-/// for the activation scan, by component: component j of field k is at
-/// j cap + k, so that the scan computes the q of several fields at once
-/// (SIMD). It is derived state, rebuilt when a file is read.
+/// `scan` holds each field's centre and metric (D's diagonal, or the upper
+/// triangle of M row by row) for the activation scan, by component:
+/// component j of field k is at j cap + k, so that the scan computes the q
+/// of several fields at once (SIMD) reading memory in order. It is derived
+/// state, rebuilt when a file is read.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(from = "SubModelFile")]
 pub(super) struct SubModel {
@@ -39,10 +40,7 @@ impl From<SubModelFile> for SubModel {
         // malformed shapes leave the scan empty here, never a panic.
         let shape = file.fields.first().map(|f| (f.metric.n, f.metric.full));
         let fits = |f: &Field, (n, full): (usize, bool)| {
-            f.x.len() >= n
-                && f.metric.n == n
-                && f.metric.full == full
-                && Self::scan_metric(&f.metric).len() == Self::scan_stride(n, full) - n
+            f.x.len() >= n && f.metric.n == n && f.metric.full == full && f.metric.is_consistent()
         };
         match shape {
             Some(shape) if file.fields.iter().all(|f| fits(f, shape)) => {
@@ -57,24 +55,29 @@ impl From<SubModelFile> for SubModel {
 }
 
 impl SubModel {
-    /// Components per field in `scan`.
+    /// Components per field in `scan`: the centre, then diag(D) or the
+    /// n (n + 1) / 2 elements of M's upper triangle.
     #[inline]
     pub(super) fn scan_stride(n: usize, full: bool) -> usize {
         if full {
-            n + n * n
+            n + n * (n + 1) / 2
         } else {
             2 * n
         }
     }
 
-    /// The part of the metric the activation needs: diag(D), or M.
-    #[inline]
-    pub(super) fn scan_metric(m: &Metric) -> &[f64] {
-        if m.full {
-            &m.m
+    /// The part of the metric the activation needs: diag(D), or M's upper
+    /// triangle row by row (the order `q_full` reads it in).
+    #[inline(always)]
+    pub(super) fn scan_metric<const N: usize>(m: &Metric) -> impl Iterator<Item = f64> + '_ {
+        let n = dim::<N>(m.n);
+        let (full, rows, diag) = if m.full {
+            (&m.m[..n * n], n, &[][..])
         } else {
-            &m.d
-        }
+            (&[][..], 0, &m.d[..n])
+        };
+        let upper = (0..rows).flat_map(move |r| full[r * n + r..(r + 1) * n].iter().copied());
+        diag.iter().copied().chain(upper)
     }
 
     /// Component j of every field (a slice of the field count).
@@ -87,10 +90,9 @@ impl SubModel {
     #[inline]
     pub(super) fn sync_metric<const N: usize>(&mut self, k: usize, n: usize) {
         let n = dim::<N>(n);
-        let m = &self.fields[k].metric;
-        let src = if m.full { &m.m[..n * n] } else { &m.d[..n] };
-        for (j, v) in src.iter().enumerate() {
-            self.scan[(n + j) * self.cap + k] = *v;
+        let (scan, cap) = (&mut self.scan, self.cap);
+        for (j, v) in Self::scan_metric::<N>(&self.fields[k].metric).enumerate() {
+            scan[(n + j) * cap + k] = v;
         }
     }
 
@@ -106,9 +108,13 @@ impl SubModel {
             self.scan = scan;
             self.cap = cap;
         }
-        let values = f.c(n).iter().chain(Self::scan_metric(&f.metric));
+        let values = f
+            .c(n)
+            .iter()
+            .copied()
+            .chain(Self::scan_metric::<0>(&f.metric));
         for (j, v) in values.enumerate() {
-            self.scan[j * self.cap + len] = *v;
+            self.scan[j * self.cap + len] = v;
         }
         self.fields.push(f);
     }
@@ -134,9 +140,9 @@ impl SubModel {
         xn: &[f64],
         full: bool,
         q_lim: f64,
-        q: &mut Vec<f64>,
-        active: &mut Vec<usize>,
+        bufs: &mut ScanBufs,
     ) -> usize {
+        let ScanBufs { q, active, buf } = bufs;
         let n = dim::<N>(xn.len());
         let xn = &xn[..n];
         let len = self.fields.len();
@@ -146,7 +152,7 @@ impl SubModel {
         // the `active` vector's pointer and length.
         let (q, act) = (&mut q[..], &mut active[..]);
         if full {
-            self.q_full::<N>(xn, q);
+            self.q_full::<N>(xn, q, buf);
         } else {
             self.q_diagonal::<N>(xn, q);
         }
@@ -182,21 +188,59 @@ impl SubModel {
         }
     }
 
-    /// q_k = |M_k (x - c_k)|^2 of every field, M upper triangular.
+    /// q_k = |M_k (x - c_k)|^2 of every field, M upper triangular, one row
+    /// of M at a time over all fields: the loops run over contiguous
+    /// components and vectorise, where a field at a time would read its
+    /// n (n + 1) / 2 elements from as many cache lines. Each q_k gets the
+    /// terms of a sum per field in the same order, so the same bits:
+    /// z_r = sum_{l >= r} M_rl dx_l in order l = r..n, q = sum_r z_r^2 in
+    /// order r = 1..n. `buf` holds dx (n components) and z.
     #[inline(always)]
-    pub(super) fn q_full<const N: usize>(&self, xn: &[f64], q: &mut [f64]) {
+    pub(super) fn q_full<const N: usize>(&self, xn: &[f64], q: &mut [f64], buf: &mut Vec<f64>) {
         let n = dim::<N>(xn.len());
-        for (k, qk) in q.iter_mut().enumerate() {
-            let mut sum = 0.0;
-            for r in 0..n {
-                let z: f64 = (r..n)
-                    .map(|l| self.component(n + r * n + l)[k] * (xn[l] - self.component(l)[k]))
-                    .sum();
-                sum += z * z;
+        let len = q.len();
+        buf.resize((n + 1) * len, 0.0);
+        let (z, dx) = buf.split_at_mut(len);
+        for l in 0..n {
+            for (d, c) in dx[l * len..(l + 1) * len].iter_mut().zip(self.component(l)) {
+                *d = xn[l] - c;
             }
-            *qk = sum;
+        }
+        let mut at = n;
+        for r in 0..n {
+            let dx_r = &dx[r * len..(r + 1) * len];
+            for ((z, m), d) in z.iter_mut().zip(self.component(at)).zip(dx_r) {
+                *z = m * d;
+            }
+            for l in r + 1..n {
+                let dx_l = &dx[l * len..(l + 1) * len];
+                for ((z, m), d) in z.iter_mut().zip(self.component(at + l - r)).zip(dx_l) {
+                    *z += m * d;
+                }
+            }
+            at += n - r;
+            if r == 0 {
+                for (q, z) in q.iter_mut().zip(z.iter()) {
+                    *q = z * z;
+                }
+            } else {
+                for (q, z) in q.iter_mut().zip(z.iter()) {
+                    *q += z * z;
+                }
+            }
         }
     }
+}
+
+/// The buffers of an activation scan, reused from call to call.
+#[derive(Debug, Clone, Default)]
+pub(super) struct ScanBufs {
+    /// q of each field.
+    pub(super) q: Vec<f64>,
+    /// The fields that can be active (the first `count`).
+    pub(super) active: Vec<usize>,
+    /// Scratch of the full metric's q.
+    pub(super) buf: Vec<f64>,
 }
 
 /// The q beyond which the kernel's activation is below the one of `q_skip`

@@ -7,16 +7,18 @@ use super::*;
 pub(super) struct Query {
     /// Normalised x, then the residual input z.
     pub(super) xz: Vec<f64>,
-    pub(super) q: Vec<f64>,
-    pub(super) active: Vec<usize>,
+    pub(super) scan: ScanBufs,
 }
 
 thread_local! {
     static QUERY: RefCell<Query> = const {
         RefCell::new(Query {
             xz: Vec::new(),
-            q: Vec::new(),
-            active: Vec::new(),
+            scan: ScanBufs {
+                q: Vec::new(),
+                active: Vec::new(),
+                buf: Vec::new(),
+            },
         })
     };
 }
@@ -26,7 +28,7 @@ impl Lwpr {
     pub(super) fn with_query<T>(
         &self,
         x: &[f64],
-        body: impl FnOnce(&[f64], &mut [f64], &mut Vec<f64>, &mut Vec<usize>) -> T,
+        body: impl FnOnce(&[f64], &mut [f64], &mut ScanBufs) -> T,
     ) -> T {
         let n = self.params.n_in;
         QUERY.with(|cell| {
@@ -37,7 +39,7 @@ impl Lwpr {
             for ((o, x), s) in xn.iter_mut().zip(x).zip(&self.params.norm_in) {
                 *o = x / s;
             }
-            body(xn, z, &mut buf.q, &mut buf.active)
+            body(xn, z, &mut buf.scan)
         })
     }
 
@@ -51,17 +53,17 @@ impl Lwpr {
         sub: &SubModel,
         xn: &[f64],
         z: &mut [f64],
-        (q, active): (&mut Vec<f64>, &mut Vec<usize>),
+        bufs: &mut ScanBufs,
         want_conf: bool,
     ) -> Option<(f64, f64)> {
         let p = &self.params;
         let (n, full) = (dim::<N>(p.n_in), self.full());
         let q_skip = self.q_skip.1;
-        let count = sub.scan::<N>(xn, full, q_limit(p.kernel, q_skip), q, active);
+        let count = sub.scan::<N>(xn, full, q_limit(p.kernel, q_skip), bufs);
         let (mut sw, mut swy, mut swyy, mut swsig) = (0.0, 0.0, 0.0, 0.0);
-        for &k in &active[..count] {
+        for &k in &bufs.active[..count] {
             let f = &sub.fields[k];
-            let w = weight(p.kernel, q[k], BISQUARE_SUPPORT, q_skip);
+            let w = weight(p.kernel, bufs.q[k], BISQUARE_SUPPORT, q_skip);
             if w > p.cutoff && f.trustworthy {
                 let (y, s2) = f.predict::<N>(xn, z);
                 sw += w;
@@ -152,17 +154,17 @@ impl Lwpr {
     /// Prediction (and confidence) of every output, user units; None if any
     /// output has no qualifying field.
     pub(super) fn predict_all(&self, x: &[f64], want_conf: bool) -> Option<(Vec<f64>, Vec<f64>)> {
-        self.with_query(x, |xn, z, q, active| {
+        self.with_query(x, |xn, z, bufs| {
             let m = self.params.n_out;
             let mut y = Vec::with_capacity(m);
             let mut conf = Vec::with_capacity(if want_conf { m } else { 0 });
             for (sub, s) in self.subs.iter().zip(&self.params.norm_out) {
                 let (yo, co) = match self.params.n_in {
-                    1 => self.blend::<1>(sub, xn, z, (q, active), want_conf),
-                    2 => self.blend::<2>(sub, xn, z, (q, active), want_conf),
-                    3 => self.blend::<3>(sub, xn, z, (q, active), want_conf),
-                    4 => self.blend::<4>(sub, xn, z, (q, active), want_conf),
-                    _ => self.blend::<0>(sub, xn, z, (q, active), want_conf),
+                    1 => self.blend::<1>(sub, xn, z, bufs, want_conf),
+                    2 => self.blend::<2>(sub, xn, z, bufs, want_conf),
+                    3 => self.blend::<3>(sub, xn, z, bufs, want_conf),
+                    4 => self.blend::<4>(sub, xn, z, bufs, want_conf),
+                    _ => self.blend::<0>(sub, xn, z, bufs, want_conf),
                 }?;
                 y.push(yo * s);
                 if want_conf {

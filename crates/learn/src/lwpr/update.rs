@@ -8,9 +8,8 @@ use super::*;
 pub(super) struct Scratch {
     pub(super) xn: Vec<f64>,
     pub(super) yn: Vec<f64>,
-    /// q of each field of the current output, and the fields that can be active.
-    pub(super) q: Vec<f64>,
-    pub(super) active: Vec<usize>,
+    /// The activation scan of the current output.
+    pub(super) scan: ScanBufs,
     /// The activations of the fields in `active`, and their mean updates'
     /// weights.
     pub(super) acts: Vec<Act>,
@@ -455,13 +454,7 @@ impl Lwpr {
         let full = F || params.metric == MetricKind::Full;
         let n = dim::<N>(params.n_in);
         let y = s.yn[o];
-        let count = sub.scan::<N>(
-            &s.xn,
-            full,
-            q_limit(params.kernel, q_skip),
-            &mut s.q,
-            &mut s.active,
-        );
+        let count = sub.scan::<N>(&s.xn, full, q_limit(params.kernel, q_skip), &mut s.scan);
         // Activations from the scan before any update, and each field's
         // 1 / (lw + w), all first: the exp calls, the divisions and the first
         // reads of each field's memory are independent, so they overlap
@@ -469,8 +462,8 @@ impl Lwpr {
         if s.acts.len() < count {
             s.acts.resize(count, Act::default());
         }
-        for (a, &k) in s.acts.iter_mut().zip(&s.active[..count]) {
-            let w = weight(params.kernel, s.q[k], BISQUARE_SUPPORT, q_skip);
+        for (a, &k) in s.acts.iter_mut().zip(&s.scan.active[..count]) {
+            let w = weight(params.kernel, s.scan.q[k], BISQUARE_SUPPORT, q_skip);
             let proj = &sub.fields[k].proj;
             let lw = proj[LAMBDA] * proj[SUM_W];
             *a = Act {
@@ -491,8 +484,8 @@ impl Lwpr {
         let mut pending: Option<(usize, usize, Started<N>)> = None;
         let mut slot = 0;
         let (mut sw, mut swy) = (0.0, 0.0);
-        for (&k, &a) in s.active[..count].iter().zip(&s.acts[..count]) {
-            let (q, w) = (s.q[k], a.w);
+        for (&k, &a) in s.scan.active[..count].iter().zip(&s.acts[..count]) {
+            let (q, w) = (s.scan.q[k], a.w);
             if w > second.0 {
                 if w > best.0 {
                     second = best;
