@@ -252,17 +252,145 @@ impl Metric {
     /// One gradient step on M, then D = M^T M. `dx` = x - c (normalised).
     #[inline]
     pub fn step(&mut self, dx: &[f64], s: &MetricStep) {
-        if !self.full && s.meta.is_none() {
+        if self.full {
+            // No allocation up to n = 16.
+            let mut stack = [0.0; Self::full_scratch(16)];
+            let mut heap = Vec::new();
+            let len = Self::full_scratch(self.n);
+            let buf: &mut [f64] = if len <= stack.len() {
+                &mut stack[..len]
+            } else {
+                heap.resize(len, 0.0);
+                &mut heap
+            };
+            self.step_full_any::<0>(dx, s, buf);
+        } else if s.meta.is_none() {
             self.step_diagonal(dx, s);
         } else {
-            self.step_general(dx, s);
+            self.step_diagonal_meta(dx, s);
+        }
+    }
+
+    /// Scratch length of [`Metric::step_full_any`] for n inputs.
+    pub const fn full_scratch(n: usize) -> usize {
+        2 * n * n + 2 * n
+    }
+
+    /// `step` of a full metric, `buf` scratch of [`Metric::full_scratch`],
+    /// with n = N where N > 0 (loops of constant length) or any n for
+    /// N = 0: the order of `step_full` (all gradients, then the meta
+    /// updates, then their `exp`s, then the steps), over slices.
+    ///
+    /// Speed: (M D)_rl = sum_j M_rj D_jl (row j of D, D symmetric) and
+    /// D_ij = sum_k M_ki M_kj (row k of M) are sums of scaled rows
+    /// ([`sum_scaled_rows`]: four elements at a time in registers, no long
+    /// chain of dependent additions). Each element's sum keeps its terms and
+    /// their order (from -0.0, as `Iterator::sum`), so the bits are those of
+    /// `step_reference`.
+    #[inline(always)]
+    pub fn step_full_any<const N: usize>(&mut self, dx: &[f64], s: &MetricStep, buf: &mut [f64]) {
+        let n = if N > 0 { N } else { self.n };
+        debug_assert!(self.full && self.n == n);
+        let nn = n * n;
+        let dx = &dx[..n];
+        let (dj, rest) = buf[..Self::full_scratch(n)].split_at_mut(nn);
+        let (d2j, rest) = rest.split_at_mut(nn);
+        let (md, diag) = rest.split_at_mut(n);
+        let (m, d) = (&mut self.m[..nn], &mut self.d[..nn]);
+        let (alpha, b, h) = (&mut self.alpha[..nn], &mut self.b[..nn], &mut self.h[..nn]);
+        let limit = 0.1 * m.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
+        for i in 0..n {
+            diag[i] = d[i * n + i];
+        }
+        let k_pen = 4.0 * s.penalty;
+        for r in 0..n {
+            // Row r of M's upper triangle and what goes with it, len long.
+            let len = n - r;
+            let at = r * n + r;
+            let row = &m[at..at + len];
+            let dxr = &dx[r..r + len];
+            let mut z = -0.0;
+            let mut row_sq = -0.0;
+            for l in 0..len {
+                z += row[l] * dxr[l];
+            }
+            for l in 0..len {
+                row_sq += row[l].powi(2);
+            }
+            // md_l = (M D)_r,r+l, j ascending; D symmetric: row r + j of D.
+            let md = &mut md[..len];
+            sum_scaled_rows(md, len, |j| (row[j], &d[(r + j) * n + r..(r + j + 1) * n]));
+            let (dj, d2j, diag) = (&mut dj[at..at + len], &mut d2j[at..at + len], &diag[r..]);
+            for l in 0..len {
+                let x = dxr[l];
+                let dq = 2.0 * z * x;
+                let d2q = 2.0 * x * x;
+                let dj2 = k_pen * md[l];
+                let d2j2 = k_pen * (diag[l] + row[l].powi(2) + row_sq);
+                (dj[l], d2j[l]) = grad(s, dq, d2q, dj2, d2j2);
+            }
+        }
+        let tm = s.transient;
+        if let Some(rate) = s.meta {
+            for r in 0..n {
+                let (at, len) = (r * n + r, n - r);
+                let (b, h, dj) = (&mut b[at..at + len], &h[at..at + len], &dj[at..at + len]);
+                for l in 0..len {
+                    let step = (rate * tm * dj[l] * h[l]).clamp(-0.1, 0.1);
+                    b[l] = (b[l] - step).clamp(-10.0, 10.0);
+                }
+                let alpha = &mut alpha[at..at + len];
+                for l in 0..len {
+                    alpha[l] = b[l].exp();
+                }
+            }
+        }
+        let (h_first, h_last) = s.h_update();
+        for r in 0..n {
+            let (at, len) = (r * n + r, n - r);
+            let (m, a, b) = (
+                &mut m[at..at + len],
+                &mut alpha[at..at + len],
+                &mut b[at..at + len],
+            );
+            let (h, dj, d2j) = (&mut h[at..at + len], &dj[at..at + len], &d2j[at..at + len]);
+            for l in 0..len {
+                let (djdm, d2jdm2) = (dj[l], d2j[l]);
+                if h_first {
+                    h[l] = h[l] * (1.0 - a[l] * d2jdm2 * tm).max(0.0) - a[l] * djdm * tm;
+                }
+                let mut delta = a[l] * tm * djdm;
+                if s.safety.too_large(delta, limit) {
+                    a[l] *= 0.5;
+                    if h_last {
+                        b[l] = a[l].ln();
+                    }
+                    delta = match s.safety {
+                        SafetyStyle::HalveAndStep => a[l] * tm * djdm,
+                        SafetyStyle::HalveAndSkip => 0.0,
+                    };
+                }
+                m[l] -= delta;
+                if h_last {
+                    h[l] = h[l] * (1.0 - a[l] * d2jdm2 * tm).max(0.0) - a[l] * djdm * tm;
+                }
+            }
+        }
+        // D = M^T M: D_ij = sum_{k <= i} M_ki M_kj (j >= i), k ascending.
+        for i in 0..n {
+            let d_i = &mut d[i * n + i..(i + 1) * n];
+            sum_scaled_rows(d_i, i + 1, |k| (m[k * n + i], &m[k * n + i..(k + 1) * n]));
+        }
+        for i in 0..n {
+            for j in i + 1..n {
+                d[j * n + i] = d[i * n + j];
+            }
         }
     }
 
     /// `step` of a full metric with n = N > 0 a constant (the learners'
-    /// small-input paths): `step_general`'s full-metric branch and
-    /// `recompute_d` with the loops unrolled and no bounds checks. Sums
-    /// start from -0.0 as `Iterator::sum` does.
+    /// small-input paths): `step_reference` with the loops unrolled and no
+    /// bounds checks. Sums start from -0.0 as `Iterator::sum` does.
     ///
     /// Every element's gradient depends only on the old M and D (a row's
     /// steps change only that row, whose gradients come first), so all are
@@ -395,47 +523,44 @@ impl Metric {
         }
     }
 
-    /// Full metrics, and diagonal ones with meta learning.
-    fn step_general(&mut self, dx: &[f64], s: &MetricStep) {
+    /// Diagonal metrics with meta learning.
+    fn step_diagonal_meta(&mut self, dx: &[f64], s: &MetricStep) {
         let n = self.n;
         let limit = 0.1 * self.m.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
-        if self.full {
-            // An element's gradient depends on the old values of its own row
-            // of M (and on D, recomputed only at the end): take a row's
-            // gradients first, then its steps. No allocation up to n = 16.
-            let mut stack = [(0.0, 0.0); 16];
-            let mut heap = Vec::new();
-            let row_grads: &mut [(f64, f64)] = if n <= stack.len() {
-                &mut stack[..n]
-            } else {
-                heap.resize(n, (0.0, 0.0));
-                &mut heap
-            };
-            for r in 0..n {
-                let z: f64 = (r..n).map(|l| self.m[r * n + l] * dx[l]).sum();
-                let row_sq: f64 = (r..n).map(|j| self.m[r * n + j].powi(2)).sum();
-                for l in r..n {
-                    let k = r * n + l;
-                    let md: f64 = (r..n).map(|j| self.m[r * n + j] * self.d[j * n + l]).sum();
-                    let dq = 2.0 * z * dx[l];
-                    let d2q = 2.0 * dx[l] * dx[l];
-                    let dj2 = 4.0 * s.penalty * md;
-                    let d2j2 = 4.0 * s.penalty * (self.d[l * n + l] + self.m[k].powi(2) + row_sq);
-                    row_grads[l] = grad(s, dq, d2q, dj2, d2j2);
-                }
-                for l in r..n {
-                    self.apply(r * n + l, row_grads[l], limit, s);
-                }
+        for k in 0..n {
+            let mk = self.m[k];
+            let dq = 2.0 * mk * dx[k] * dx[k];
+            let d2q = 2.0 * dx[k] * dx[k];
+            let dj2 = 4.0 * s.penalty * mk * self.d[k];
+            let d2j2 = 12.0 * s.penalty * mk * mk;
+            let g = grad(s, dq, d2q, dj2, d2j2);
+            self.apply(k, g, limit, s);
+        }
+        self.recompute_d();
+    }
+
+    /// The plain form of a full metric's step, element by element (the
+    /// fast ones are checked against it): a row's gradients (from the old
+    /// M and D), then its steps, then D = M^T M.
+    #[cfg(test)]
+    fn step_reference(&mut self, dx: &[f64], s: &MetricStep) {
+        let n = self.n;
+        let limit = 0.1 * self.m.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
+        let mut row_grads = vec![(0.0, 0.0); n];
+        for r in 0..n {
+            let z: f64 = (r..n).map(|l| self.m[r * n + l] * dx[l]).sum();
+            let row_sq: f64 = (r..n).map(|j| self.m[r * n + j].powi(2)).sum();
+            for l in r..n {
+                let k = r * n + l;
+                let md: f64 = (r..n).map(|j| self.m[r * n + j] * self.d[j * n + l]).sum();
+                let dq = 2.0 * z * dx[l];
+                let d2q = 2.0 * dx[l] * dx[l];
+                let dj2 = 4.0 * s.penalty * md;
+                let d2j2 = 4.0 * s.penalty * (self.d[l * n + l] + self.m[k].powi(2) + row_sq);
+                row_grads[l] = grad(s, dq, d2q, dj2, d2j2);
             }
-        } else {
-            for k in 0..n {
-                let mk = self.m[k];
-                let dq = 2.0 * mk * dx[k] * dx[k];
-                let d2q = 2.0 * dx[k] * dx[k];
-                let dj2 = 4.0 * s.penalty * mk * self.d[k];
-                let d2j2 = 12.0 * s.penalty * mk * mk;
-                let g = grad(s, dq, d2q, dj2, d2j2);
-                self.apply(k, g, limit, s);
+            for l in r..n {
+                self.apply(r * n + l, row_grads[l], limit, s);
             }
         }
         self.recompute_d();
@@ -467,6 +592,39 @@ impl Metric {
         } else {
             for (d, m) in self.d.iter_mut().zip(&self.m) {
                 *d = m * m;
+            }
+        }
+    }
+}
+
+/// out_t = sum_{j < count} a_j row_j[t] with (a_j, row_j) = `term(j)`,
+/// each sum from -0.0 with j ascending (as `Iterator::sum`), so the same
+/// bits as a sum per element; four outputs at a time, whose partial sums
+/// stay in registers while the rows stream by. Each row_j is at least as
+/// long as `out`.
+#[inline(always)]
+fn sum_scaled_rows<'a>(out: &mut [f64], count: usize, term: impl Fn(usize) -> (f64, &'a [f64])) {
+    let len = out.len();
+    let mut t0 = 0;
+    while t0 + 4 <= len {
+        let mut acc = [-0.0; 4];
+        for j in 0..count {
+            let (a, row) = term(j);
+            let row = &row[t0..t0 + 4];
+            for t in 0..4 {
+                acc[t] += a * row[t];
+            }
+        }
+        out[t0..t0 + 4].copy_from_slice(&acc);
+        t0 += 4;
+    }
+    if t0 < len {
+        let tail = &mut out[t0..];
+        tail.fill(-0.0);
+        for j in 0..count {
+            let (a, row) = term(j);
+            for (o, v) in tail.iter_mut().zip(&row[t0..]) {
+                *o += a * v;
             }
         }
     }
@@ -551,12 +709,16 @@ mod tests {
         m
     }
 
-    fn check<const N: usize>() {
-        let mut seed = 7 + N as u64;
+    /// The plain step against `step` (any n) and, for N > 0, the step for
+    /// a constant n (`step_full`, or `step_full_any` past 4), bit for bit,
+    /// on n = max(N, n) inputs.
+    fn check<const N: usize>(n: usize) {
+        let n = n.max(N);
+        let mut seed = 7 + n as u64;
         for case in 0..200 {
-            let mut a = metric(N, &mut seed);
-            let mut b = a.clone();
-            let dx: Vec<f64> = (0..N)
+            let mut a = metric(n, &mut seed);
+            let (mut b, mut c) = (a.clone(), a.clone());
+            let dx: Vec<f64> = (0..n)
                 .map(|i| 0.1 * (i as f64 + 1.0) - 0.013 * case as f64)
                 .collect();
             let s = MetricStep {
@@ -565,7 +727,7 @@ mod tests {
                 dj1dw: 0.02 * (case as f64 - 100.0),
                 d2j1dw2: 0.003 * (case % 7) as f64,
                 w_over_sum_w: 0.01,
-                penalty: 1e-6 / N as f64,
+                penalty: 1e-6 / n as f64,
                 transient: 0.9,
                 meta: (case % 3 != 0).then_some(250.0),
                 safety: if case % 2 == 0 {
@@ -574,23 +736,38 @@ mod tests {
                     SafetyStyle::HalveAndStep
                 },
             };
-            a.step(&dx, &s);
-            b.step_full::<N>(&dx, &s);
+            a.step_reference(&dx, &s);
+            b.step(&dx, &s);
             let bits = |m: &Metric| {
                 [&m.m, &m.d, &m.alpha, &m.b, &m.h]
                     .iter()
                     .flat_map(|v| v.iter().map(|x| x.to_bits()))
                     .collect::<Vec<_>>()
             };
-            assert_eq!(bits(&a), bits(&b), "n = {N}, case {case}");
+            assert_eq!(bits(&a), bits(&b), "step, n = {n}, case {case}");
+            if N > 0 {
+                if N <= 4 {
+                    c.step_full::<N>(&dx, &s);
+                } else {
+                    let mut buf = vec![0.0; Metric::full_scratch(N)];
+                    c.step_full_any::<N>(&dx, &s, &mut buf);
+                }
+                assert_eq!(bits(&a), bits(&c), "constant n = {N}, case {case}");
+            }
         }
     }
 
     #[test]
-    fn full_step_for_a_constant_n_is_bit_identical_to_the_general_one() {
-        check::<1>();
-        check::<2>();
-        check::<3>();
-        check::<4>();
+    fn fast_full_steps_are_bit_identical_to_the_plain_one() {
+        check::<1>(1);
+        check::<2>(2);
+        check::<3>(3);
+        check::<4>(4);
+        check::<10>(10);
+        // the general step alone, for the robot streams' sizes and past
+        // the 16 inputs of its stack scratch
+        for n in [5, 10, 17, 20] {
+            check::<0>(n);
+        }
     }
 }

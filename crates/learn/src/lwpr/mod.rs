@@ -21,9 +21,11 @@
 //! - with several outputs, a prediction is `None` if any output has none.
 //!
 //! Speed: every field's per-projection state is one contiguous vector, and
-//! each output keeps a packed copy of the fields' centres and metrics, so
-//! the activation scan over all fields reads memory in order and computes
-//! `exp` only where the result can matter.
+//! each output keeps a packed copy of the fields' centres and metrics (for
+//! a full metric, M's upper triangle), so the activation scan over all
+//! fields reads memory in order, one row of M at a time over all fields,
+//! and computes `exp` only where the result can matter. The input size is
+//! a compile-time constant for n_in <= 4 and 10 (the visuo-arm map's).
 //!
 //! Layout: `field` (one receptive field and its projections), `output` (the
 //! fields of one output and the activation scan), `update` (the update of
@@ -242,6 +244,9 @@ impl OnlineRegressor for Lwpr {
         s.yn.extend(y.iter().zip(&params.norm_out).map(|(y, s)| y / s));
         s.z.resize(n, 0.0);
         s.temps.resize(2 * TEMPS * n, 0.0);
+        if full {
+            s.metric_buf.resize(Metric::full_scratch(n), 0.0);
+        }
         let q_skip = q_skip.0;
         let mut before = Some(Vec::with_capacity(params.n_out));
         for (o, sub) in subs.iter_mut().enumerate() {
@@ -250,10 +255,14 @@ impl OnlineRegressor for Lwpr {
                 2 if !full => Self::update_output::<2, false>(params, sub, o, s, q_skip),
                 3 if !full => Self::update_output::<3, false>(params, sub, o, s, q_skip),
                 4 if !full => Self::update_output::<4, false>(params, sub, o, s, q_skip),
+                // 10: the visuo-arm map's input (7 joints and a 3-D
+                // displacement), a constant for the loops too.
+                10 if !full => Self::update_output::<10, false>(params, sub, o, s, q_skip),
                 1 => Self::update_output::<1, true>(params, sub, o, s, q_skip),
                 2 => Self::update_output::<2, true>(params, sub, o, s, q_skip),
                 3 => Self::update_output::<3, true>(params, sub, o, s, q_skip),
                 4 => Self::update_output::<4, true>(params, sub, o, s, q_skip),
+                10 => Self::update_output::<10, true>(params, sub, o, s, q_skip),
                 _ => Self::update_output::<0, false>(params, sub, o, s, q_skip),
             };
             before = match (before, yo) {
@@ -296,6 +305,7 @@ impl OnlineRegressor for Lwpr {
                     2 => self.blend::<2>(sub, xn, z, bufs, false),
                     3 => self.blend::<3>(sub, xn, z, bufs, false),
                     4 => self.blend::<4>(sub, xn, z, bufs, false),
+                    10 => self.blend::<10>(sub, xn, z, bufs, false),
                     _ => self.blend::<0>(sub, xn, z, bufs, false),
                 };
                 match blended {

@@ -91,8 +91,20 @@ impl SubModel {
     pub(super) fn sync_metric<const N: usize>(&mut self, k: usize, n: usize) {
         let n = dim::<N>(n);
         let (scan, cap) = (&mut self.scan, self.cap);
-        for (j, v) in Self::scan_metric::<N>(&self.fields[k].metric).enumerate() {
-            scan[(n + j) * cap + k] = v;
+        let m = &self.fields[k].metric;
+        if m.full {
+            // M's upper triangle row by row, as `scan_metric`.
+            let mut j = n;
+            for r in 0..n {
+                for &v in &m.m[r * n + r..(r + 1) * n] {
+                    scan[j * cap + k] = v;
+                    j += 1;
+                }
+            }
+        } else {
+            for (j, &v) in m.d[..n].iter().enumerate() {
+                scan[(n + j) * cap + k] = v;
+            }
         }
     }
 

@@ -164,6 +164,7 @@ impl Lwpr {
                     2 => self.blend::<2>(sub, xn, z, bufs, want_conf),
                     3 => self.blend::<3>(sub, xn, z, bufs, want_conf),
                     4 => self.blend::<4>(sub, xn, z, bufs, want_conf),
+                    10 => self.blend::<10>(sub, xn, z, bufs, want_conf),
                     _ => self.blend::<0>(sub, xn, z, bufs, want_conf),
                 }?;
                 y.push(yo * s);

@@ -18,6 +18,8 @@ pub(super) struct Scratch {
     /// The temporaries of one field update (see `split_temps`) for n_in > 4;
     /// smaller inputs keep them on the stack.
     pub(super) temps: Vec<f64>,
+    /// Scratch of the full metric's step (`Metric::full_scratch`).
+    pub(super) metric_buf: Vec<f64>,
 }
 
 /// An active field's activation w, and the weights of its mean update:
@@ -227,6 +229,7 @@ impl Lwpr {
         f: &mut Field,
         xn: &[f64],
         temps: &mut [f64],
+        metric_buf: &mut [f64],
         started: &Started<N>,
     ) {
         let n = dim::<N>(params.n_in);
@@ -273,7 +276,7 @@ impl Lwpr {
         }
         // 4. Distance metric, once the field has enough data for a gradient.
         if params.update_d && ready {
-            Self::update_metric::<N, R, F>(params, f, xn, temps, started, e);
+            Self::update_metric::<N, R, F>(params, f, xn, (temps, metric_buf), started, e);
         }
         // 5. Add a projection?
         if r_n < n && r_n >= 2 {
@@ -313,7 +316,7 @@ impl Lwpr {
         params: &Params,
         f: &mut Field,
         xn: &[f64],
-        temps: &mut [f64],
+        (temps, metric_buf): (&mut [f64], &mut [f64]),
         started: &Started<N>,
         e: f64,
     ) {
@@ -390,8 +393,10 @@ impl Lwpr {
             meta: params.meta.then_some(params.meta_rate),
             safety: SafetyStyle::HalveAndSkip,
         };
-        if N > 0 && F {
+        if N > 0 && N <= 4 && F {
             f.metric.step_full::<N>(dx, &step);
+        } else if f.metric.full {
+            f.metric.step_full_any::<N>(dx, &step, metric_buf);
         } else {
             f.metric.step(dx, &step);
         }
@@ -417,6 +422,7 @@ impl Lwpr {
         sub: &mut SubModel,
         xn: &[f64],
         temps: &mut [f64],
+        metric_buf: &mut [f64],
         k: usize,
         started: &Started<N>,
     ) {
@@ -429,9 +435,9 @@ impl Lwpr {
         let f = &mut sub.fields[k];
         // n_reg is as start_field saw it: it changes only at the end.
         if N > 0 && f.n_reg == N {
-            Self::finish_field::<N, N, F>(params, f, xn, temps, started);
+            Self::finish_field::<N, N, F>(params, f, xn, temps, metric_buf, started);
         } else {
-            Self::finish_field::<N, 0, F>(params, f, xn, temps, started);
+            Self::finish_field::<N, 0, F>(params, f, xn, temps, metric_buf, started);
         }
         if params.update_d {
             sub.sync_metric::<N>(k, params.n_in);
@@ -496,7 +502,7 @@ impl Lwpr {
             }
             let counts = w > params.cutoff && sub.fields[k].trustworthy;
             let yk = if w > UPDATE_THRESHOLD {
-                // For n_in <= 4 the temporaries are a local array, which the
+                // For a constant n_in the temporaries are a local array, which the
                 // compiler keeps in registers: no stores and reloads (a store
                 // of two halves then a load of the whole cannot be forwarded
                 // and stalls).
@@ -521,7 +527,15 @@ impl Lwpr {
                     Self::start_field::<N, 0>(params, f, &s.xn, temps, y, a, q)
                 };
                 if let Some((kp, _, sp)) = pending.take() {
-                    Self::finish_pending::<N, F>(params, sub, &s.xn, theirs, kp, &sp);
+                    Self::finish_pending::<N, F>(
+                        params,
+                        sub,
+                        &s.xn,
+                        theirs,
+                        &mut s.metric_buf,
+                        kp,
+                        &sp,
+                    );
                 }
                 pending = Some((k, slot, started));
                 slot ^= 1;
@@ -538,7 +552,7 @@ impl Lwpr {
         }
         if let Some((kp, sp_slot, sp)) = pending {
             let temps = &mut s.temps[sp_slot * tn..(sp_slot + 1) * tn];
-            Self::finish_pending::<N, F>(params, sub, &s.xn, temps, kp, &sp);
+            Self::finish_pending::<N, F>(params, sub, &s.xn, temps, &mut s.metric_buf, kp, &sp);
         }
         let before = (sw > 0.0).then(|| swy / sw);
         let w_max = best.0;
