@@ -283,7 +283,7 @@ impl Metric {
     ///
     /// Speed: (M D)_rl = sum_j M_rj D_jl (row j of D, D symmetric) and
     /// D_ij = sum_k M_ki M_kj (row k of M) are sums of scaled rows
-    /// ([`sum_scaled_rows`]: four elements at a time in registers, no long
+    /// ([`sum_scaled_rows`]: blocks of elements in registers, no long
     /// chain of dependent additions). Each element's sum keeps its terms and
     /// their order (from -0.0, as `Iterator::sum`), so the bits are those of
     /// `step_reference`.
@@ -321,6 +321,14 @@ impl Metric {
             let md = &mut md[..len];
             sum_scaled_rows(md, len, |j| (row[j], &d[(r + j) * n + r..(r + j + 1) * n]));
             let (dj, d2j, diag) = (&mut dj[at..at + len], &mut d2j[at..at + len], &diag[r..]);
+            if s.meta.is_none() {
+                // Only IDBD reads the second derivatives.
+                for l in 0..len {
+                    let dq = 2.0 * z * dxr[l];
+                    dj[l] = s.dwdq * dq * s.dj1dw + s.w_over_sum_w * (k_pen * md[l]);
+                }
+                continue;
+            }
             for l in 0..len {
                 let x = dxr[l];
                 let dq = 2.0 * z * x;
@@ -599,35 +607,46 @@ impl Metric {
 
 /// out_t = sum_{j < count} a_j row_j[t] with (a_j, row_j) = `term(j)`,
 /// each sum from -0.0 with j ascending (as `Iterator::sum`), so the same
-/// bits as a sum per element; four outputs at a time, whose partial sums
-/// stay in registers while the rows stream by. Each row_j is at least as
-/// long as `out`.
+/// bits as a sum per element; in blocks of 8, 4, then 3, 2 or 1 outputs,
+/// whose partial sums stay in registers while the rows stream by. Each
+/// row_j is at least as long as `out`.
 #[inline(always)]
 fn sum_scaled_rows<'a>(out: &mut [f64], count: usize, term: impl Fn(usize) -> (f64, &'a [f64])) {
     let len = out.len();
     let mut t0 = 0;
-    while t0 + 4 <= len {
-        let mut acc = [-0.0; 4];
-        for j in 0..count {
-            let (a, row) = term(j);
-            let row = &row[t0..t0 + 4];
-            for t in 0..4 {
-                acc[t] += a * row[t];
-            }
-        }
-        out[t0..t0 + 4].copy_from_slice(&acc);
+    while t0 + 8 <= len {
+        scaled_rows_block::<8, _>(out, t0, count, &term);
+        t0 += 8;
+    }
+    if t0 + 4 <= len {
+        scaled_rows_block::<4, _>(out, t0, count, &term);
         t0 += 4;
     }
-    if t0 < len {
-        let tail = &mut out[t0..];
-        tail.fill(-0.0);
-        for j in 0..count {
-            let (a, row) = term(j);
-            for (o, v) in tail.iter_mut().zip(&row[t0..]) {
-                *o += a * v;
-            }
+    match len - t0 {
+        3 => scaled_rows_block::<3, _>(out, t0, count, &term),
+        2 => scaled_rows_block::<2, _>(out, t0, count, &term),
+        1 => scaled_rows_block::<1, _>(out, t0, count, &term),
+        _ => {}
+    }
+}
+
+/// Outputs t0..t0 + W of [`sum_scaled_rows`].
+#[inline(always)]
+fn scaled_rows_block<'a, const W: usize, F: Fn(usize) -> (f64, &'a [f64])>(
+    out: &mut [f64],
+    t0: usize,
+    count: usize,
+    term: &F,
+) {
+    let mut acc = [-0.0; W];
+    for j in 0..count {
+        let (a, row) = term(j);
+        let row = &row[t0..t0 + W];
+        for t in 0..W {
+            acc[t] += a * row[t];
         }
     }
+    out[t0..t0 + W].copy_from_slice(&acc);
 }
 
 /// One element of a metric's arrays.
