@@ -21,9 +21,11 @@
 //! - with several outputs, a prediction is `None` if any output has none.
 //!
 //! Speed: every field's per-projection state is one contiguous vector, and
-//! each output keeps a packed copy of the fields' centres and metrics, so
-//! the activation scan over all fields reads memory in order and computes
-//! `exp` only where the result can matter.
+//! each output keeps a packed copy of the fields' centres and metrics (for
+//! a full metric, M's upper triangle), so the activation scan over all
+//! fields reads memory in order, one row of M at a time over all fields,
+//! and computes `exp` only where the result can matter. The input size is
+//! a compile-time constant for n_in <= 4 and 10 (the visuo-arm map's).
 //!
 //! Layout: `field` (one receptive field and its projections), `output` (the
 //! fields of one output and the activation scan), `update` (the update of
@@ -55,7 +57,7 @@ use crate::persist::{check_values, non_negative, unit_interval, Persist};
 use crate::regressor::OnlineRegressor;
 
 use field::Field;
-use output::{derivatives, q_limit, SubModel};
+use output::{derivatives, q_limit, ScanBufs, SubModel};
 use update::{Scratch, TEMPS};
 
 /// BiSquare support in LWPR: w = (1 - q/4)^2 for q < 4 (the library's code;
@@ -242,6 +244,9 @@ impl OnlineRegressor for Lwpr {
         s.yn.extend(y.iter().zip(&params.norm_out).map(|(y, s)| y / s));
         s.z.resize(n, 0.0);
         s.temps.resize(2 * TEMPS * n, 0.0);
+        if full {
+            s.metric_buf.resize(Metric::full_scratch(n), 0.0);
+        }
         let q_skip = q_skip.0;
         let mut before = Some(Vec::with_capacity(params.n_out));
         for (o, sub) in subs.iter_mut().enumerate() {
@@ -250,10 +255,14 @@ impl OnlineRegressor for Lwpr {
                 2 if !full => Self::update_output::<2, false>(params, sub, o, s, q_skip),
                 3 if !full => Self::update_output::<3, false>(params, sub, o, s, q_skip),
                 4 if !full => Self::update_output::<4, false>(params, sub, o, s, q_skip),
+                // 10: the visuo-arm map's input (7 joints and a 3-D
+                // displacement), a constant for the loops too.
+                10 if !full => Self::update_output::<10, false>(params, sub, o, s, q_skip),
                 1 => Self::update_output::<1, true>(params, sub, o, s, q_skip),
                 2 => Self::update_output::<2, true>(params, sub, o, s, q_skip),
                 3 => Self::update_output::<3, true>(params, sub, o, s, q_skip),
                 4 => Self::update_output::<4, true>(params, sub, o, s, q_skip),
+                10 => Self::update_output::<10, true>(params, sub, o, s, q_skip),
                 _ => Self::update_output::<0, false>(params, sub, o, s, q_skip),
             };
             before = match (before, yo) {
@@ -289,14 +298,15 @@ impl OnlineRegressor for Lwpr {
         check_sample_len("y", y.len(), self.params.n_out)?;
         // As predict_all, into y (the query buffers are thread-local and
         // reused, so nothing is allocated once they have grown).
-        Ok(self.with_query(x, |xn, z, q, active| {
+        Ok(self.with_query(x, |xn, z, bufs| {
             for ((sub, s), yo) in self.subs.iter().zip(&self.params.norm_out).zip(y) {
                 let blended = match self.params.n_in {
-                    1 => self.blend::<1>(sub, xn, z, (q, active), false),
-                    2 => self.blend::<2>(sub, xn, z, (q, active), false),
-                    3 => self.blend::<3>(sub, xn, z, (q, active), false),
-                    4 => self.blend::<4>(sub, xn, z, (q, active), false),
-                    _ => self.blend::<0>(sub, xn, z, (q, active), false),
+                    1 => self.blend::<1>(sub, xn, z, bufs, false),
+                    2 => self.blend::<2>(sub, xn, z, bufs, false),
+                    3 => self.blend::<3>(sub, xn, z, bufs, false),
+                    4 => self.blend::<4>(sub, xn, z, bufs, false),
+                    10 => self.blend::<10>(sub, xn, z, bufs, false),
+                    _ => self.blend::<0>(sub, xn, z, bufs, false),
                 };
                 match blended {
                     Some((v, _)) => *yo = v * s,
@@ -329,11 +339,16 @@ impl OnlineRegressor for Lwpr {
         Ok(self.predict_all(x, true))
     }
 
+    /// The fields' own memory and the activation scan's copy of their
+    /// centres and metrics (with room for `cap` fields per output).
     fn rf_bytes(&self) -> usize {
-        self.subs
+        let fields: usize = self
+            .subs
             .iter()
             .flat_map(|s| &s.fields)
             .map(Field::heap_bytes)
-            .sum()
+            .sum();
+        let scans: usize = self.subs.iter().map(|s| 8 * s.scan.len()).sum();
+        fields + scans
     }
 }

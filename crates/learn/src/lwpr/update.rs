@@ -8,9 +8,8 @@ use super::*;
 pub(super) struct Scratch {
     pub(super) xn: Vec<f64>,
     pub(super) yn: Vec<f64>,
-    /// q of each field of the current output, and the fields that can be active.
-    pub(super) q: Vec<f64>,
-    pub(super) active: Vec<usize>,
+    /// The activation scan of the current output.
+    pub(super) scan: ScanBufs,
     /// The activations of the fields in `active`, and their mean updates'
     /// weights.
     pub(super) acts: Vec<Act>,
@@ -19,6 +18,8 @@ pub(super) struct Scratch {
     /// The temporaries of one field update (see `split_temps`) for n_in > 4;
     /// smaller inputs keep them on the stack.
     pub(super) temps: Vec<f64>,
+    /// Scratch of the full metric's step (`Metric::full_scratch`).
+    pub(super) metric_buf: Vec<f64>,
 }
 
 /// An active field's activation w, and the weights of its mean update:
@@ -228,6 +229,7 @@ impl Lwpr {
         f: &mut Field,
         xn: &[f64],
         temps: &mut [f64],
+        metric_buf: &mut [f64],
         started: &Started<N>,
     ) {
         let n = dim::<N>(params.n_in);
@@ -274,7 +276,7 @@ impl Lwpr {
         }
         // 4. Distance metric, once the field has enough data for a gradient.
         if params.update_d && ready {
-            Self::update_metric::<N, R, F>(params, f, xn, temps, started, e);
+            Self::update_metric::<N, R, F>(params, f, xn, (temps, metric_buf), started, e);
         }
         // 5. Add a projection?
         if r_n < n && r_n >= 2 {
@@ -314,7 +316,7 @@ impl Lwpr {
         params: &Params,
         f: &mut Field,
         xn: &[f64],
-        temps: &mut [f64],
+        (temps, metric_buf): (&mut [f64], &mut [f64]),
         started: &Started<N>,
         e: f64,
     ) {
@@ -391,8 +393,10 @@ impl Lwpr {
             meta: params.meta.then_some(params.meta_rate),
             safety: SafetyStyle::HalveAndSkip,
         };
-        if N > 0 && F {
+        if N > 0 && N <= 4 && F {
             f.metric.step_full::<N>(dx, &step);
+        } else if f.metric.full {
+            f.metric.step_full_any::<N>(dx, &step, metric_buf);
         } else {
             f.metric.step(dx, &step);
         }
@@ -418,6 +422,7 @@ impl Lwpr {
         sub: &mut SubModel,
         xn: &[f64],
         temps: &mut [f64],
+        metric_buf: &mut [f64],
         k: usize,
         started: &Started<N>,
     ) {
@@ -430,9 +435,9 @@ impl Lwpr {
         let f = &mut sub.fields[k];
         // n_reg is as start_field saw it: it changes only at the end.
         if N > 0 && f.n_reg == N {
-            Self::finish_field::<N, N, F>(params, f, xn, temps, started);
+            Self::finish_field::<N, N, F>(params, f, xn, temps, metric_buf, started);
         } else {
-            Self::finish_field::<N, 0, F>(params, f, xn, temps, started);
+            Self::finish_field::<N, 0, F>(params, f, xn, temps, metric_buf, started);
         }
         if params.update_d {
             sub.sync_metric::<N>(k, params.n_in);
@@ -455,13 +460,7 @@ impl Lwpr {
         let full = F || params.metric == MetricKind::Full;
         let n = dim::<N>(params.n_in);
         let y = s.yn[o];
-        let count = sub.scan::<N>(
-            &s.xn,
-            full,
-            q_limit(params.kernel, q_skip),
-            &mut s.q,
-            &mut s.active,
-        );
+        let count = sub.scan::<N>(&s.xn, full, q_limit(params.kernel, q_skip), &mut s.scan);
         // Activations from the scan before any update, and each field's
         // 1 / (lw + w), all first: the exp calls, the divisions and the first
         // reads of each field's memory are independent, so they overlap
@@ -469,8 +468,8 @@ impl Lwpr {
         if s.acts.len() < count {
             s.acts.resize(count, Act::default());
         }
-        for (a, &k) in s.acts.iter_mut().zip(&s.active[..count]) {
-            let w = weight(params.kernel, s.q[k], BISQUARE_SUPPORT, q_skip);
+        for (a, &k) in s.acts.iter_mut().zip(&s.scan.active[..count]) {
+            let w = weight(params.kernel, s.scan.q[k], BISQUARE_SUPPORT, q_skip);
             let proj = &sub.fields[k].proj;
             let lw = proj[LAMBDA] * proj[SUM_W];
             *a = Act {
@@ -491,8 +490,8 @@ impl Lwpr {
         let mut pending: Option<(usize, usize, Started<N>)> = None;
         let mut slot = 0;
         let (mut sw, mut swy) = (0.0, 0.0);
-        for (&k, &a) in s.active[..count].iter().zip(&s.acts[..count]) {
-            let (q, w) = (s.q[k], a.w);
+        for (&k, &a) in s.scan.active[..count].iter().zip(&s.acts[..count]) {
+            let (q, w) = (s.scan.q[k], a.w);
             if w > second.0 {
                 if w > best.0 {
                     second = best;
@@ -503,7 +502,7 @@ impl Lwpr {
             }
             let counts = w > params.cutoff && sub.fields[k].trustworthy;
             let yk = if w > UPDATE_THRESHOLD {
-                // For n_in <= 4 the temporaries are a local array, which the
+                // For a constant n_in the temporaries are a local array, which the
                 // compiler keeps in registers: no stores and reloads (a store
                 // of two halves then a load of the whole cannot be forwarded
                 // and stalls).
@@ -528,7 +527,15 @@ impl Lwpr {
                     Self::start_field::<N, 0>(params, f, &s.xn, temps, y, a, q)
                 };
                 if let Some((kp, _, sp)) = pending.take() {
-                    Self::finish_pending::<N, F>(params, sub, &s.xn, theirs, kp, &sp);
+                    Self::finish_pending::<N, F>(
+                        params,
+                        sub,
+                        &s.xn,
+                        theirs,
+                        &mut s.metric_buf,
+                        kp,
+                        &sp,
+                    );
                 }
                 pending = Some((k, slot, started));
                 slot ^= 1;
@@ -545,7 +552,7 @@ impl Lwpr {
         }
         if let Some((kp, sp_slot, sp)) = pending {
             let temps = &mut s.temps[sp_slot * tn..(sp_slot + 1) * tn];
-            Self::finish_pending::<N, F>(params, sub, &s.xn, temps, kp, &sp);
+            Self::finish_pending::<N, F>(params, sub, &s.xn, temps, &mut s.metric_buf, kp, &sp);
         }
         let before = (sw > 0.0).then(|| swy / sw);
         let w_max = best.0;
