@@ -300,15 +300,7 @@ impl OnlineRegressor for Lwpr {
         // reused, so nothing is allocated once they have grown).
         Ok(self.with_query(x, |xn, z, bufs| {
             for ((sub, s), yo) in self.subs.iter().zip(&self.params.norm_out).zip(y) {
-                let blended = match self.params.n_in {
-                    1 => self.blend::<1>(sub, xn, z, bufs, false),
-                    2 => self.blend::<2>(sub, xn, z, bufs, false),
-                    3 => self.blend::<3>(sub, xn, z, bufs, false),
-                    4 => self.blend::<4>(sub, xn, z, bufs, false),
-                    10 => self.blend::<10>(sub, xn, z, bufs, false),
-                    _ => self.blend::<0>(sub, xn, z, bufs, false),
-                };
-                match blended {
+                match self.blend_dispatch(sub, xn, z, bufs, false) {
                     Some((v, _)) => *yo = v * s,
                     None => return false,
                 }

@@ -48,6 +48,26 @@ impl Lwpr {
     /// conf = sqrt|sum w sigma^2 + sum w y_k^2 - sum w yhat^2| / sum w, with
     /// sigma^2 = sum_e_cv2_R / (sum_w_R - SSp) (1 + w sum s_r^2 / SSs2_r).
     /// None when no field qualifies.
+    /// [`Self::blend`] with `n_in` a compile-time constant where the
+    /// learner has one (1-4 and 10 inputs).
+    pub(super) fn blend_dispatch(
+        &self,
+        sub: &SubModel,
+        xn: &[f64],
+        z: &mut [f64],
+        bufs: &mut ScanBufs,
+        want_conf: bool,
+    ) -> Option<(f64, f64)> {
+        match self.params.n_in {
+            1 => self.blend::<1>(sub, xn, z, bufs, want_conf),
+            2 => self.blend::<2>(sub, xn, z, bufs, want_conf),
+            3 => self.blend::<3>(sub, xn, z, bufs, want_conf),
+            4 => self.blend::<4>(sub, xn, z, bufs, want_conf),
+            10 => self.blend::<10>(sub, xn, z, bufs, want_conf),
+            _ => self.blend::<0>(sub, xn, z, bufs, want_conf),
+        }
+    }
+
     pub(super) fn blend<const N: usize>(
         &self,
         sub: &SubModel,
@@ -159,14 +179,7 @@ impl Lwpr {
             let mut y = Vec::with_capacity(m);
             let mut conf = Vec::with_capacity(if want_conf { m } else { 0 });
             for (sub, s) in self.subs.iter().zip(&self.params.norm_out) {
-                let (yo, co) = match self.params.n_in {
-                    1 => self.blend::<1>(sub, xn, z, bufs, want_conf),
-                    2 => self.blend::<2>(sub, xn, z, bufs, want_conf),
-                    3 => self.blend::<3>(sub, xn, z, bufs, want_conf),
-                    4 => self.blend::<4>(sub, xn, z, bufs, want_conf),
-                    10 => self.blend::<10>(sub, xn, z, bufs, want_conf),
-                    _ => self.blend::<0>(sub, xn, z, bufs, want_conf),
-                }?;
+                let (yo, co) = self.blend_dispatch(sub, xn, z, bufs, want_conf)?;
                 y.push(yo * s);
                 if want_conf {
                     conf.push(co * s);
