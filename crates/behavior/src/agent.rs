@@ -485,8 +485,7 @@ impl Agent {
     /// Closed-loop probe (paper section 6.2, Figs. 7-8): one tick of eq. 9
     /// driving the hand to the visual goal `x_goal` instead of the fixation
     /// point (`f(q, x_goal - x)`), head still, the inverse and initialization
-    /// maps learning when `learn`; the reach's joint-limit rule
-    /// ([`respect_limits`]) applies. Returns the command and the hand's
+    /// maps learning when `learn`. Returns the command and the hand's
     /// visual state (None when not seen). Outside the trial state machine:
     /// use it between trials (after an outcome).
     pub fn servo_step(
@@ -501,10 +500,6 @@ impl Agent {
             return (Command::default(), None);
         };
         let (v, _) = self.closed_loop_command(&obs.q_arm, &obs.q_head, &(x - x_goal));
-        // the reach's joint-limit rule: without it a chain of movements
-        // pushes joints into their limits, where the body stalls them
-        let (lo, hi) = (&self.limits.arm_lo, &self.limits.arm_hi);
-        let v = respect_limits(self.models.forward_model(), &obs.q_arm, v, lo, hi);
         (
             self.clamp(Command {
                 qdot_arm: v,
