@@ -5,12 +5,14 @@
 //! iteration shows the visuo-arm inverse map re-adapting. Then the rotation
 //! is removed and the same is done again (the paper: "a similar effect").
 //!
-//! Each iteration starts with one ordinary reaching trial to the target
-//! still in place: it brings the hand back to the fixation point if the
-//! previous iteration lost it, and learns as usual.
+//! Each iteration starts with one ordinary reaching trial to the training
+//! run's last target, put back where it stood: it brings the hand back to
+//! the fixation point if the previous iteration lost it, and learns as
+//! usual.
 
 use autoreach_behavior::Agent;
 use autoreach_robot::{Body, Perturbation, SimHumanoid};
+use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
 use crate::job::Job;
@@ -125,6 +127,10 @@ pub struct RotationJob {
     train: RunProgress,
     rec: RotationRecords,
     done: u64,
+    /// Where the target stood at the end of training: put back before each
+    /// iteration's reach, since a reach can push it off (the hand touches
+    /// it) and a pushed target may leave the gaze nothing to find.
+    home: Option<Vector3<f64>>,
 }
 
 impl RotationJob {
@@ -148,6 +154,7 @@ impl RotationJob {
                 iterations: Vec::new(),
             },
             done: 0,
+            home: None,
         })
     }
 
@@ -201,6 +208,7 @@ impl Job for RotationJob {
             return Ok(());
         }
         if self.rec.iterations.is_empty() {
+            self.home = self.sim.target();
             self.probe("before", 0);
         }
         let s = &self.rec.settings;
@@ -219,6 +227,7 @@ impl Job for RotationJob {
                     reason: e.to_string(),
                 })?;
         }
+        self.sim.set_target(self.home);
         let max_s = run::trial_limit_s(&self.sim, &self.agent);
         run::run_trial(
             &mut self.sim,

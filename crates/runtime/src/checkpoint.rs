@@ -50,7 +50,8 @@ pub const MAGIC: &[u8; 16] = b"autoreach-ckpt\0\0";
 /// counts in the rows and totals.
 /// 7, RFWR fields remember when they were last updated (the cap on fields
 /// replaces the oldest).
-pub const FORMAT_VERSION: u32 = 7;
+/// 8, the rotation experiment keeps where its target stood after training.
+pub const FORMAT_VERSION: u32 = 8;
 
 /// Longest excerpt of a file's own bytes an error quotes.
 const EXCERPT: usize = 60;
