@@ -43,11 +43,6 @@ impl Lwpr {
         })
     }
 
-    /// Weighted mean of the trustworthy fields of one output above the
-    /// cutoff, normalised units, and the confidence bound when asked for:
-    /// conf = sqrt|sum w sigma^2 + sum w y_k^2 - sum w yhat^2| / sum w, with
-    /// sigma^2 = sum_e_cv2_R / (sum_w_R - SSp) (1 + w sum s_r^2 / SSs2_r).
-    /// None when no field qualifies.
     /// [`Self::blend`] with `n_in` a compile-time constant where the
     /// learner has one (1-4 and 10 inputs).
     pub(super) fn blend_dispatch(
@@ -68,6 +63,11 @@ impl Lwpr {
         }
     }
 
+    /// Weighted mean of the trustworthy fields of one output above the
+    /// cutoff, normalised units, and the confidence bound when asked for:
+    /// conf = sqrt|sum w sigma^2 + sum w y_k^2 - sum w yhat^2| / sum w, with
+    /// sigma^2 = sum_e_cv2_R / (sum_w_R - SSp) (1 + w sum s_r^2 / SSs2_r).
+    /// None when no field qualifies.
     pub(super) fn blend<const N: usize>(
         &self,
         sub: &SubModel,
