@@ -121,6 +121,23 @@ impl ReachingSettings {
     pub fn quick() -> Self {
         Self::scaled(0.25)
     }
+
+    /// Metric key of the ballistic RMSE at the shift, named by its trial
+    /// (`ballistic.rmse_px_at_500`; quick: `_at_125`).
+    pub fn rmse_at_shift_key(&self) -> String {
+        format!("ballistic.rmse_px_at_{}", self.shift_at)
+    }
+
+    /// Metric key of the ballistic RMSE at the end (`..._at_1200`).
+    pub fn rmse_at_end_key(&self) -> String {
+        format!("ballistic.rmse_px_at_{}", self.trials)
+    }
+
+    /// Metric key of the closed-loop straightness at the end
+    /// (`closed_loop.straightness_at_1200`).
+    pub fn straightness_at_end_key(&self) -> String {
+        format!("closed_loop.straightness_at_{}", self.trials)
+    }
 }
 
 /// One point of a captured hand trajectory (Fig. 4).

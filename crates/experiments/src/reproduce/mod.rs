@@ -311,13 +311,10 @@ pub fn metric_keys(quick: bool) -> [(String, &'static str); 9] {
     let s = registry::reaching_settings(quick);
     [
         ("reaching.success_rate_after_25".into(), "reaching"),
-        (format!("ballistic.rmse_px_at_{}", s.shift_at), "reaching"),
+        (s.rmse_at_shift_key(), "reaching"),
         ("ballistic.rmse_px_after_shift".into(), "reaching"),
-        (format!("ballistic.rmse_px_at_{}", s.trials), "reaching"),
-        (
-            format!("closed_loop.straightness_at_{}", s.trials),
-            "reaching",
-        ),
+        (s.rmse_at_end_key(), "reaching"),
+        (s.straightness_at_end_key(), "reaching"),
         ("rotation.iterations_to_recover".into(), "rotation"),
         ("reachable.accuracy".into(), "reachable-space"),
         ("reachable.auc".into(), "reachable-space"),

@@ -276,22 +276,14 @@ pub(super) fn comparison_outputs(
         ("reaching.success_rate_after_25".into(), "", |r| {
             r.success_rate_from(25)
         }),
-        (
-            format!("ballistic.rmse_px_at_{}", set.shift_at),
-            "px",
-            |r| r.rmse_at_shift(),
-        ),
+        (set.rmse_at_shift_key(), "px", |r| r.rmse_at_shift()),
         ("ballistic.rmse_px_after_shift".into(), "px", |r| {
             r.rmse_after_shift()
         }),
-        (format!("ballistic.rmse_px_at_{}", set.trials), "px", |r| {
-            r.rmse_at_end()
+        (set.rmse_at_end_key(), "px", |r| r.rmse_at_end()),
+        (set.straightness_at_end_key(), "", |r| {
+            r.straightness_at_end()
         }),
-        (
-            format!("closed_loop.straightness_at_{}", set.trials),
-            "",
-            |r| r.straightness_at_end(),
-        ),
         ("forward.error_deg_last_100".into(), "deg", |r| {
             r.forward_error_last(100)
         }),

@@ -112,7 +112,7 @@ pub(super) fn reaching_outputs(
     );
     let at500 = put(
         metrics,
-        &format!("ballistic.rmse_px_at_{}", set.shift_at),
+        &set.rmse_at_shift_key(),
         recs.iter().map(|r| r.rmse_at_shift()).collect(),
     );
     let after = put(
@@ -122,12 +122,12 @@ pub(super) fn reaching_outputs(
     );
     let end = put(
         metrics,
-        &format!("ballistic.rmse_px_at_{}", set.trials),
+        &set.rmse_at_end_key(),
         recs.iter().map(|r| r.rmse_at_end()).collect(),
     );
     let end_r = put(
         metrics,
-        &format!("ballistic.rmse_px_at_{}_reachable_only", set.trials),
+        &format!("{}_reachable_only", set.rmse_at_end_key()),
         recs.iter()
             .map(|r| r.probe(r.settings.trials, false)?.rmse_reachable())
             .collect(),
@@ -142,17 +142,18 @@ pub(super) fn reaching_outputs(
             })
             .collect(),
     );
+    // each seed's trials to recover, once: the metric, the count and the
+    // window below read it
+    let recovery: Vec<Option<u64>> = recs
+        .iter()
+        .map(|r| r.trials_to_recover_from_shift(1.2))
+        .collect();
     let recover = put(
         metrics,
         "ballistic.trials_to_1.2x_pre_shift",
-        recs.iter()
-            .map(|r| r.trials_to_recover_from_shift(1.2).map(|t| t as f64))
-            .collect(),
+        recovery.iter().map(|t| t.map(|t| t as f64)).collect(),
     );
-    let recovered = recs
-        .iter()
-        .filter(|r| r.trials_to_recover_from_shift(1.2).is_some())
-        .count();
+    let recovered = recovery.iter().flatten().count();
     // change-aware forgetting, when on (the keys are absent when off)
     let adapt_on = recs
         .iter()
@@ -185,12 +186,7 @@ pub(super) fn reaching_outputs(
             metrics,
             &format!("adapt.seeds_recovered_within_{window}"),
             vec![Some(
-                recs.iter()
-                    .filter(|r| {
-                        r.trials_to_recover_from_shift(1.2)
-                            .is_some_and(|t| t <= window)
-                    })
-                    .count() as f64,
+                recovery.iter().flatten().filter(|&&t| t <= window).count() as f64,
             )],
         );
         let recal = put(
@@ -221,7 +217,7 @@ pub(super) fn reaching_outputs(
     }
     let straight = put(
         metrics,
-        &format!("closed_loop.straightness_at_{}", set.trials),
+        &set.straightness_at_end_key(),
         recs.iter().map(|r| r.straightness_at_end()).collect(),
     );
     // the RFWR twin of the comparisons' `lwpr.` / `analytic.` key
