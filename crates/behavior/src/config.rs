@@ -332,6 +332,12 @@ pub struct MapConfig {
     /// method's reference schedule. Each value in (0, 1], final >= init.
     #[serde(default)]
     pub forgetting: Option<[f64; 3]>,
+    /// RFWR only: the inputs (by index) the fields' linear models regress
+    /// on; the others only say where a field applies
+    /// (`autoreach_learn::Params::regress_on`). Default none: all inputs
+    /// (the paper's).
+    #[serde(default)]
+    pub regress_on: Option<Vec<usize>>,
 }
 
 fn yes() -> bool {
@@ -350,6 +356,7 @@ impl MapConfig {
             w_gen: self.w_gen,
             update_d: self.update_d,
             max_rfs: self.max_rfs,
+            regress_on: self.regress_on.clone(),
             ..self.learner.default_params(n_in, n_out)
         };
         if let Some([init, fin, tau]) = self.forgetting {
@@ -381,6 +388,21 @@ pub struct MapsConfig {
     /// (4, rad). Joints by 1 rad, dx by 50 px so both are of order one;
     /// init_d 10 along joints and 0.05 along dx: the map is locally linear
     /// in dx, so its fields span the whole displacement range.
+    ///
+    /// `regress_on = [7, 8, 9]` makes its fields regress on dx alone, q only
+    /// placing them (off: the paper's RFWR regresses on all 10 inputs). Its
+    /// samples come from movements that converge on the fixation point, so
+    /// within a field dx (seen through pixel noise) is nearly a function of
+    /// q (noise-free), and least squares gives the slopes on q part of what
+    /// belongs to dx. On james, regressing on dx straightens the closed
+    /// loop's paths (seeds 1-10 of `reaching`, mean median straightness at
+    /// trials 500 / 1200: 1.24 / 1.10 -> 1.14 / 1.08; ideal world 1.16 /
+    /// 1.12 -> 1.06 / 1.06; before the 45 deg rotation 1.28 -> 1.13), at
+    /// the same success rate. It is not the default because a field then
+    /// holds one constant Jacobian: on the Python test body, whose whole
+    /// workspace one inverse field covers, seed 17 timed out on 22 of trials
+    /// 100-160 (0 with all inputs), where the slopes on q absorb how the
+    /// Jacobian varies along the data.
     pub inverse: MapConfig,
     /// Initialization map q_arm (4) -> vec(J_init) (12, row-major 4x3,
     /// rad/px), outputs scaled by the fallback's 1/257; wide fields (init_d
@@ -415,6 +437,7 @@ impl Default for MapsConfig {
             update_d: true,
             max_rfs: Some(cap),
             forgetting: None,
+            regress_on: None,
         };
         let mut inv_norm = vec![1.0; 7];
         inv_norm.extend([50.0; 3]);
@@ -613,7 +636,8 @@ impl AgentConfig {
     }
 
     /// Uses `kind` for all four maps, keeping their parameters (ISSGPR: no
-    /// cap on fields, it has none). Change-aware forgetting needs RFWR: any
+    /// cap on fields, it has none; only RFWR regresses on a subset of the
+    /// inputs, another kind on all). Change-aware forgetting needs RFWR: any
     /// other kind turns it off.
     pub fn with_learner(mut self, kind: LearnerKind) -> Self {
         if kind != LearnerKind::Rfwr {
@@ -626,6 +650,9 @@ impl AgentConfig {
             &mut self.maps.reachable,
         ] {
             m.learner = kind;
+            if kind != LearnerKind::Rfwr {
+                m.regress_on = None;
+            }
             if kind == LearnerKind::Issgpr {
                 // No receptive fields: its cost is fixed by its features.
                 m.max_rfs = None;
@@ -823,8 +850,9 @@ impl AgentConfig {
                     });
                 }
             }
+            // per method: a field the map's learner does not use is an error
             m.params()
-                .validate()
+                .validate_for(m.learner.name())
                 .map_err(|e| BehaviorError::Toml(format!("{name}: {e}")))?;
         }
         let a = &self.adapt;
@@ -969,6 +997,36 @@ mod tests {
         assert!(
             msg.contains("maps.forward") && msg.contains("init_lambda") && msg.contains("1.5"),
             "{msg}"
+        );
+    }
+
+    #[test]
+    fn the_shipped_inverse_on_dx_config_is_the_default_map_regressing_on_dx() {
+        let c = AgentConfig::from_toml(include_str!("../../../configs/inverse-on-dx.toml"))
+            .expect("configs/inverse-on-dx.toml parses");
+        let mut want = AgentConfig::default();
+        want.maps.inverse.regress_on = Some(vec![7, 8, 9]);
+        assert_eq!(c, want);
+        // a bad index names the map, the field and the value
+        let text = include_str!("../../../configs/inverse-on-dx.toml")
+            .replace("regress_on = [7, 8, 9]", "regress_on = [7, 8, 10]");
+        let e = AgentConfig::from_toml(&text).expect_err("index 10 of 10 inputs");
+        assert_eq!(
+            e.to_string(),
+            "agent config: maps.inverse: regress_on[2] must be an input index below n_in, above the one before it, got 10"
+        );
+        // only RFWR regresses on a subset
+        let text = include_str!("../../../configs/inverse-on-dx.toml")
+            .replace("learner = \"rfwr\"", "learner = \"lwpr\"");
+        let e = AgentConfig::from_toml(&text).expect_err("lwpr");
+        assert!(
+            e.to_string().contains("regress_on is not used by lwpr"),
+            "{e}"
+        );
+        // and switching every map to another method drops it
+        assert_eq!(
+            c.with_learner(LearnerKind::Lwpr).maps.inverse.regress_on,
+            None
         );
     }
 }

@@ -99,6 +99,19 @@ pub struct Params {
     /// at least 1. Once reached, RFWR replaces the field updated longest ago
     /// by each new one; LWPR creates no new field. None (default) = unbounded.
     pub max_rfs: Option<usize>,
+    /// RFWR only (LWPR, ISSGPR: must stay none): the inputs, by index, that
+    /// the local linear models regress on; the others only place the
+    /// receptive fields (they enter the distance metric, not the slopes).
+    /// Ascending, distinct, each below n_in, at least one. None (default) =
+    /// all inputs, the reference's rule.
+    ///
+    /// For a map whose data tie some inputs to others: the visuo-arm
+    /// inverse map learns dq from (q, dx) on movements that converge on the
+    /// fixation point, so within a field dx is nearly a function of q, and
+    /// a slope on q would take part of what belongs to dx. Regressing on
+    /// dx alone leaves q to say where a field applies.
+    #[serde(default)]
+    pub regress_on: Option<Vec<usize>>,
 }
 
 /// Receptive fields are updated only where their activation exceeds this
@@ -132,6 +145,7 @@ impl Params {
             add_threshold: 0.5,
             cutoff: 0.001,
             max_rfs: None,
+            regress_on: None,
         }
     }
 
@@ -208,6 +222,24 @@ impl Params {
         if self.max_rfs == Some(0) {
             return Err(out_of_range("max_rfs", ">= 1 or none", 0.0));
         }
+        if let Some(r) = &self.regress_on {
+            if r.is_empty() {
+                return Err(LearnError::Dimension {
+                    name: "regress_on",
+                    expected: 1,
+                    got: 0,
+                });
+            }
+            let bad = (0..r.len()).find(|&k| r[k] >= self.n_in || (k > 0 && r[k] <= r[k - 1]));
+            if let Some(index) = bad {
+                return Err(LearnError::ElementOutOfRange {
+                    name: "regress_on",
+                    index,
+                    range: "an input index below n_in, above the one before it",
+                    value: r[index] as f64,
+                });
+            }
+        }
         Ok(())
     }
 }
@@ -217,13 +249,20 @@ impl Params {
     /// `issgpr`) does not use: each must keep its default, else it is an
     /// error (not silently ignored). RFWR does not use `init_s2` and
     /// `add_threshold`, LWPR does not use `init_p`, ISSGPR uses only the
-    /// dimensions, the scales and `init_d` (flags and enums compare as 0/1,
-    /// `max_rfs` none as 0).
+    /// dimensions, the scales and `init_d`; only RFWR uses `regress_on`
+    /// (flags and enums compare as 0/1, `max_rfs` none as 0, `regress_on` by
+    /// its length, none as 0).
     pub fn validate_for(&self, learner: &'static str) -> Result<()> {
         self.validate()?;
         let d = Params::rfwr(self.n_in, self.n_out);
         let flag = |b: bool| f64::from(u8::from(b));
         let rfs = |r: Option<usize>| r.map_or(0.0, |n| n as f64);
+        // regress_on compares by its length (none as 0)
+        let regress_on = (
+            "regress_on",
+            self.regress_on.as_ref().map_or(0.0, |r| r.len() as f64),
+            0.0,
+        );
         let issgpr = [
             ("kernel", flag(self.kernel == Kernel::BiSquare), 0.0),
             ("metric", flag(self.metric == MetricKind::Full), 0.0),
@@ -242,13 +281,14 @@ impl Params {
             ("add_threshold", self.add_threshold, d.add_threshold),
             ("cutoff", self.cutoff, d.cutoff),
             ("max_rfs", rfs(self.max_rfs), rfs(d.max_rfs)),
+            regress_on,
         ];
         let unused: &[(&'static str, f64, f64)] = match learner {
             "rfwr" => &[
                 ("init_s2", self.init_s2, d.init_s2),
                 ("add_threshold", self.add_threshold, d.add_threshold),
             ],
-            "lwpr" => &[("init_p", self.init_p, d.init_p)],
+            "lwpr" => &[("init_p", self.init_p, d.init_p), regress_on],
             "issgpr" => &issgpr,
             _ => &[],
         };

@@ -11,8 +11,9 @@ use crate::error::{LearnError, Result};
 /// Tag at the head of every model file.
 pub const FORMAT_TAG: &str = "autoreach-learn";
 /// Version of the model file layout written by this build. History: 1, the
-/// first; 2, RFWR's receptive fields hold `last_update` (the cap on fields).
-pub const FORMAT_VERSION: u32 = 2;
+/// first; 2, RFWR's receptive fields hold `last_update` (the cap on fields);
+/// 3, the parameters hold `regress_on`.
+pub const FORMAT_VERSION: u32 = 3;
 
 /// The header of a model file.
 #[derive(Serialize, Deserialize)]

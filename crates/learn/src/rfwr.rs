@@ -29,6 +29,32 @@ const fn jacobian_scratch(n: usize, m: usize) -> usize {
     4 * n + m + 2 * m * n
 }
 
+/// The inputs the local models regress on ([`Params::regress_on`]): the
+/// k-th regressor is input `at(k)`.
+#[derive(Debug, Clone, Copy)]
+struct Regressors<'a> {
+    subset: Option<&'a [usize]>,
+    n_in: usize,
+}
+
+impl<'a> Regressors<'a> {
+    fn of(params: &'a Params) -> Self {
+        Self {
+            subset: params.regress_on.as_deref(),
+            n_in: params.n_in,
+        }
+    }
+
+    fn len(&self) -> usize {
+        self.subset.map_or(self.n_in, <[usize]>::len)
+    }
+
+    #[inline]
+    fn at(&self, k: usize) -> usize {
+        self.subset.map_or(k, |r| r[k])
+    }
+}
+
 /// BiSquare support in RFWR: w = (1 - q/2)^2 for q < 2 (`rfwr.m`).
 const BISQUARE_SUPPORT: f64 = 2.0;
 /// A field is trustworthy once max(diag(P) var_x) is below this (`rfwr.m`).
@@ -37,8 +63,9 @@ const TRUST_VIF: f64 = 10.0;
 const SKIP_VIF: f64 = 5.0;
 
 /// One receptive field of RFWR: centre c, metric D, weighted means, the
-/// regression B (n_in x n_out), its inverse covariance P and the
-/// leave-one-out traces H and R of Schaal & Atkeson (1998), section 2.
+/// regression B (r x n_out, r the regressors: n_in unless
+/// [`Params::regress_on`] names fewer), its inverse covariance P (r x r) and
+/// the leave-one-out traces H and R of Schaal & Atkeson (1998), section 2.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct Field {
@@ -47,13 +74,13 @@ struct Field {
     mean_x: Vec<f64>,
     var_x: Vec<f64>,
     b0: Vec<f64>,
-    /// B, row-major n_in x n_out.
+    /// B, row-major r x n_out.
     beta: Vec<f64>,
-    /// P, n_in x n_in.
+    /// P, r x r.
     p: Vec<f64>,
-    /// H trace, n_in x n_out.
+    /// H trace, r x n_out.
     h: Vec<f64>,
-    /// R trace, n_in x n_in.
+    /// R trace, r x r.
     r: Vec<f64>,
     sum_w: f64,
     sum_e_cv2: f64,
@@ -98,9 +125,10 @@ impl Field {
 
     fn new(params: &Params, c: &[f64], metric: Metric, b0: Vec<f64>, now: u64) -> Self {
         let (n, m) = (params.n_in, params.n_out);
-        let mut p = vec![0.0; n * n];
-        for i in 0..n {
-            p[i * n + i] = params.init_p;
+        let nr = Regressors::of(params).len();
+        let mut p = vec![0.0; nr * nr];
+        for i in 0..nr {
+            p[i * nr + i] = params.init_p;
         }
         Self {
             c: c.to_vec(),
@@ -108,10 +136,10 @@ impl Field {
             mean_x: c.to_vec(),
             var_x: vec![0.0; n],
             b0,
-            beta: vec![0.0; n * m],
+            beta: vec![0.0; nr * m],
             p,
-            h: vec![0.0; n * m],
-            r: vec![0.0; n * n],
+            h: vec![0.0; nr * m],
+            r: vec![0.0; nr * nr],
             sum_w: 0.0,
             sum_e_cv2: 0.0,
             sum_e2: 0.0,
@@ -122,14 +150,23 @@ impl Field {
         }
     }
 
-    /// Local prediction b0 + B^T (x - mean_x), normalised units, added to `out`
-    /// with weight w.
+    /// Local prediction b0 + B^T (x - mean_x) over the regressors,
+    /// normalised units, added to `out` with weight w.
     #[inline]
-    fn accumulate(&self, xn: &[f64], w: f64, n_out: usize, out: &mut [f64]) {
+    fn accumulate(&self, reg: Regressors, xn: &[f64], w: f64, n_out: usize, out: &mut [f64]) {
         for (o, acc) in out.iter_mut().enumerate() {
             let mut y = self.b0[o];
-            for (i, (x, mx)) in xn.iter().zip(&self.mean_x).enumerate() {
-                y += self.beta[i * n_out + o] * (x - mx);
+            match reg.subset {
+                None => {
+                    for (i, (x, mx)) in xn.iter().zip(&self.mean_x).enumerate() {
+                        y += self.beta[i * n_out + o] * (x - mx);
+                    }
+                }
+                Some(r) => {
+                    for (k, &i) in r.iter().enumerate() {
+                        y += self.beta[k * n_out + o] * (xn[i] - self.mean_x[i]);
+                    }
+                }
             }
             *acc += w * y;
         }
@@ -253,6 +290,7 @@ impl Rfwr {
         let mut dx = vec![0.0; n];
         let q_skip = gaussian_q_for(UPDATE_THRESHOLD);
         let init_p = self.params.init_p;
+        let nr = Regressors::of(&self.params).len();
         let mut touched = 0;
         for k in 0..self.fields.len() {
             let w = self.weight_at(&self.fields[k], &xn, &mut dx, q_skip);
@@ -260,7 +298,7 @@ impl Rfwr {
                 continue;
             }
             let f = &mut self.fields[k];
-            let max_p = (0..n).map(|i| f.p[i * n + i]).fold(0.0, f64::max);
+            let max_p = (0..nr).map(|i| f.p[i * nr + i]).fold(0.0, f64::max);
             // P / phi must stay within init_p on the diagonal
             let phi = factor.powf(w).max(max_p / init_p).min(1.0);
             if phi >= 1.0 {
@@ -322,11 +360,12 @@ impl Rfwr {
     /// units. `weights` gives each field's activation.
     fn blend(&self, xn: &[f64], weights: impl Iterator<Item = f64>) -> Option<Vec<f64>> {
         let m = self.params.n_out;
+        let reg = Regressors::of(&self.params);
         let mut acc = vec![0.0; m];
         let mut sum_w = 0.0;
         for (f, w) in self.fields.iter().zip(weights) {
             if w > self.params.cutoff && f.trustworthy {
-                f.accumulate(xn, w, m, &mut acc);
+                f.accumulate(reg, xn, w, m, &mut acc);
                 sum_w += w;
             }
         }
@@ -349,12 +388,13 @@ impl Rfwr {
         }
         let q_skip = gaussian_q_for(self.params.cutoff);
         let m = self.params.n_out;
+        let reg = Regressors::of(&self.params);
         y.fill(0.0);
         let mut sum_w = 0.0;
         for f in self.fields.iter().filter(|f| f.trustworthy) {
             let w = self.weight_at(f, xn, dx, q_skip);
             if w > self.params.cutoff {
-                f.accumulate(xn, w, m, y);
+                f.accumulate(reg, xn, w, m, y);
                 sum_w += w;
             }
         }
@@ -386,6 +426,7 @@ impl Rfwr {
         // matrix is at j m + o.
         let sum_wy = y;
         sum_wy.fill(0.0);
+        let reg = Regressors::of(&self.params);
         let mut sum_w = 0.0;
         for f in &self.fields {
             if !f.trustworthy {
@@ -399,14 +440,16 @@ impl Rfwr {
             // dw/dx = dw/dq * 2 D (x - c).
             f.metric.d_times(dx, ddx);
             y_local.iter_mut().for_each(|v| *v = 0.0);
-            f.accumulate(xn, 1.0, m, y_local);
+            f.accumulate(reg, xn, 1.0, m, y_local);
             sum_w += a.w;
             for o in 0..m {
                 sum_wy[o] += a.w * y_local[o];
                 for j in 0..n {
                     let dw = 2.0 * a.dwdq * ddx[j];
                     sum_dw_y[j * m + o] += dw * y_local[o];
-                    sum_w_b[j * m + o] += a.w * f.beta[j * m + o];
+                }
+                for k in 0..reg.len() {
+                    sum_w_b[reg.at(k) * m + o] += a.w * f.beta[k * m + o];
                 }
             }
             for j in 0..n {
@@ -452,15 +495,21 @@ impl Rfwr {
     /// The recursive-least-squares and metric update of one field
     /// (Schaal & Atkeson 1998, eqs. 4-14).
     fn update_field(params: &Params, f: &mut Field, s: &mut Scratch, w: f64) {
-        let (n, m) = (params.n_in, params.n_out);
+        let m = params.n_out;
+        let reg = Regressors::of(params);
+        // the regression's dimension: P, B, H and R are over the regressors
+        let n = reg.len();
         let lambda = f.lambda;
         let lw = lambda * f.sum_w;
         let denom = lw + w;
-        for i in 0..n {
+        for i in 0..params.n_in {
             f.mean_x[i] = (lw * f.mean_x[i] + w * s.xn[i]) / denom;
             let d = s.xn[i] - f.mean_x[i];
             f.var_x[i] = (lw * f.var_x[i] + w * d * d) / denom;
-            s.xt[i] = d;
+        }
+        for k in 0..n {
+            let i = reg.at(k);
+            s.xt[k] = s.xn[i] - f.mean_x[i];
         }
         for o in 0..m {
             f.b0[o] = (lw * f.b0[o] + w * s.yn[o]) / denom;
@@ -498,10 +547,10 @@ impl Rfwr {
             s.e[o] = s.yn[o] - f.b0[o] - pred;
         }
         let max_vif = (0..n)
-            .map(|i| f.p[i * n + i] * f.var_x[i])
+            .map(|k| f.p[k * n + k] * f.var_x[reg.at(k)])
             .fold(f64::NEG_INFINITY, f64::max);
         let min_vif = (0..n)
-            .map(|i| f.p[i * n + i] * f.var_x[i])
+            .map(|k| f.p[k * n + k] * f.var_x[reg.at(k)])
             .fold(f64::INFINITY, f64::min);
         if max_vif < TRUST_VIF && f.n_data > 2.0 * n as f64 {
             f.trustworthy = true;
@@ -521,7 +570,9 @@ impl Rfwr {
     /// Gradient step on the penalised leave-one-out cost (`rfwr.m`
     /// `update_distance_metric`); s.px holds P x~ with the new P.
     fn update_metric(params: &Params, f: &mut Field, s: &mut Scratch, w: f64) {
-        let (n, m) = (params.n_in, params.n_out);
+        let m = params.n_out;
+        // traces over the regressors; the metric over all inputs
+        let n = Regressors::of(params).len();
         let lambda = f.lambda;
         let h = w * s.xt.iter().zip(&s.px).map(|(a, b)| a * b).sum::<f64>();
         let sum_w = lambda * f.sum_w + w;
@@ -554,7 +605,7 @@ impl Rfwr {
             // rfwr.m's second derivative has no (dw/dM)^2 term.
             d2j1dw2: 0.0,
             w_over_sum_w: w / sum_w,
-            penalty: params.penalty / n as f64,
+            penalty: params.penalty / params.n_in as f64,
             transient,
             meta: params.meta.then_some(params.meta_rate),
             safety: SafetyStyle::HalveAndStep,
@@ -608,9 +659,11 @@ impl OnlineRegressor for Rfwr {
         self.normalise(x, &mut s.xn);
         s.yn.clear();
         s.yn.extend(y.iter().zip(&self.params.norm_out).map(|(y, s)| y / s));
-        for v in [&mut s.xt, &mut s.px, &mut s.dx] {
-            v.resize(n, 0.0);
+        let nr = Regressors::of(&self.params).len();
+        for v in [&mut s.xt, &mut s.px] {
+            v.resize(nr, 0.0);
         }
+        s.dx.resize(n, 0.0);
         for v in [&mut s.e_cv, &mut s.e] {
             v.resize(m, 0.0);
         }
@@ -620,7 +673,7 @@ impl OnlineRegressor for Rfwr {
         let mut best = (f64::NEG_INFINITY, usize::MAX);
         let mut second = (f64::NEG_INFINITY, usize::MAX);
         for (k, f) in self.fields.iter().enumerate() {
-            let w = self.weight_at(f, &s.xn, &mut s.xt, q_skip);
+            let w = self.weight_at(f, &s.xn, &mut s.dx, q_skip);
             s.w.push(w);
             if w > best.0 {
                 second = best;
@@ -753,6 +806,7 @@ impl Persist for Rfwr {
             .validate_for("rfwr")
             .map_err(|e| e.to_string())?;
         let (n, m) = (self.params.n_in, self.params.n_out);
+        let nr = Regressors::of(&self.params).len();
         let full = self.params.metric == MetricKind::Full;
         for (k, f) in self.fields.iter().enumerate() {
             let lens = [
@@ -760,10 +814,10 @@ impl Persist for Rfwr {
                 (f.mean_x.len(), n),
                 (f.var_x.len(), n),
                 (f.b0.len(), m),
-                (f.beta.len(), n * m),
-                (f.p.len(), n * n),
-                (f.h.len(), n * m),
-                (f.r.len(), n * n),
+                (f.beta.len(), nr * m),
+                (f.p.len(), nr * nr),
+                (f.h.len(), nr * m),
+                (f.r.len(), nr * nr),
             ];
             if lens.iter().any(|(a, b)| a != b)
                 || f.metric.n != n

@@ -81,7 +81,7 @@ impl Method {
     fn unused(self) -> &'static [&'static str] {
         match self {
             Method::Rfwr => &["init_s2", "add_threshold"],
-            Method::Lwpr => &["init_p"],
+            Method::Lwpr => &["init_p", "regress_on"],
         }
     }
 
@@ -227,6 +227,13 @@ const KEYWORDS: &[Keyword] = &[
                   None: unbounded",
         range: ">= 1 or None",
     },
+    Keyword {
+        name: "regress_on",
+        ty: "list of int or None",
+        meaning: "the inputs (by index) the fields' linear models regress on; the others \
+                  only place the fields; None: all",
+        range: "ascending indices below n_in, at least one, or None",
+    },
 ];
 
 fn class_doc(py: Python<'_>, method: Method) -> PyResult<String> {
@@ -331,6 +338,7 @@ fn params_dict<'py>(py: Python<'py>, p: &Params, method: Method) -> PyResult<Bou
             "add_threshold" => d.set_item(k.name, p.add_threshold)?,
             "cutoff" => d.set_item(k.name, p.cutoff)?,
             "max_rfs" => d.set_item(k.name, p.max_rfs)?,
+            "regress_on" => d.set_item(k.name, p.regress_on.clone())?,
             other => return Err(PyValueError::new_err(format!("no parameter {other}"))),
         }
     }
@@ -479,6 +487,26 @@ fn set_param(method: Method, p: &mut Params, key: &str, v: &Bound<'_, PyAny>) ->
                 Some(usize::try_from(n).map_err(|_| {
                     LearnError::new_err(format!("max_rfs must be in >= 1 or none, got {n}"))
                 })?)
+            }
+        }
+        "regress_on" => {
+            p.regress_on = if v.is_none() {
+                None
+            } else {
+                let not_a_list = || type_got(key, "a list of int or None", v);
+                if v.is_instance_of::<PyString>() {
+                    return Err(not_a_list());
+                }
+                let mut r = Vec::new();
+                for item in v.try_iter().map_err(|_| not_a_list())? {
+                    let n = int_arg(key, &item?).map_err(|_| not_a_list())?;
+                    r.push(usize::try_from(n).map_err(|_| {
+                        LearnError::new_err(format!(
+                            "regress_on must hold input indices below n_in, got {n}"
+                        ))
+                    })?);
+                }
+                Some(r)
             }
         }
         _ => {

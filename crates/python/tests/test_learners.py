@@ -65,12 +65,14 @@ def test_params_are_the_rust_defaults_and_round_trip(cls, tmp_path):
     # method does not use (those stay at their default)
     assert {k: saved[k] for k in m.params} == m.params
     unused = set(saved) - set(m.params)
-    assert unused == {Rfwr: {"init_s2", "add_threshold"}, Lwpr: {"init_p"}, Issgpr: set()}[cls]
+    assert unused == {Rfwr: {"init_s2", "add_threshold"}, Lwpr: {"init_p", "regress_on"}, Issgpr: set()}[cls]
     if cls is Issgpr:
         # per-input lists, ints and the largest seed come back as given
         changes = dict(length_scale=[0.3, 0.4, 0.5], n_features=50, seed=2**64 - 1, forgetting=0.999)
     else:
         changes = dict(w_gen=0.2, kernel="bi_square", metric="full", max_rfs=7)
+        if cls is Rfwr:
+            changes["regress_on"] = [0, 2]
     changed = dict(m.params, **changes)
     assert cls(**changed).params == changed
 
@@ -106,6 +108,10 @@ def test_docstring_documents_every_keyword_with_its_default(cls):
         (Rfwr, {"wgen": 0.1}, TypeError, "unexpected keyword argument 'wgen'"),
         (Rfwr, {"init_s2": 1e-3}, TypeError, "'init_s2' (it is a parameter of Lwpr only)"),
         (Lwpr, {"init_p": 1e3}, TypeError, "'init_p' (it is a parameter of Rfwr only)"),
+        (Rfwr, {"regress_on": [1, 0]}, LearnError, "regress_on[1] must be an input index below n_in, above the one before it, got 0"),
+        (Rfwr, {"regress_on": [-1]}, LearnError, "regress_on must hold input indices below n_in, got -1"),
+        (Rfwr, {"regress_on": "01"}, TypeError, "regress_on must be a list of int or None, got str"),
+        (Lwpr, {"regress_on": [0]}, TypeError, "'regress_on' (it is a parameter of Rfwr only)"),
         (Issgpr, {"noise_var": 0.0}, LearnError, "noise_var must be in (0, inf), got 0"),
         (Issgpr, {"forgetting": 1.5}, LearnError, "forgetting must be in (0, 1], got 1.5"),
         (Issgpr, {"null_variance": 0.0}, LearnError, "null_variance must be in (0, 1], got 0"),

@@ -51,7 +51,8 @@ pub const MAGIC: &[u8; 16] = b"autoreach-ckpt\0\0";
 /// 7, RFWR fields remember when they were last updated (the cap on fields
 /// replaces the oldest).
 /// 8, the rotation experiment keeps where its target stood after training.
-pub const FORMAT_VERSION: u32 = 8;
+/// 9, learner parameters and map configs hold `regress_on`.
+pub const FORMAT_VERSION: u32 = 9;
 
 /// Longest excerpt of a file's own bytes an error quotes.
 const EXCERPT: usize = 60;

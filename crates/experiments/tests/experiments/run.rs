@@ -77,9 +77,10 @@ fn median_straightness(m: &[autoreach_experiments::probes::ProbeMovement]) -> f6
 fn closed_loop_recovers_from_a_45_degree_visual_rotation() {
     // Sixteen seeds (about 0.4 s each): the recovery speed varies with the
     // state of the maps after 300 trials, and a seed's outcome flips with
-    // any change to what the maps learned early. Measured over seeds 1-16
-    // with three variants of the initialization map's fallback: 13-15
-    // recover by these thresholds; ask for 12 (three quarters).
+    // any change to what the maps learned early. Measured over seeds 1-16:
+    // 13-15 pass these thresholds (over variants of the initialization
+    // map's fallback and of the inverse map's regressors); ask for 12
+    // (three quarters).
     let failures: Vec<String> = (1..=16).filter_map(|s| rotation_case(s).err()).collect();
     assert!(
         failures.len() <= 4,
@@ -91,16 +92,27 @@ fn closed_loop_recovers_from_a_45_degree_visual_rotation() {
 fn rotation_case(seed: u64) -> Result<(), String> {
     let (mut sim, mut agent) = fresh(seed);
     run::run(&mut sim, &mut agent, &settings(300), |_, _| {}).expect("training run");
+    // where the last target stood: each iteration's reach goes back to it
+    let home = sim.target();
     // the trial ended with the hand fixated: probe around the fixation point
     let before = closed_loop_probe(&mut sim, &mut agent, true).expect("probe before");
     let s0 = median_straightness(&before);
     sim.apply(Perturbation::VisualRotation(45f64.to_radians()))
         .expect("rotation");
+    // what the rotation does to the maps learned before it: the probe on
+    // copies, learning off (with learning on, the first re-reach below
+    // already corrects much of it)
+    let (mut sim_c, mut agent_c) = (sim.clone(), agent.clone());
+    let bent = median_straightness(
+        &closed_loop_probe(&mut sim_c, &mut agent_c, false).expect("probe rotated"),
+    );
     let mut s = Vec::new();
     for _ in 0..12 {
         // each iteration starts from the hand at the fixation point: one
-        // reaching trial to the target still in place (it brings the hand
-        // back if the previous iteration lost it, and learns as usual)
+        // reaching trial to the target put back where it stood (it brings
+        // the hand back if the previous iteration lost it, and learns as
+        // usual; the hand may have pushed the target away)
+        sim.set_target(home);
         run::run_trial(&mut sim, &mut agent, 60.0, &mut Default::default()).expect("re-reach");
         let it = closed_loop_probe(&mut sim, &mut agent, true).expect("probe after");
         s.push(median_straightness(&it));
@@ -114,30 +126,27 @@ fn rotation_case(seed: u64) -> Result<(), String> {
     let (rows, _) = run::run(&mut sim, &mut agent, &rotated, |_, _| {}).expect("rotated run");
     let rate = fraction(&rows, |r| r.success).expect("trials");
     eprintln!(
-        "seed {seed}: median straightness before {s0:.3}, after the rotation by iteration {s:.3?}; reaching success with the rotation {rate:.2}"
+        "seed {seed}: median straightness before {s0:.3}, rotated without learning {bent:.3}, by iteration {s:.3?}; reaching success with the rotation {rate:.2}"
     );
     // Measured 0.93-1.0 on seeds 1-16 (without rotation about 0.99).
     if rate < 0.9 {
         return Err(format!("seed {seed}: success with the rotation {rate}"));
     }
-    // The first iterations after the rotation are curved (a 45 degree
-    // error in the direction of every correction; the re-reach before each
-    // iteration already learns a little, so take the worse of the first
-    // two: measured +0.21..+0.61 over the median straightness before).
+    // Without learning the rotated paths are curved (a 45 degree error in
+    // the direction of every correction): measured +0.33..+1.09 over the
+    // median straightness before on 14 of the 16 seeds (two barely bend).
     // With learning on, iterations 8-12 (the paper: good again after about
-    // 8) must have removed at least half of the excess: measured, all of
-    // it on the four seeds. Their median, since single iterations can blip
-    // (seed 1: 1.9 at iteration 11).
-    let peak = s[0].max(s[1]);
+    // 8) must have removed at least half of the excess: measured, nearly
+    // all of it. Their median, since single iterations can blip.
     let late = median(s[7..].to_vec()).expect("5 iterations");
-    if peak <= s0 + 0.15 {
+    if bent <= s0 + 0.15 {
         return Err(format!(
-            "seed {seed}: rotation did not bend the paths: {s0} -> {peak}"
+            "seed {seed}: rotation did not bend the paths: {s0} -> {bent}"
         ));
     }
-    if late - s0 >= 0.5 * (peak - s0) {
+    if late - s0 >= 0.5 * (bent - s0) {
         return Err(format!(
-            "seed {seed}: not straightened: before {s0}, first {peak}, late {late}"
+            "seed {seed}: not straightened: before {s0}, rotated {bent}, late {late}"
         ));
     }
     Ok(())

@@ -509,6 +509,8 @@ mod fuzz_csv;
 
 #[path = "learners/issgpr.rs"]
 mod issgpr;
+#[path = "learners/regress_on.rs"]
+mod regress_on;
 
 mod into;
 mod model_files;

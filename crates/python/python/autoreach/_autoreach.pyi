@@ -44,6 +44,7 @@ class Rfwr:
         init_p: float = ...,
         cutoff: float = ...,
         max_rfs: Optional[int] = ...,
+        regress_on: Optional[Sequence[int]] = ...,
     ) -> None: ...
     def update(self, x: _Vector, y: _Vector) -> Optional[_F64]:
         """Learns (x, y); returns the prediction at x made before, or None."""
