@@ -156,6 +156,8 @@ impl Field {
     fn accumulate(&self, reg: Regressors, xn: &[f64], w: f64, n_out: usize, out: &mut [f64]) {
         for (o, acc) in out.iter_mut().enumerate() {
             let mut y = self.b0[o];
+            // the default (all inputs) keeps the plain loop of every
+            // prediction's hot path, with no index lookup per element
             match reg.subset {
                 None => {
                     for (i, (x, mx)) in xn.iter().zip(&self.mean_x).enumerate() {
@@ -506,10 +508,14 @@ impl Rfwr {
             f.mean_x[i] = (lw * f.mean_x[i] + w * s.xn[i]) / denom;
             let d = s.xn[i] - f.mean_x[i];
             f.var_x[i] = (lw * f.var_x[i] + w * d * d) / denom;
+            if reg.subset.is_none() {
+                s.xt[i] = d;
+            }
         }
-        for k in 0..n {
-            let i = reg.at(k);
-            s.xt[k] = s.xn[i] - f.mean_x[i];
+        if let Some(r) = reg.subset {
+            for (t, &i) in s.xt.iter_mut().zip(r) {
+                *t = s.xn[i] - f.mean_x[i];
+            }
         }
         for o in 0..m {
             f.b0[o] = (lw * f.b0[o] + w * s.yn[o]) / denom;
@@ -546,12 +552,12 @@ impl Rfwr {
             let pred: f64 = (0..n).map(|i| f.beta[i * m + o] * s.xt[i]).sum();
             s.e[o] = s.yn[o] - f.b0[o] - pred;
         }
-        let max_vif = (0..n)
-            .map(|k| f.p[k * n + k] * f.var_x[reg.at(k)])
-            .fold(f64::NEG_INFINITY, f64::max);
-        let min_vif = (0..n)
-            .map(|k| f.p[k * n + k] * f.var_x[reg.at(k)])
-            .fold(f64::INFINITY, f64::min);
+        let (mut max_vif, mut min_vif) = (f64::NEG_INFINITY, f64::INFINITY);
+        for k in 0..n {
+            let vif = f.p[k * n + k] * f.var_x[reg.at(k)];
+            max_vif = max_vif.max(vif);
+            min_vif = min_vif.min(vif);
+        }
         if max_vif < TRUST_VIF && f.n_data > 2.0 * n as f64 {
             f.trustworthy = true;
         }
