@@ -334,8 +334,9 @@ pub struct MapConfig {
     pub forgetting: Option<[f64; 3]>,
     /// RFWR only: the inputs (by index) the fields' linear models regress
     /// on; the others only say where a field applies
-    /// (`autoreach_learn::Params::regress_on`). Default none: all inputs
-    /// (the paper's).
+    /// (`autoreach_learn::Params::regress_on`). Default none (all inputs,
+    /// the paper's), but the inverse map's `[4, 5, 6, 7, 8, 9]`. In a file,
+    /// a map table without it regresses on all inputs.
     #[serde(default)]
     pub regress_on: Option<Vec<usize>>,
 }
@@ -389,20 +390,20 @@ pub struct MapsConfig {
     /// init_d 10 along joints and 0.05 along dx: the map is locally linear
     /// in dx, so its fields span the whole displacement range.
     ///
-    /// `regress_on = [7, 8, 9]` makes its fields regress on dx alone, q only
-    /// placing them (off: the paper's RFWR regresses on all 10 inputs). Its
-    /// samples come from movements that converge on the fixation point, so
-    /// within a field dx (seen through pixel noise) is nearly a function of
-    /// q (noise-free), and least squares gives the slopes on q part of what
-    /// belongs to dx. On james, regressing on dx straightens the closed
-    /// loop's paths (seeds 1-10 of `reaching`, mean median straightness at
-    /// trials 500 / 1200: 1.24 / 1.10 -> 1.14 / 1.08; ideal world 1.16 /
-    /// 1.12 -> 1.06 / 1.06; before the 45 deg rotation 1.28 -> 1.13), at
-    /// the same success rate. It is not the default because a field then
-    /// holds one constant Jacobian: on the Python test body, whose whole
-    /// workspace one inverse field covers, seed 17 timed out on 22 of trials
-    /// 100-160 (0 with all inputs), where the slopes on q absorb how the
-    /// Jacobian varies along the data.
+    /// `regress_on = [4, 5, 6, 7, 8, 9]` (the default; the paper's RFWR
+    /// regresses on all 10 inputs): its fields regress on the head joints
+    /// and dx, the arm joints only placing them. The samples come from
+    /// movements that converge on the fixation point, so along a movement
+    /// dx (seen through pixel noise) is nearly a function of the arm's
+    /// posture (noise-free), and least squares gives the slopes on the arm
+    /// joints part of what belongs to dx: the learned direction errs and
+    /// the closed loop's paths bend. The slopes on q never reach the
+    /// command (eq. 9 subtracts the answer at dx = 0); they only absorb
+    /// offsets in the data, which is why some q must stay: on dx alone the
+    /// Python test body's reaches time out. Seeds 1-10 of `reaching`, mean
+    /// median straightness at trial 1200 (20 seeds): all inputs 1.104
+    /// (1.112), this 1.100 (1.090), dx alone 1.077 (1.081); ballistic RMSE
+    /// at 500 3.76 / 3.22 / 3.88 px; success unchanged.
     pub inverse: MapConfig,
     /// Initialization map q_arm (4) -> vec(J_init) (12, row-major 4x3,
     /// rad/px), outputs scaled by the fallback's 1/257; wide fields (init_d
@@ -443,9 +444,11 @@ impl Default for MapsConfig {
         inv_norm.extend([50.0; 3]);
         let mut inv_d = vec![10.0; 7];
         inv_d.extend([0.05; 3]);
+        let mut inverse = m(inv_norm, vec![0.05; 4], inv_d, 0.1, 300);
+        inverse.regress_on = Some((4..10).collect());
         Self {
             forward: m(vec![1.0; 4], vec![0.1; 3], vec![10.0; 4], 0.1, 400),
-            inverse: m(inv_norm, vec![0.05; 4], inv_d, 0.1, 300),
+            inverse,
             init: m(vec![1.0; 4], vec![1.0 / 257.34; 12], vec![4.0; 4], 0.1, 400),
             reachable: m(vec![0.2, 1.0, 1.0], vec![1.0], vec![25.0; 3], 0.1, 100),
         }
@@ -962,6 +965,7 @@ mod tests {
         // LWPR has no forget_active: refused when on, and with_learner turns it off
         let mut lwpr = on.clone();
         lwpr.maps.inverse.learner = LearnerKind::Lwpr;
+        lwpr.maps.inverse.regress_on = None;
         let e = lwpr.validate().expect_err("lwpr");
         assert!(e.to_string().contains("needs an rfwr map"), "{e}");
         assert!(!on.with_learner(LearnerKind::Lwpr).adapt.enabled);
@@ -1001,31 +1005,35 @@ mod tests {
     }
 
     #[test]
-    fn the_shipped_inverse_on_dx_config_is_the_default_map_regressing_on_dx() {
-        let c = AgentConfig::from_toml(include_str!("../../../configs/inverse-on-dx.toml"))
-            .expect("configs/inverse-on-dx.toml parses");
+    fn the_shipped_all_inputs_config_is_the_default_inverse_map_as_the_paper_has_it() {
+        let text = include_str!("../../../configs/inverse-all-inputs.toml");
+        let c = AgentConfig::from_toml(text).expect("configs/inverse-all-inputs.toml parses");
         let mut want = AgentConfig::default();
-        want.maps.inverse.regress_on = Some(vec![7, 8, 9]);
+        assert_eq!(want.maps.inverse.regress_on, Some(vec![4, 5, 6, 7, 8, 9]));
+        want.maps.inverse.regress_on = None;
         assert_eq!(c, want);
         // a bad index names the map, the field and the value
-        let text = include_str!("../../../configs/inverse-on-dx.toml")
-            .replace("regress_on = [7, 8, 9]", "regress_on = [7, 8, 10]");
-        let e = AgentConfig::from_toml(&text).expect_err("index 10 of 10 inputs");
+        let bad = format!("{text}regress_on = [7, 8, 10]\n");
+        let e = AgentConfig::from_toml(&bad).expect_err("index 10 of 10 inputs");
         assert_eq!(
             e.to_string(),
             "agent config: maps.inverse: regress_on[2] must be an input index below n_in, above the one before it, got 10"
         );
         // only RFWR regresses on a subset
-        let text = include_str!("../../../configs/inverse-on-dx.toml")
+        let lwpr = format!("{text}regress_on = [7, 8, 9]\n")
             .replace("learner = \"rfwr\"", "learner = \"lwpr\"");
-        let e = AgentConfig::from_toml(&text).expect_err("lwpr");
+        let e = AgentConfig::from_toml(&lwpr).expect_err("lwpr");
         assert!(
             e.to_string().contains("regress_on is not used by lwpr"),
             "{e}"
         );
-        // and switching every map to another method drops it
+        // and switching every map to another method drops the default's
         assert_eq!(
-            c.with_learner(LearnerKind::Lwpr).maps.inverse.regress_on,
+            AgentConfig::default()
+                .with_learner(LearnerKind::Lwpr)
+                .maps
+                .inverse
+                .regress_on,
             None
         );
     }
