@@ -420,6 +420,10 @@ pub struct MapsConfig {
     pub reachable: MapConfig,
 }
 
+/// LWPR's forgetting schedule (init, final, tau) for the inverse and the
+/// forward map under [`AgentConfig::with_learner`].
+const LWPR_FORGETTING: [f64; 3] = [0.98, 0.99999, 0.9999];
+
 impl Default for MapsConfig {
     fn default() -> Self {
         // Every map's fields are capped (at the cap RFWR replaces the field
@@ -642,6 +646,25 @@ impl AgentConfig {
     /// cap on fields, it has none; only RFWR regresses on a subset of the
     /// inputs, another kind on all). Change-aware forgetting needs RFWR: any
     /// other kind turns it off.
+    ///
+    /// LWPR's partial least squares is not scale-invariant, and a field adds
+    /// a projection only after `0.5 / (1 - lambda)` samples, so two of its
+    /// maps get settings of their own:
+    /// - inverse: dx normalised by a tenth of its `norm_in` (5 px by default)
+    ///   and `init_d` along dx by a hundredth, the same field widths. The
+    ///   disparity's spread in the samples is about 3 px, 0.06 in 50 px
+    ///   units, so the projections hardly saw it and the learned dx -> dq
+    ///   gain came out attenuated (0.68 of the sample's, RFWR 0.80, replayed
+    ///   offline on one run's stream; 0.88 with 5 px);
+    /// - inverse and forward: forgetting from 0.98 instead of 0.999 (then
+    ///   the reference's 0.99999 and 0.9999), so that a field's third
+    ///   projection may come after 25 samples rather than 500: with about a
+    ///   sample per trial (forward) or a few thousand spread over a hundred
+    ///   fields (inverse), the fields stayed rank 2 for 3 outputs. An
+    ///   explicit `forgetting` is kept.
+    ///
+    /// Seeds 1-10 of `reaching-lwpr`, success after trial 25: 0.78 with the
+    /// parameters as they are, 0.966 with these (docs/design.md).
     pub fn with_learner(mut self, kind: LearnerKind) -> Self {
         if kind != LearnerKind::Rfwr {
             self.adapt.enabled = false;
@@ -659,6 +682,16 @@ impl AgentConfig {
             if kind == LearnerKind::Issgpr {
                 // No receptive fields: its cost is fixed by its features.
                 m.max_rfs = None;
+            }
+        }
+        if kind == LearnerKind::Lwpr {
+            let inv = &mut self.maps.inverse;
+            for i in 7..inv.norm_in.len().min(inv.init_d.len()) {
+                inv.norm_in[i] /= 10.0;
+                inv.init_d[i] /= 100.0;
+            }
+            for m in [&mut self.maps.inverse, &mut self.maps.forward] {
+                m.forgetting = m.forgetting.or(Some(LWPR_FORGETTING));
             }
         }
         self
@@ -1002,6 +1035,37 @@ mod tests {
             msg.contains("maps.forward") && msg.contains("init_lambda") && msg.contains("1.5"),
             "{msg}"
         );
+    }
+
+    #[test]
+    fn lwpr_maps_get_their_dx_scale_and_forgetting_and_keep_the_field_widths() {
+        let rfwr = AgentConfig::default();
+        let lwpr = rfwr.clone().with_learner(LearnerKind::Lwpr);
+        let (a, b) = (&rfwr.maps.inverse, &lwpr.maps.inverse);
+        // joints as they were, dx by 5 px instead of 50
+        assert_eq!(b.norm_in[..7], a.norm_in[..7]);
+        assert_eq!(b.norm_in[7..], [5.0; 3]);
+        // the same width in px: D / norm^2 is unchanged along every input
+        for i in 0..10 {
+            let (wa, wb) = (
+                a.init_d[i] / a.norm_in[i].powi(2),
+                b.init_d[i] / b.norm_in[i].powi(2),
+            );
+            assert!((wa - wb).abs() <= 1e-12 * wa, "input {i}: {wa} vs {wb}");
+        }
+        assert_eq!(b.forgetting, Some(LWPR_FORGETTING));
+        assert_eq!(lwpr.maps.forward.forgetting, Some(LWPR_FORGETTING));
+        // the other maps, and every RFWR map, keep their parameters
+        assert_eq!(lwpr.maps.init.forgetting, None);
+        assert_eq!(lwpr.maps.reachable.forgetting, None);
+        let same = rfwr.clone().with_learner(LearnerKind::Rfwr);
+        assert_eq!(same, rfwr);
+        // an explicit schedule is the user's
+        let mut own = AgentConfig::default();
+        own.maps.forward.forgetting = Some([0.995, 0.995, 0.99999]);
+        let own = own.with_learner(LearnerKind::Lwpr);
+        assert_eq!(own.maps.forward.forgetting, Some([0.995, 0.995, 0.99999]));
+        assert!(lwpr.validate().is_ok());
     }
 
     #[test]
