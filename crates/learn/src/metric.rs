@@ -71,10 +71,12 @@ impl MetricStep {
 /// Distance metric: M (upper triangular), D = M^T M, and per-element
 /// learning rates alpha, with IDBD state (b = ln alpha, h).
 ///
-/// Diagonal metrics store n elements; full ones n*n row-major, of which only
-/// the upper triangle of M is used.
+/// Diagonal metrics store n elements. Full ones store M, alpha, b and h as
+/// the upper triangle row by row ([`tri`] elements, (r, l) at
+/// [`tri_at`]), which is all there is of them, and D as n*n row-major
+/// (the gradient streams its rows whole).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, from = "MetricFile")]
 pub(crate) struct Metric {
     pub full: bool,
     pub n: usize,
@@ -85,17 +87,73 @@ pub(crate) struct Metric {
     pub h: Vec<f64>,
 }
 
+/// Elements of an n x n upper triangle.
+#[inline(always)]
+pub(crate) const fn tri(n: usize) -> usize {
+    n * (n + 1) / 2
+}
+
+/// Where (r, l), l >= r, of an n x n upper triangle stored row by row is.
+#[inline(always)]
+pub(crate) const fn tri_at(n: usize, r: usize, l: usize) -> usize {
+    r * (2 * n - r + 1) / 2 + l - r
+}
+
+/// A metric as files hold it. Files before format version 4 store a full
+/// metric's M, alpha, b and h as n*n row-major, whose upper triangle is
+/// taken (the rest was never read); shapes that fit neither layout are
+/// kept as they are, for `is_consistent` to reject.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct MetricFile {
+    full: bool,
+    n: usize,
+    m: Vec<f64>,
+    d: Vec<f64>,
+    alpha: Vec<f64>,
+    b: Vec<f64>,
+    h: Vec<f64>,
+}
+
+impl From<MetricFile> for Metric {
+    fn from(f: MetricFile) -> Self {
+        let n = f.n;
+        let square = |v: Vec<f64>| {
+            if f.full && n > 1 && v.len() == n * n {
+                (0..n)
+                    .flat_map(|r| v[r * n + r..(r + 1) * n].to_vec())
+                    .collect()
+            } else {
+                v
+            }
+        };
+        Self {
+            full: f.full,
+            n,
+            m: square(f.m),
+            d: f.d,
+            alpha: square(f.alpha),
+            b: square(f.b),
+            h: square(f.h),
+        }
+    }
+}
+
 impl Metric {
     /// A metric with diagonal `init_d` and all rates `init_alpha`.
     pub fn new(init_d: &[f64], init_alpha: f64, full: bool) -> Self {
         let n = init_d.len();
-        let len = if full { n * n } else { n };
+        let (len, d_len) = if full { (tri(n), n * n) } else { (n, n) };
         let mut m = vec![0.0; len];
-        let mut d = vec![0.0; len];
+        let mut d = vec![0.0; d_len];
         for (i, &di) in init_d.iter().enumerate() {
-            let k = if full { i * n + i } else { i };
+            let (k, kd) = if full {
+                (tri_at(n, i, i), i * n + i)
+            } else {
+                (i, i)
+            };
             m[k] = di.sqrt();
-            d[k] = di;
+            d[kd] = di;
         }
         let b0 = (init_alpha + 1e-10).ln();
         Self {
@@ -109,8 +167,17 @@ impl Metric {
         }
     }
 
-    /// Number of stored elements per array.
+    /// Number of stored elements of M, alpha, b and h.
     pub fn len(&self) -> usize {
+        if self.full {
+            tri(self.n)
+        } else {
+            self.n
+        }
+    }
+
+    /// Number of stored elements of D.
+    fn d_len(&self) -> usize {
         if self.full {
             self.n * self.n
         } else {
@@ -122,9 +189,20 @@ impl Metric {
     /// values: `check_values`).
     pub fn is_consistent(&self) -> bool {
         let len = self.len();
-        [&self.m, &self.d, &self.alpha, &self.b, &self.h]
-            .iter()
-            .all(|v| v.len() == len)
+        self.d.len() == self.d_len()
+            && [&self.m, &self.alpha, &self.b, &self.h]
+                .iter()
+                .all(|v| v.len() == len)
+    }
+
+    /// M_rl (l >= r for a full metric; r = l for a diagonal one).
+    #[cfg(test)]
+    pub fn m_at(&self, r: usize, l: usize) -> f64 {
+        if self.full {
+            self.m[tri_at(self.n, r, l)]
+        } else {
+            self.m[r]
+        }
     }
 
     /// The numbers of a loaded metric (of consistent shape): all finite,
@@ -212,8 +290,9 @@ impl Metric {
         let n = self.n;
         let mut q = 0.0;
         for r in 0..n {
-            let row = &self.m[r * n..(r + 1) * n];
-            let z: f64 = (r..n).map(|l| row[l] * dx[l]).sum();
+            let at = tri_at(n, r, r);
+            let row = &self.m[at..at + n - r];
+            let z: f64 = row.iter().zip(&dx[r..n]).map(|(m, x)| m * x).sum();
             q += z * z;
             if q > limit {
                 return None;
@@ -273,7 +352,7 @@ impl Metric {
 
     /// Scratch length of [`Metric::step_full_any`] for n inputs.
     pub const fn full_scratch(n: usize) -> usize {
-        2 * n * n + 2 * n
+        2 * tri(n) + 2 * n
     }
 
     /// `step` of a full metric, `buf` scratch of [`Metric::full_scratch`],
@@ -286,18 +365,19 @@ impl Metric {
     /// ([`sum_scaled_rows`]: blocks of elements in registers, no long
     /// chain of dependent additions). Each element's sum keeps its terms and
     /// their order (from -0.0, as `Iterator::sum`), so the bits are those of
-    /// `step_reference`.
+    /// `step_reference`. The per-element updates run over the packed
+    /// triangle in one loop.
     #[inline(always)]
     pub fn step_full_any<const N: usize>(&mut self, dx: &[f64], s: &MetricStep, buf: &mut [f64]) {
         let n = if N > 0 { N } else { self.n };
         debug_assert!(self.full && self.n == n);
-        let nn = n * n;
+        let (t, nn) = (tri(n), n * n);
         let dx = &dx[..n];
-        let (dj, rest) = buf[..Self::full_scratch(n)].split_at_mut(nn);
-        let (d2j, rest) = rest.split_at_mut(nn);
+        let (dj, rest) = buf[..Self::full_scratch(n)].split_at_mut(t);
+        let (d2j, rest) = rest.split_at_mut(t);
         let (md, diag) = rest.split_at_mut(n);
-        let (m, d) = (&mut self.m[..nn], &mut self.d[..nn]);
-        let (alpha, b, h) = (&mut self.alpha[..nn], &mut self.b[..nn], &mut self.h[..nn]);
+        let (m, d) = (&mut self.m[..t], &mut self.d[..nn]);
+        let (alpha, b, h) = (&mut self.alpha[..t], &mut self.b[..t], &mut self.h[..t]);
         let limit = 0.1 * m.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
         for i in 0..n {
             diag[i] = d[i * n + i];
@@ -306,7 +386,7 @@ impl Metric {
         for r in 0..n {
             // Row r of M's upper triangle and what goes with it, len long.
             let len = n - r;
-            let at = r * n + r;
+            let at = tri_at(n, r, r);
             let row = &m[at..at + len];
             let dxr = &dx[r..r + len];
             let mut z = -0.0;
@@ -340,60 +420,47 @@ impl Metric {
         }
         let tm = s.transient;
         if let Some(rate) = s.meta {
-            for r in 0..n {
-                let (at, len) = (r * n + r, n - r);
-                let (b, h, dj) = (&mut b[at..at + len], &h[at..at + len], &dj[at..at + len]);
-                for l in 0..len {
-                    let step = (rate * tm * dj[l] * h[l]).clamp(-0.1, 0.1);
-                    b[l] = (b[l] - step).clamp(-10.0, 10.0);
-                }
-                let alpha = &mut alpha[at..at + len];
-                for l in 0..len {
-                    alpha[l] = b[l].exp();
-                }
+            for k in 0..t {
+                let step = (rate * tm * dj[k] * h[k]).clamp(-0.1, 0.1);
+                b[k] = (b[k] - step).clamp(-10.0, 10.0);
+            }
+            for k in 0..t {
+                alpha[k] = b[k].exp();
             }
         }
         let (h_first, h_last) = s.h_update();
-        for r in 0..n {
-            let (at, len) = (r * n + r, n - r);
-            let (m, a, b) = (
-                &mut m[at..at + len],
-                &mut alpha[at..at + len],
-                &mut b[at..at + len],
-            );
-            let (h, dj, d2j) = (&mut h[at..at + len], &dj[at..at + len], &d2j[at..at + len]);
-            for l in 0..len {
-                let (djdm, d2jdm2) = (dj[l], d2j[l]);
-                if h_first {
-                    h[l] = h[l] * (1.0 - a[l] * d2jdm2 * tm).max(0.0) - a[l] * djdm * tm;
-                }
-                let mut delta = a[l] * tm * djdm;
-                if s.safety.too_large(delta, limit) {
-                    a[l] *= 0.5;
-                    if h_last {
-                        b[l] = a[l].ln();
-                    }
-                    delta = match s.safety {
-                        SafetyStyle::HalveAndStep => a[l] * tm * djdm,
-                        SafetyStyle::HalveAndSkip => 0.0,
-                    };
-                }
-                m[l] -= delta;
+        for k in 0..t {
+            let (djdm, d2jdm2) = (dj[k], d2j[k]);
+            let a = &mut alpha[k];
+            if h_first {
+                h[k] = h[k] * (1.0 - *a * d2jdm2 * tm).max(0.0) - *a * djdm * tm;
+            }
+            let mut delta = *a * tm * djdm;
+            if s.safety.too_large(delta, limit) {
+                *a *= 0.5;
                 if h_last {
-                    h[l] = h[l] * (1.0 - a[l] * d2jdm2 * tm).max(0.0) - a[l] * djdm * tm;
+                    b[k] = a.ln();
                 }
+                delta = match s.safety {
+                    SafetyStyle::HalveAndStep => *a * tm * djdm,
+                    SafetyStyle::HalveAndSkip => 0.0,
+                };
+            }
+            m[k] -= delta;
+            if h_last {
+                h[k] = h[k] * (1.0 - *a * d2jdm2 * tm).max(0.0) - *a * djdm * tm;
             }
         }
-        // D = M^T M: D_ij = sum_{k <= i} M_ki M_kj (j >= i), k ascending.
+        // D = M^T M: D_ij = sum_{k <= i} M_ki M_kj (j >= i), k ascending;
+        // row k of M from column i is M[(k, i)..] up to the row's end.
         for i in 0..n {
             let d_i = &mut d[i * n + i..(i + 1) * n];
-            sum_scaled_rows(d_i, i + 1, |k| (m[k * n + i], &m[k * n + i..(k + 1) * n]));
+            sum_scaled_rows(d_i, i + 1, |k| {
+                let at = tri_at(n, k, i);
+                (m[at], &m[at..at + n - i])
+            });
         }
-        for i in 0..n {
-            for j in i + 1..n {
-                d[j * n + i] = d[i * n + j];
-            }
-        }
+        mirror_upper(d, n);
     }
 
     /// `step` of a full metric with n = N > 0 a constant (the learners'
@@ -409,13 +476,20 @@ impl Metric {
     #[inline(always)]
     pub fn step_full<const N: usize>(&mut self, dx: &[f64], s: &MetricStep) {
         debug_assert!(self.full && self.n == N && dx.len() == N);
-        let nn = N * N;
+        let (t, nn) = (tri(N), N * N);
         let dx: [f64; N] = std::array::from_fn(|i| dx[i]);
+        // The packed triangles into square arrays (0 below the diagonal).
         let load = |v: &[f64]| -> [[f64; N]; N] {
-            let v = &v[..nn];
+            let v = &v[..t];
+            std::array::from_fn(|r| {
+                std::array::from_fn(|l| if l >= r { v[tri_at(N, r, l)] } else { 0.0 })
+            })
+        };
+        let d: [[f64; N]; N] = {
+            let v = &self.d[..nn];
             std::array::from_fn(|r| std::array::from_fn(|l| v[r * N + l]))
         };
-        let (mut m, d) = (load(&self.m), load(&self.d));
+        let mut m = load(&self.m);
         let (mut alpha, mut b, mut h) = (load(&self.alpha), load(&self.b), load(&self.h));
         let limit = 0.1 * m.iter().flatten().fold(0.0_f64, |a, v| a.max(v.abs()));
         let mut g = [[(0.0, 0.0); N]; N];
@@ -480,9 +554,9 @@ impl Metric {
             }
         }
         let store = |v: &mut [f64], a: &[[f64; N]; N]| {
-            let v = &mut v[..nn];
+            let v = &mut v[..t];
             for r in 0..N {
-                v[r * N..(r + 1) * N].copy_from_slice(&a[r]);
+                v[tri_at(N, r, r)..tri_at(N, r, r) + N - r].copy_from_slice(&a[r][r..]);
             }
         };
         store(&mut self.m, &m);
@@ -555,20 +629,21 @@ impl Metric {
         let n = self.n;
         let limit = 0.1 * self.m.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
         let mut row_grads = vec![(0.0, 0.0); n];
+        let at = |r, l| tri_at(n, r, l);
         for r in 0..n {
-            let z: f64 = (r..n).map(|l| self.m[r * n + l] * dx[l]).sum();
-            let row_sq: f64 = (r..n).map(|j| self.m[r * n + j].powi(2)).sum();
+            let z: f64 = (r..n).map(|l| self.m[at(r, l)] * dx[l]).sum();
+            let row_sq: f64 = (r..n).map(|j| self.m[at(r, j)].powi(2)).sum();
             for l in r..n {
-                let k = r * n + l;
-                let md: f64 = (r..n).map(|j| self.m[r * n + j] * self.d[j * n + l]).sum();
+                let md: f64 = (r..n).map(|j| self.m[at(r, j)] * self.d[j * n + l]).sum();
                 let dq = 2.0 * z * dx[l];
                 let d2q = 2.0 * dx[l] * dx[l];
                 let dj2 = 4.0 * s.penalty * md;
-                let d2j2 = 4.0 * s.penalty * (self.d[l * n + l] + self.m[k].powi(2) + row_sq);
+                let d2j2 =
+                    4.0 * s.penalty * (self.d[l * n + l] + self.m[at(r, l)].powi(2) + row_sq);
                 row_grads[l] = grad(s, dq, d2q, dj2, d2j2);
             }
             for l in r..n {
-                self.apply(r * n + l, row_grads[l], limit, s);
+                self.apply(at(r, l), row_grads[l], limit, s);
             }
         }
         self.recompute_d();
@@ -592,7 +667,9 @@ impl Metric {
             for i in 0..n {
                 for j in i..n {
                     // D_ij = sum_k M_ki M_kj, M upper triangular: k <= min(i, j) = i.
-                    let v: f64 = (0..=i).map(|k| self.m[k * n + i] * self.m[k * n + j]).sum();
+                    let v: f64 = (0..=i)
+                        .map(|k| self.m[tri_at(n, k, i)] * self.m[tri_at(n, k, j)])
+                        .sum();
                     self.d[i * n + j] = v;
                     self.d[j * n + i] = v;
                 }
@@ -601,6 +678,17 @@ impl Metric {
             for (d, m) in self.d.iter_mut().zip(&self.m) {
                 *d = m * m;
             }
+        }
+    }
+}
+
+/// D's lower triangle from its upper one (n x n row-major).
+#[inline(always)]
+fn mirror_upper(d: &mut [f64], n: usize) {
+    for i in 1..n {
+        let (above, row) = d[..(i + 1) * n].split_at_mut(i * n);
+        for (j, v) in row[..i].iter_mut().enumerate() {
+            *v = above[j * n + i];
         }
     }
 }
@@ -717,7 +805,7 @@ mod tests {
         let mut m = Metric::new(&vec![25.0; n], 250.0, true);
         for r in 0..n {
             for l in r..n {
-                let k = r * n + l;
+                let k = tri_at(n, r, l);
                 m.m[k] += next();
                 m.alpha[k] *= 1.0 + next();
                 m.b[k] += next();

@@ -12,8 +12,9 @@ use crate::error::{LearnError, Result};
 pub const FORMAT_TAG: &str = "autoreach-learn";
 /// Version of the model file layout written by this build. History: 1, the
 /// first; 2, RFWR's receptive fields hold `last_update` (the cap on fields);
-/// 3, the parameters hold `regress_on`.
-pub const FORMAT_VERSION: u32 = 3;
+/// 3, the parameters hold `regress_on`; 4, a full metric stores M, alpha,
+/// b and h as their upper triangles (older JSON files are converted).
+pub const FORMAT_VERSION: u32 = 4;
 
 /// The header of a model file.
 #[derive(Serialize, Deserialize)]

@@ -52,7 +52,8 @@ pub const MAGIC: &[u8; 16] = b"autoreach-ckpt\0\0";
 /// replaces the oldest).
 /// 8, the rotation experiment keeps where its target stood after training.
 /// 9, learner parameters and map configs hold `regress_on`.
-pub const FORMAT_VERSION: u32 = 9;
+/// 10, full distance metrics store M, alpha, b and h as upper triangles.
+pub const FORMAT_VERSION: u32 = 10;
 
 /// Longest excerpt of a file's own bytes an error quotes.
 const EXCERPT: usize = 60;

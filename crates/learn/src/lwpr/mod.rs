@@ -51,7 +51,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{check_sample, check_sample_len, Result};
 use crate::kernel::{activation, gaussian_q_for, weight};
-use crate::metric::{Metric, MetricStep, SafetyStyle};
+use crate::metric::{tri, Metric, MetricStep, SafetyStyle};
 use crate::params::{Kernel, MetricKind, Params, UPDATE_THRESHOLD};
 use crate::persist::{check_values, non_negative, unit_interval, Persist};
 use crate::regressor::OnlineRegressor;

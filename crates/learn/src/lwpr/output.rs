@@ -67,17 +67,15 @@ impl SubModel {
     }
 
     /// The part of the metric the activation needs: diag(D), or M's upper
-    /// triangle row by row (the order `q_full` reads it in).
+    /// triangle row by row (the order `q_full` reads it in, M's own).
     #[inline(always)]
-    pub(super) fn scan_metric<const N: usize>(m: &Metric) -> impl Iterator<Item = f64> + '_ {
+    pub(super) fn scan_metric<const N: usize>(m: &Metric) -> &[f64] {
         let n = dim::<N>(m.n);
-        let (full, rows, diag) = if m.full {
-            (&m.m[..n * n], n, &[][..])
+        if m.full {
+            &m.m[..tri(n)]
         } else {
-            (&[][..], 0, &m.d[..n])
-        };
-        let upper = (0..rows).flat_map(move |r| full[r * n + r..(r + 1) * n].iter().copied());
-        diag.iter().copied().chain(upper)
+            &m.d[..n]
+        }
     }
 
     /// Component j of every field (a slice of the field count).
@@ -92,19 +90,8 @@ impl SubModel {
         let n = dim::<N>(n);
         let (scan, cap) = (&mut self.scan, self.cap);
         let m = &self.fields[k].metric;
-        if m.full {
-            // M's upper triangle row by row, as `scan_metric`.
-            let mut j = n;
-            for r in 0..n {
-                for &v in &m.m[r * n + r..(r + 1) * n] {
-                    scan[j * cap + k] = v;
-                    j += 1;
-                }
-            }
-        } else {
-            for (j, &v) in m.d[..n].iter().enumerate() {
-                scan[(n + j) * cap + k] = v;
-            }
+        for (j, &v) in Self::scan_metric::<N>(m).iter().enumerate() {
+            scan[(n + j) * cap + k] = v;
         }
     }
 
@@ -124,7 +111,7 @@ impl SubModel {
             .c(n)
             .iter()
             .copied()
-            .chain(Self::scan_metric::<0>(&f.metric));
+            .chain(Self::scan_metric::<0>(&f.metric).iter().copied());
         for (j, v) in values.enumerate() {
             self.scan[j * self.cap + len] = v;
         }

@@ -28,7 +28,6 @@ fn run(params: Params, steps: usize, every: usize) -> Vec<Row> {
             .expect("valid x")
             .map_or(0.0, |v| v[0]);
         let m = &sub.fields[0].metric;
-        let k22 = if m.full { m.n + 1 } else { 1 };
         rows.push([
             t as f64,
             sub.fields.len() as f64,
@@ -37,7 +36,7 @@ fn run(params: Params, steps: usize, every: usize) -> Vec<Row> {
             m.m[0],
             m.alpha[0],
             m.h[0],
-            m.m[k22],
+            m.m_at(1, 1),
         ]);
     }
     rows

@@ -99,3 +99,35 @@ fn malformed_file_is_an_error_not_a_panic() {
     v["model"]["subs"][0]["fields"][1]["proj"] = serde_json::json!([1.0]);
     assert!(Lwpr::from_json(&v.to_string()).is_err());
 }
+
+#[test]
+fn a_version_3_json_file_with_square_metric_arrays_loads() {
+    // Before version 4 a full metric's M, alpha, b and h were n*n
+    // row-major; only their upper triangles were ever read.
+    let wl = workloads::cross2d_m(2);
+    let mut model =
+        Lwpr::new((wl.tune)(crate::LearnerKind::Lwpr, Params::lwpr(2, 1))).expect("valid params");
+    assert_eq!(model.params.metric, MetricKind::Full);
+    let (first, rest) = wl.train.split_at(2000);
+    for (x, y) in first {
+        model.update(x, y).expect("valid sample");
+    }
+    let mut v: serde_json::Value =
+        serde_json::from_str(&model.to_json().expect("encode")).expect("json");
+    v["version"] = 3.into();
+    for f in v["model"]["subs"][0]["fields"]
+        .as_array_mut()
+        .expect("fields")
+    {
+        for key in ["m", "alpha", "b", "h"] {
+            let t = f["metric"][key].as_array().expect("packed").clone();
+            // (0,0) (0,1) (1,1) -> [[00, 01], [junk, 11]]
+            f["metric"][key] = serde_json::json!([t[0], t[1], 7.5, t[2]]);
+        }
+    }
+    let mut old = Lwpr::from_json(&v.to_string()).expect("a version 3 file");
+    assert_eq!(old.subs[0].fields, model.subs[0].fields);
+    for (x, y) in rest.iter().take(2000) {
+        assert_eq!(old.update(x, y).expect("x"), model.update(x, y).expect("x"));
+    }
+}
