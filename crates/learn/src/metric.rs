@@ -7,6 +7,16 @@ use serde::{Deserialize, Serialize};
 
 use crate::persist::check_values;
 
+/// `$f::<R>(args)` for every row R of a 10 x 10 triangle.
+macro_rules! ten_rows {
+    ($f:ident $args:tt) => {
+        ten_rows!(@ $f $args; 0 1 2 3 4 5 6 7 8 9)
+    };
+    (@ $f:ident $args:tt; $($r:literal)*) => {
+        $($f::<$r> $args;)*
+    };
+}
+
 /// How an element whose step is too large is treated (the references differ).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(crate) enum SafetyStyle {
@@ -369,6 +379,10 @@ impl Metric {
     /// triangle in one loop.
     #[inline(always)]
     pub fn step_full_any<const N: usize>(&mut self, dx: &[f64], s: &MetricStep, buf: &mut [f64]) {
+        if N == TEN {
+            self.step_full_ten(dx, s);
+            return;
+        }
         let n = if N > 0 { N } else { self.n };
         debug_assert!(self.full && self.n == n);
         let (t, nn) = (tri(n), n * n);
@@ -461,6 +475,63 @@ impl Metric {
             });
         }
         mirror_upper(d, n);
+    }
+
+    /// `step_full_any` for n = 10 (the visuo-arm map's input), with the
+    /// same operations in the same order: each row of the triangle in code
+    /// of its own with the row a constant, so that every loop has a
+    /// constant length and every index is a constant (no bounds checks, no
+    /// loop counters; in `step_full_any` these were a third of the step).
+    /// Not inlined: in the learner's update the unrolled rows would bloat
+    /// its code past what the compiler optimises well.
+    #[inline(never)]
+    fn step_full_ten(&mut self, dx: &[f64], s: &MetricStep) {
+        const N: usize = TEN;
+        debug_assert!(self.full && self.n == N);
+        let fixed = "a full metric of 10 inputs";
+        let dx: &[f64; N] = dx[..N].try_into().expect(fixed);
+        let m: &mut [f64; TEN_T] = (&mut self.m[..TEN_T]).try_into().expect(fixed);
+        let d: &mut [f64; N * N] = (&mut self.d[..N * N]).try_into().expect(fixed);
+        let alpha: &mut [f64; TEN_T] = (&mut self.alpha[..TEN_T]).try_into().expect(fixed);
+        let b: &mut [f64; TEN_T] = (&mut self.b[..TEN_T]).try_into().expect(fixed);
+        let h: &mut [f64; TEN_T] = (&mut self.h[..TEN_T]).try_into().expect(fixed);
+        let limit = 0.1 * max_abs(m);
+        let (mut dj, mut d2j) = ([0.0; TEN_T], [0.0; TEN_T]);
+        ten_rows!(ten_grad_row(m, d, dx, s, (&mut dj, &mut d2j)));
+        let tm = s.transient;
+        if let Some(rate) = s.meta {
+            for k in 0..TEN_T {
+                let step = (rate * tm * dj[k] * h[k]).clamp(-0.1, 0.1);
+                b[k] = (b[k] - step).clamp(-10.0, 10.0);
+            }
+            for k in 0..TEN_T {
+                alpha[k] = b[k].exp();
+            }
+        }
+        let (h_first, h_last) = s.h_update();
+        for k in 0..TEN_T {
+            let (djdm, d2jdm2) = (dj[k], d2j[k]);
+            let a = &mut alpha[k];
+            if h_first {
+                h[k] = h[k] * (1.0 - *a * d2jdm2 * tm).max(0.0) - *a * djdm * tm;
+            }
+            let mut delta = *a * tm * djdm;
+            if s.safety.too_large(delta, limit) {
+                *a *= 0.5;
+                if h_last {
+                    b[k] = a.ln();
+                }
+                delta = match s.safety {
+                    SafetyStyle::HalveAndStep => *a * tm * djdm,
+                    SafetyStyle::HalveAndSkip => 0.0,
+                };
+            }
+            m[k] -= delta;
+            if h_last {
+                h[k] = h[k] * (1.0 - *a * d2jdm2 * tm).max(0.0) - *a * djdm * tm;
+            }
+        }
+        ten_rows!(ten_d_row(m, d));
     }
 
     /// `step` of a full metric with n = N > 0 a constant (the learners'
@@ -735,6 +806,93 @@ fn scaled_rows_block<'a, const W: usize, F: Fn(usize) -> (f64, &'a [f64])>(
         }
     }
     out[t0..t0 + W].copy_from_slice(&acc);
+}
+
+/// n of the step with constant rows ([`Metric::step_full_ten`]).
+const TEN: usize = 10;
+/// Elements of its triangle.
+const TEN_T: usize = tri(TEN);
+
+/// The largest |v| (0 for none; NaNs ignored, as `f64::max`), in four
+/// independent chains: a maximum is the same in any order.
+#[inline(always)]
+fn max_abs(v: &[f64]) -> f64 {
+    let mut acc = [0.0_f64; 4];
+    let mut chunks = v.chunks_exact(4);
+    for c in &mut chunks {
+        for (a, x) in acc.iter_mut().zip(c) {
+            *a = a.max(x.abs());
+        }
+    }
+    for x in chunks.remainder() {
+        acc[0] = acc[0].max(x.abs());
+    }
+    acc[0].max(acc[1]).max(acc[2].max(acc[3]))
+}
+
+/// Row R of the gradients of [`Metric::step_full_ten`]: z, the row's
+/// squares and (M D)_Rl from whole rows of D, then dJ/dM_Rl (and
+/// d2J/dM_Rl^2 with meta learning), as `step_full_any` computes them.
+#[inline(always)]
+fn ten_grad_row<const R: usize>(
+    m: &[f64; TEN_T],
+    d: &[f64; TEN * TEN],
+    dx: &[f64; TEN],
+    s: &MetricStep,
+    (dj, d2j): (&mut [f64; TEN_T], &mut [f64; TEN_T]),
+) {
+    const N: usize = TEN;
+    let at = tri_at(N, R, R);
+    let mut z = -0.0;
+    for l in R..N {
+        z += m[at + l - R] * dx[l];
+    }
+    let mut row_sq = -0.0;
+    for l in R..N {
+        row_sq += m[at + l - R].powi(2);
+    }
+    let mut md = [-0.0; N];
+    for j in R..N {
+        let a = m[at + j - R];
+        for l in R..N {
+            md[l] += a * d[j * N + l];
+        }
+    }
+    let k_pen = 4.0 * s.penalty;
+    if s.meta.is_none() {
+        for l in R..N {
+            let dq = 2.0 * z * dx[l];
+            dj[at + l - R] = s.dwdq * dq * s.dj1dw + s.w_over_sum_w * (k_pen * md[l]);
+        }
+    } else {
+        for l in R..N {
+            let x = dx[l];
+            let dq = 2.0 * z * x;
+            let d2q = 2.0 * x * x;
+            let dj2 = k_pen * md[l];
+            let d2j2 = k_pen * (d[l * N + l] + m[at + l - R].powi(2) + row_sq);
+            (dj[at + l - R], d2j[at + l - R]) = grad(s, dq, d2q, dj2, d2j2);
+        }
+    }
+}
+
+/// Row I of D = M^T M for [`Metric::step_full_ten`], D_Ij = sum_{k <= I}
+/// M_kI M_kj (k ascending, from -0.0), stored with its mirror D_jI.
+#[inline(always)]
+fn ten_d_row<const I: usize>(m: &[f64; TEN_T], d: &mut [f64; TEN * TEN]) {
+    const N: usize = TEN;
+    let mut acc = [-0.0; N];
+    for k in 0..=I {
+        let at = tri_at(N, k, I);
+        let a = m[at];
+        for t in I..N {
+            acc[t] += a * m[at + t - I];
+        }
+    }
+    for t in I..N {
+        d[I * N + t] = acc[t];
+        d[t * N + I] = acc[t];
+    }
 }
 
 /// One element of a metric's arrays.
