@@ -362,7 +362,7 @@ impl Metric {
 
     /// Scratch length of [`Metric::step_full_any`] for n inputs.
     pub const fn full_scratch(n: usize) -> usize {
-        2 * tri(n) + 2 * n
+        2 * tri(n) + 2 * n + n * n
     }
 
     /// `step` of a full metric, `buf` scratch of [`Metric::full_scratch`],
@@ -389,7 +389,8 @@ impl Metric {
         let dx = &dx[..n];
         let (dj, rest) = buf[..Self::full_scratch(n)].split_at_mut(t);
         let (d2j, rest) = rest.split_at_mut(t);
-        let (md, diag) = rest.split_at_mut(n);
+        let (md, rest) = rest.split_at_mut(n);
+        let (diag, square) = rest.split_at_mut(n);
         let (m, d) = (&mut self.m[..t], &mut self.d[..nn]);
         let (alpha, b, h) = (&mut self.alpha[..t], &mut self.b[..t], &mut self.h[..t]);
         let limit = 0.1 * m.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
@@ -442,36 +443,24 @@ impl Metric {
                 alpha[k] = b[k].exp();
             }
         }
-        let (h_first, h_last) = s.h_update();
-        for k in 0..t {
-            let (djdm, d2jdm2) = (dj[k], d2j[k]);
-            let a = &mut alpha[k];
-            if h_first {
-                h[k] = h[k] * (1.0 - *a * d2jdm2 * tm).max(0.0) - *a * djdm * tm;
-            }
-            let mut delta = *a * tm * djdm;
-            if s.safety.too_large(delta, limit) {
-                *a *= 0.5;
-                if h_last {
-                    b[k] = a.ln();
-                }
-                delta = match s.safety {
-                    SafetyStyle::HalveAndStep => *a * tm * djdm,
-                    SafetyStyle::HalveAndSkip => 0.0,
-                };
-            }
-            m[k] -= delta;
-            if h_last {
-                h[k] = h[k] * (1.0 - *a * d2jdm2 * tm).max(0.0) - *a * djdm * tm;
-            }
+        apply_steps(
+            s,
+            (&mut m[..], &mut alpha[..], &mut b[..], &mut h[..]),
+            (&dj[..], &d2j[..]),
+            limit,
+        );
+        // D = M^T M: D_ij = sum_{k <= i} M_ki M_kj (j >= i), k ascending,
+        // from rows of M in n x n (`square`, upper triangle only), where
+        // row k from column i starts at k n + i.
+        let square = &mut square[..nn];
+        for r in 0..n {
+            let at = tri_at(n, r, r);
+            square[r * n + r..(r + 1) * n].copy_from_slice(&m[at..at + n - r]);
         }
-        // D = M^T M: D_ij = sum_{k <= i} M_ki M_kj (j >= i), k ascending;
-        // row k of M from column i is M[(k, i)..] up to the row's end.
         for i in 0..n {
             let d_i = &mut d[i * n + i..(i + 1) * n];
             sum_scaled_rows(d_i, i + 1, |k| {
-                let at = tri_at(n, k, i);
-                (m[at], &m[at..at + n - i])
+                (square[k * n + i], &square[k * n + i..(k + 1) * n])
             });
         }
         mirror_upper(d, n);
@@ -508,29 +497,7 @@ impl Metric {
                 alpha[k] = b[k].exp();
             }
         }
-        let (h_first, h_last) = s.h_update();
-        for k in 0..TEN_T {
-            let (djdm, d2jdm2) = (dj[k], d2j[k]);
-            let a = &mut alpha[k];
-            if h_first {
-                h[k] = h[k] * (1.0 - *a * d2jdm2 * tm).max(0.0) - *a * djdm * tm;
-            }
-            let mut delta = *a * tm * djdm;
-            if s.safety.too_large(delta, limit) {
-                *a *= 0.5;
-                if h_last {
-                    b[k] = a.ln();
-                }
-                delta = match s.safety {
-                    SafetyStyle::HalveAndStep => *a * tm * djdm,
-                    SafetyStyle::HalveAndSkip => 0.0,
-                };
-            }
-            m[k] -= delta;
-            if h_last {
-                h[k] = h[k] * (1.0 - *a * d2jdm2 * tm).max(0.0) - *a * djdm * tm;
-            }
-        }
+        apply_steps(s, (m, alpha, b, h), (&dj, &d2j), limit);
         ten_rows!(ten_d_row(m, d));
     }
 
@@ -819,15 +786,17 @@ const TEN_T: usize = tri(TEN);
 fn max_abs(v: &[f64]) -> f64 {
     let mut acc = [0.0_f64; 4];
     let mut chunks = v.chunks_exact(4);
+    // As a select, which is one instruction (a.max(x) tests for NaN too).
+    let max = |a: f64, x: f64| if x > a { x } else { a };
     for c in &mut chunks {
         for (a, x) in acc.iter_mut().zip(c) {
-            *a = a.max(x.abs());
+            *a = max(*a, x.abs());
         }
     }
     for x in chunks.remainder() {
-        acc[0] = acc[0].max(x.abs());
+        acc[0] = max(acc[0], x.abs());
     }
-    acc[0].max(acc[1]).max(acc[2].max(acc[3]))
+    max(max(acc[0], acc[1]), max(acc[2], acc[3]))
 }
 
 /// Row R of the gradients of [`Metric::step_full_ten`]: z, the row's
@@ -892,6 +861,80 @@ fn ten_d_row<const I: usize>(m: &[f64; TEN_T], d: &mut [f64; TEN * TEN]) {
     for t in I..N {
         d[I * N + t] = acc[t];
         d[t * N + I] = acc[t];
+    }
+}
+
+/// The steps of all elements of a metric (`apply_elem` without the meta
+/// update, which came before): one loop per combination of the rules, so
+/// that the rules' tests leave the loop and LWPR's safety rule is a
+/// select, not a branch.
+#[inline(always)]
+fn apply_steps(
+    s: &MetricStep,
+    arrays: (&mut [f64], &mut [f64], &mut [f64], &mut [f64]),
+    grads: (&[f64], &[f64]),
+    limit: f64,
+) {
+    let tm = s.transient;
+    match (s.safety, s.h_update()) {
+        (SafetyStyle::HalveAndSkip, (true, _)) => {
+            apply_steps_as::<true, false, true>(arrays, grads, tm, limit)
+        }
+        (SafetyStyle::HalveAndSkip, (false, _)) => {
+            apply_steps_as::<false, false, true>(arrays, grads, tm, limit)
+        }
+        (SafetyStyle::HalveAndStep, (_, true)) => {
+            apply_steps_as::<false, true, false>(arrays, grads, tm, limit)
+        }
+        (SafetyStyle::HalveAndStep, (_, false)) => {
+            apply_steps_as::<false, false, false>(arrays, grads, tm, limit)
+        }
+    }
+}
+
+/// [`apply_steps`] for one combination: h updated before the safety rule
+/// (H_FIRST) or after it (H_LAST), the rule halving and skipping (SKIP) or
+/// halving and stepping.
+#[inline(always)]
+fn apply_steps_as<const H_FIRST: bool, const H_LAST: bool, const SKIP: bool>(
+    (m, alpha, b, h): (&mut [f64], &mut [f64], &mut [f64], &mut [f64]),
+    (dj, d2j): (&[f64], &[f64]),
+    tm: f64,
+    limit: f64,
+) {
+    let len = m.len();
+    let (alpha, b, h, dj, d2j) = (
+        &mut alpha[..len],
+        &mut b[..len],
+        &mut h[..len],
+        &dj[..len],
+        &d2j[..len],
+    );
+    for k in 0..len {
+        let (djdm, d2jdm2) = (dj[k], d2j[k]);
+        let a0 = alpha[k];
+        if H_FIRST {
+            h[k] = h[k] * (1.0 - a0 * d2jdm2 * tm).max(0.0) - a0 * djdm * tm;
+        }
+        let delta = a0 * tm * djdm;
+        let big = if SKIP {
+            delta > limit
+        } else {
+            delta.abs() > limit
+        };
+        let a = if big { a0 * 0.5 } else { a0 };
+        alpha[k] = a;
+        if H_LAST && big {
+            b[k] = a.ln();
+        }
+        m[k] -= match (big, SKIP) {
+            (false, _) => delta,
+            (true, true) => 0.0,
+            (true, false) => a * tm * djdm,
+        };
+        if H_LAST {
+            h[k] = h[k] * (1.0 - a * d2jdm2 * tm).max(0.0) - a * djdm * tm;
+        }
     }
 }
 
