@@ -414,7 +414,8 @@ impl Metric {
             }
             // md_l = (M D)_r,r+l, j ascending; D symmetric: row r + j of D.
             let md = &mut md[..len];
-            sum_scaled_rows(md, len, |j| (row[j], &d[(r + j) * n + r..(r + j + 1) * n]));
+            let d_rows = d[(r * n)..].chunks_exact(n).map(|c| &c[r..]);
+            sum_scaled_rows(md, row.iter().copied().zip(d_rows));
             let (dj, d2j, diag) = (&mut dj[at..at + len], &mut d2j[at..at + len], &diag[r..]);
             if s.meta.is_none() {
                 // Only IDBD reads the second derivatives.
@@ -459,9 +460,8 @@ impl Metric {
         }
         for i in 0..n {
             let d_i = &mut d[i * n + i..(i + 1) * n];
-            sum_scaled_rows(d_i, i + 1, |k| {
-                (square[k * n + i], &square[k * n + i..(k + 1) * n])
-            });
+            let m_rows = square.chunks_exact(n).take(i + 1).map(|c| (c[i], &c[i..]));
+            sum_scaled_rows(d_i, m_rows);
         }
         mirror_upper(d, n);
     }
@@ -731,42 +731,41 @@ fn mirror_upper(d: &mut [f64], n: usize) {
     }
 }
 
-/// out_t = sum_{j < count} a_j row_j[t] with (a_j, row_j) = `term(j)`,
-/// each sum from -0.0 with j ascending (as `Iterator::sum`), so the same
-/// bits as a sum per element; in blocks of 8, 4, then 3, 2 or 1 outputs,
-/// whose partial sums stay in registers while the rows stream by. Each
-/// row_j is at least as long as `out`.
+/// out_t = sum_j a_j row_j[t] over the terms (a_j, row_j), each sum from
+/// -0.0 in the terms' order (as `Iterator::sum`), so the same bits as a
+/// sum per element; in blocks of 8, 4, then 3, 2 or 1 outputs, whose
+/// partial sums stay in registers while the rows stream by (the terms walk
+/// their slices, no index arithmetic per term). Each row_j is at least as
+/// long as `out`.
 #[inline(always)]
-fn sum_scaled_rows<'a>(out: &mut [f64], count: usize, term: impl Fn(usize) -> (f64, &'a [f64])) {
+fn sum_scaled_rows<'a>(out: &mut [f64], terms: impl Iterator<Item = (f64, &'a [f64])> + Clone) {
     let len = out.len();
     let mut t0 = 0;
     while t0 + 8 <= len {
-        scaled_rows_block::<8, _>(out, t0, count, &term);
+        scaled_rows_block::<8>(out, t0, terms.clone());
         t0 += 8;
     }
     if t0 + 4 <= len {
-        scaled_rows_block::<4, _>(out, t0, count, &term);
+        scaled_rows_block::<4>(out, t0, terms.clone());
         t0 += 4;
     }
     match len - t0 {
-        3 => scaled_rows_block::<3, _>(out, t0, count, &term),
-        2 => scaled_rows_block::<2, _>(out, t0, count, &term),
-        1 => scaled_rows_block::<1, _>(out, t0, count, &term),
+        3 => scaled_rows_block::<3>(out, t0, terms),
+        2 => scaled_rows_block::<2>(out, t0, terms),
+        1 => scaled_rows_block::<1>(out, t0, terms),
         _ => {}
     }
 }
 
 /// Outputs t0..t0 + W of [`sum_scaled_rows`].
 #[inline(always)]
-fn scaled_rows_block<'a, const W: usize, F: Fn(usize) -> (f64, &'a [f64])>(
+fn scaled_rows_block<'a, const W: usize>(
     out: &mut [f64],
     t0: usize,
-    count: usize,
-    term: &F,
+    terms: impl Iterator<Item = (f64, &'a [f64])>,
 ) {
     let mut acc = [-0.0; W];
-    for j in 0..count {
-        let (a, row) = term(j);
+    for (a, row) in terms {
         let row = &row[t0..t0 + W];
         for t in 0..W {
             acc[t] += a * row[t];
