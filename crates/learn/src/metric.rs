@@ -380,7 +380,7 @@ impl Metric {
     #[inline(always)]
     pub fn step_full_any<const N: usize>(&mut self, dx: &[f64], s: &MetricStep, buf: &mut [f64]) {
         if N == TEN {
-            self.step_full_ten(dx, s);
+            self.step_full_ten(dx, s, buf);
             return;
         }
         let n = if N > 0 { N } else { self.n };
@@ -474,7 +474,7 @@ impl Metric {
     /// Not inlined: in the learner's update the unrolled rows would bloat
     /// its code past what the compiler optimises well.
     #[inline(never)]
-    fn step_full_ten(&mut self, dx: &[f64], s: &MetricStep) {
+    fn step_full_ten(&mut self, dx: &[f64], s: &MetricStep, buf: &mut [f64]) {
         const N: usize = TEN;
         debug_assert!(self.full && self.n == N);
         let fixed = "a full metric of 10 inputs";
@@ -485,8 +485,12 @@ impl Metric {
         let b: &mut [f64; TEN_T] = (&mut self.b[..TEN_T]).try_into().expect(fixed);
         let h: &mut [f64; TEN_T] = (&mut self.h[..TEN_T]).try_into().expect(fixed);
         let limit = 0.1 * max_abs(m);
-        let (mut dj, mut d2j) = ([0.0; TEN_T], [0.0; TEN_T]);
-        ten_rows!(ten_grad_row(m, d, dx, s, (&mut dj, &mut d2j)));
+        // The gradients in the caller's scratch: local arrays would be
+        // zeroed first, each step.
+        let (dj, rest) = buf[..Self::full_scratch(N)].split_at_mut(TEN_T);
+        let dj: &mut [f64; TEN_T] = dj.try_into().expect(fixed);
+        let d2j: &mut [f64; TEN_T] = (&mut rest[..TEN_T]).try_into().expect(fixed);
+        ten_rows!(ten_grad_row(m, d, dx, s, (&mut *dj, &mut *d2j)));
         let tm = s.transient;
         if let Some(rate) = s.meta {
             for k in 0..TEN_T {
@@ -497,7 +501,7 @@ impl Metric {
                 alpha[k] = b[k].exp();
             }
         }
-        apply_steps(s, (m, alpha, b, h), (&dj, &d2j), limit);
+        apply_steps(s, (m, alpha, b, h), (dj, d2j), limit);
         ten_rows!(ten_d_row(m, d));
     }
 
@@ -912,8 +916,18 @@ fn apply_steps_as<const H_FIRST: bool, const H_LAST: bool, const SKIP: bool>(
     for k in 0..len {
         let (djdm, d2jdm2) = (dj[k], d2j[k]);
         let a0 = alpha[k];
+        // (1 - x).max(0.0) as a select: 1 - x is never -0.0, and a NaN
+        // gives 0 either way.
+        let keep = |a: f64| {
+            let v = 1.0 - a * d2jdm2 * tm;
+            if v > 0.0 {
+                v
+            } else {
+                0.0
+            }
+        };
         if H_FIRST {
-            h[k] = h[k] * (1.0 - a0 * d2jdm2 * tm).max(0.0) - a0 * djdm * tm;
+            h[k] = h[k] * keep(a0) - a0 * djdm * tm;
         }
         let delta = a0 * tm * djdm;
         let big = if SKIP {
@@ -932,7 +946,7 @@ fn apply_steps_as<const H_FIRST: bool, const H_LAST: bool, const SKIP: bool>(
             (true, false) => a * tm * djdm,
         };
         if H_LAST {
-            h[k] = h[k] * (1.0 - a * d2jdm2 * tm).max(0.0) - a * djdm * tm;
+            h[k] = h[k] * keep(a) - a * djdm * tm;
         }
     }
 }
