@@ -7,13 +7,18 @@ use serde::{Deserialize, Serialize};
 
 use crate::persist::check_values;
 
-/// `$f::<R>(args)` for every row R of a 10 x 10 triangle.
-macro_rules! ten_rows {
-    ($f:ident $args:tt) => {
-        ten_rows!(@ $f $args; 0 1 2 3 4 5 6 7 8 9)
+/// `$f::<G.., R>(args)` for every row R < 20 of a triangle (rows past its
+/// size return at once).
+macro_rules! fixed_rows {
+    ($f:ident, [$($g:ident),*], $args:tt) => {
+        fixed_rows!(@ $f, [$($g),*], $args;
+            0 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16 17 18 19)
     };
-    (@ $f:ident $args:tt; $($r:literal)*) => {
-        $($f::<$r> $args;)*
+    (@ $f:ident, $g:tt, $args:tt; $($r:literal)*) => {
+        $(fixed_rows!(# $f, $g, $r, $args);)*
+    };
+    (# $f:ident, [$($g:ident),*], $r:literal, $args:tt) => {
+        $f::<$($g,)* $r> $args
     };
 }
 
@@ -379,11 +384,13 @@ impl Metric {
     /// triangle in one loop.
     #[inline(always)]
     pub fn step_full_any<const N: usize>(&mut self, dx: &[f64], s: &MetricStep, buf: &mut [f64]) {
-        if N == TEN {
-            self.step_full_ten(dx, s, buf);
-            return;
-        }
         let n = if N > 0 { N } else { self.n };
+        // The sizes of the visuo-arm map (10) and of the 20-input stream.
+        match n {
+            10 => return self.step_full_fixed::<10, 55, 100>(dx, s, buf),
+            20 => return self.step_full_fixed::<20, 210, 400>(dx, s, buf),
+            _ => {}
+        }
         debug_assert!(self.full && self.n == n);
         let (t, nn) = (tri(n), n * n);
         let dx = &dx[..n];
@@ -466,43 +473,52 @@ impl Metric {
         mirror_upper(d, n);
     }
 
-    /// `step_full_any` for n = 10 (the visuo-arm map's input), with the
-    /// same operations in the same order: each row of the triangle in code
-    /// of its own with the row a constant, so that every loop has a
+    /// `step_full_any` for n = N a constant (T = tri(N), NN = N N), with
+    /// the same operations in the same order: each row of the triangle in
+    /// code of its own with the row a constant, so that every loop has a
     /// constant length and every index is a constant (no bounds checks, no
     /// loop counters; in `step_full_any` these were a third of the step).
     /// Not inlined: in the learner's update the unrolled rows would bloat
     /// its code past what the compiler optimises well.
     #[inline(never)]
-    fn step_full_ten(&mut self, dx: &[f64], s: &MetricStep, buf: &mut [f64]) {
-        const N: usize = TEN;
+    fn step_full_fixed<const N: usize, const T: usize, const NN: usize>(
+        &mut self,
+        dx: &[f64],
+        s: &MetricStep,
+        buf: &mut [f64],
+    ) {
+        const { assert!(T == tri(N) && NN == N * N) };
         debug_assert!(self.full && self.n == N);
-        let fixed = "a full metric of 10 inputs";
+        let fixed = "a full metric of N inputs";
         let dx: &[f64; N] = dx[..N].try_into().expect(fixed);
-        let m: &mut [f64; TEN_T] = (&mut self.m[..TEN_T]).try_into().expect(fixed);
-        let d: &mut [f64; N * N] = (&mut self.d[..N * N]).try_into().expect(fixed);
-        let alpha: &mut [f64; TEN_T] = (&mut self.alpha[..TEN_T]).try_into().expect(fixed);
-        let b: &mut [f64; TEN_T] = (&mut self.b[..TEN_T]).try_into().expect(fixed);
-        let h: &mut [f64; TEN_T] = (&mut self.h[..TEN_T]).try_into().expect(fixed);
+        let m: &mut [f64; T] = (&mut self.m[..T]).try_into().expect(fixed);
+        let d: &mut [f64; NN] = (&mut self.d[..NN]).try_into().expect(fixed);
+        let alpha: &mut [f64; T] = (&mut self.alpha[..T]).try_into().expect(fixed);
+        let b: &mut [f64; T] = (&mut self.b[..T]).try_into().expect(fixed);
+        let h: &mut [f64; T] = (&mut self.h[..T]).try_into().expect(fixed);
         let limit = 0.1 * max_abs(m);
         // The gradients in the caller's scratch: local arrays would be
         // zeroed first, each step.
-        let (dj, rest) = buf[..Self::full_scratch(N)].split_at_mut(TEN_T);
-        let dj: &mut [f64; TEN_T] = dj.try_into().expect(fixed);
-        let d2j: &mut [f64; TEN_T] = (&mut rest[..TEN_T]).try_into().expect(fixed);
-        ten_rows!(ten_grad_row(m, d, dx, s, (&mut *dj, &mut *d2j)));
+        let (dj, rest) = buf[..Self::full_scratch(N)].split_at_mut(T);
+        let dj: &mut [f64; T] = dj.try_into().expect(fixed);
+        let d2j: &mut [f64; T] = (&mut rest[..T]).try_into().expect(fixed);
+        fixed_rows!(
+            fixed_grad_row,
+            [N, T, NN],
+            (m, d, dx, s, (&mut *dj, &mut *d2j))
+        );
         let tm = s.transient;
         if let Some(rate) = s.meta {
-            for k in 0..TEN_T {
+            for k in 0..T {
                 let step = (rate * tm * dj[k] * h[k]).clamp(-0.1, 0.1);
                 b[k] = (b[k] - step).clamp(-10.0, 10.0);
             }
-            for k in 0..TEN_T {
+            for k in 0..T {
                 alpha[k] = b[k].exp();
             }
         }
         apply_steps(s, (m, alpha, b, h), (dj, d2j), limit);
-        ten_rows!(ten_d_row(m, d));
+        fixed_rows!(fixed_d_row, [N, T, NN], (m, d));
     }
 
     /// `step` of a full metric with n = N > 0 a constant (the learners'
@@ -778,11 +794,6 @@ fn scaled_rows_block<'a, const W: usize>(
     out[t0..t0 + W].copy_from_slice(&acc);
 }
 
-/// n of the step with constant rows ([`Metric::step_full_ten`]).
-const TEN: usize = 10;
-/// Elements of its triangle.
-const TEN_T: usize = tri(TEN);
-
 /// The largest |v| (0 for none; NaNs ignored, as `f64::max`), in four
 /// independent chains: a maximum is the same in any order.
 #[inline(always)]
@@ -802,18 +813,20 @@ fn max_abs(v: &[f64]) -> f64 {
     max(max(acc[0], acc[1]), max(acc[2], acc[3]))
 }
 
-/// Row R of the gradients of [`Metric::step_full_ten`]: z, the row's
+/// Row R of the gradients of [`Metric::step_full_fixed`]: z, the row's
 /// squares and (M D)_Rl from whole rows of D, then dJ/dM_Rl (and
 /// d2J/dM_Rl^2 with meta learning), as `step_full_any` computes them.
 #[inline(always)]
-fn ten_grad_row<const R: usize>(
-    m: &[f64; TEN_T],
-    d: &[f64; TEN * TEN],
-    dx: &[f64; TEN],
+fn fixed_grad_row<const N: usize, const T: usize, const NN: usize, const R: usize>(
+    m: &[f64; T],
+    d: &[f64; NN],
+    dx: &[f64; N],
     s: &MetricStep,
-    (dj, d2j): (&mut [f64; TEN_T], &mut [f64; TEN_T]),
+    (dj, d2j): (&mut [f64; T], &mut [f64; T]),
 ) {
-    const N: usize = TEN;
+    if R >= N {
+        return;
+    }
     let at = tri_at(N, R, R);
     let mut z = -0.0;
     for l in R..N {
@@ -848,11 +861,16 @@ fn ten_grad_row<const R: usize>(
     }
 }
 
-/// Row I of D = M^T M for [`Metric::step_full_ten`], D_Ij = sum_{k <= I}
-/// M_kI M_kj (k ascending, from -0.0), stored with its mirror D_jI.
+/// Row I of D = M^T M for [`Metric::step_full_fixed`], D_Ij = sum_{k <=
+/// I} M_kI M_kj (k ascending, from -0.0), stored with its mirror D_jI.
 #[inline(always)]
-fn ten_d_row<const I: usize>(m: &[f64; TEN_T], d: &mut [f64; TEN * TEN]) {
-    const N: usize = TEN;
+fn fixed_d_row<const N: usize, const T: usize, const NN: usize, const I: usize>(
+    m: &[f64; T],
+    d: &mut [f64; NN],
+) {
+    if I >= N {
+        return;
+    }
     let mut acc = [-0.0; N];
     for k in 0..=I {
         let at = tri_at(N, k, I);
