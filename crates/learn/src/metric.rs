@@ -7,6 +7,21 @@ use serde::{Deserialize, Serialize};
 
 use crate::persist::check_values;
 
+/// `$f::<G.., R>(args)` for every row R < 20 of a triangle (rows past its
+/// size return at once).
+macro_rules! fixed_rows {
+    ($f:ident, [$($g:ident),*], $args:tt) => {
+        fixed_rows!(@ $f, [$($g),*], $args;
+            0 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16 17 18 19)
+    };
+    (@ $f:ident, $g:tt, $args:tt; $($r:literal)*) => {
+        $(fixed_rows!(# $f, $g, $r, $args);)*
+    };
+    (# $f:ident, [$($g:ident),*], $r:literal, $args:tt) => {
+        $f::<$($g,)* $r> $args
+    };
+}
+
 /// How an element whose step is too large is treated (the references differ).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(crate) enum SafetyStyle {
@@ -71,10 +86,12 @@ impl MetricStep {
 /// Distance metric: M (upper triangular), D = M^T M, and per-element
 /// learning rates alpha, with IDBD state (b = ln alpha, h).
 ///
-/// Diagonal metrics store n elements; full ones n*n row-major, of which only
-/// the upper triangle of M is used.
+/// Diagonal metrics store n elements. Full ones store M, alpha, b and h as
+/// the upper triangle row by row ([`tri`] elements, (r, l) at
+/// [`tri_at`]), which is all there is of them, and D as n*n row-major
+/// (the gradient streams its rows whole).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, from = "MetricFile")]
 pub(crate) struct Metric {
     pub full: bool,
     pub n: usize,
@@ -85,17 +102,73 @@ pub(crate) struct Metric {
     pub h: Vec<f64>,
 }
 
+/// Elements of an n x n upper triangle.
+#[inline(always)]
+pub(crate) const fn tri(n: usize) -> usize {
+    n * (n + 1) / 2
+}
+
+/// Where (r, l), l >= r, of an n x n upper triangle stored row by row is.
+#[inline(always)]
+pub(crate) const fn tri_at(n: usize, r: usize, l: usize) -> usize {
+    r * (2 * n - r + 1) / 2 + l - r
+}
+
+/// A metric as files hold it. Files before format version 4 store a full
+/// metric's M, alpha, b and h as n*n row-major, whose upper triangle is
+/// taken (the rest was never read); shapes that fit neither layout are
+/// kept as they are, for `is_consistent` to reject.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct MetricFile {
+    full: bool,
+    n: usize,
+    m: Vec<f64>,
+    d: Vec<f64>,
+    alpha: Vec<f64>,
+    b: Vec<f64>,
+    h: Vec<f64>,
+}
+
+impl From<MetricFile> for Metric {
+    fn from(f: MetricFile) -> Self {
+        let n = f.n;
+        let square = |v: Vec<f64>| {
+            if f.full && n > 1 && v.len() == n * n {
+                (0..n)
+                    .flat_map(|r| v[r * n + r..(r + 1) * n].to_vec())
+                    .collect()
+            } else {
+                v
+            }
+        };
+        Self {
+            full: f.full,
+            n,
+            m: square(f.m),
+            d: f.d,
+            alpha: square(f.alpha),
+            b: square(f.b),
+            h: square(f.h),
+        }
+    }
+}
+
 impl Metric {
     /// A metric with diagonal `init_d` and all rates `init_alpha`.
     pub fn new(init_d: &[f64], init_alpha: f64, full: bool) -> Self {
         let n = init_d.len();
-        let len = if full { n * n } else { n };
+        let (len, d_len) = if full { (tri(n), n * n) } else { (n, n) };
         let mut m = vec![0.0; len];
-        let mut d = vec![0.0; len];
+        let mut d = vec![0.0; d_len];
         for (i, &di) in init_d.iter().enumerate() {
-            let k = if full { i * n + i } else { i };
+            let (k, kd) = if full {
+                (tri_at(n, i, i), i * n + i)
+            } else {
+                (i, i)
+            };
             m[k] = di.sqrt();
-            d[k] = di;
+            d[kd] = di;
         }
         let b0 = (init_alpha + 1e-10).ln();
         Self {
@@ -109,8 +182,17 @@ impl Metric {
         }
     }
 
-    /// Number of stored elements per array.
+    /// Number of stored elements of M, alpha, b and h.
     pub fn len(&self) -> usize {
+        if self.full {
+            tri(self.n)
+        } else {
+            self.n
+        }
+    }
+
+    /// Number of stored elements of D.
+    fn d_len(&self) -> usize {
         if self.full {
             self.n * self.n
         } else {
@@ -122,9 +204,20 @@ impl Metric {
     /// values: `check_values`).
     pub fn is_consistent(&self) -> bool {
         let len = self.len();
-        [&self.m, &self.d, &self.alpha, &self.b, &self.h]
-            .iter()
-            .all(|v| v.len() == len)
+        self.d.len() == self.d_len()
+            && [&self.m, &self.alpha, &self.b, &self.h]
+                .iter()
+                .all(|v| v.len() == len)
+    }
+
+    /// M_rl (l >= r for a full metric; r = l for a diagonal one).
+    #[cfg(test)]
+    pub fn m_at(&self, r: usize, l: usize) -> f64 {
+        if self.full {
+            self.m[tri_at(self.n, r, l)]
+        } else {
+            self.m[r]
+        }
     }
 
     /// The numbers of a loaded metric (of consistent shape): all finite,
@@ -212,8 +305,9 @@ impl Metric {
         let n = self.n;
         let mut q = 0.0;
         for r in 0..n {
-            let row = &self.m[r * n..(r + 1) * n];
-            let z: f64 = (r..n).map(|l| row[l] * dx[l]).sum();
+            let at = tri_at(n, r, r);
+            let row = &self.m[at..at + n - r];
+            let z: f64 = row.iter().zip(&dx[r..n]).map(|(m, x)| m * x).sum();
             q += z * z;
             if q > limit {
                 return None;
@@ -273,7 +367,7 @@ impl Metric {
 
     /// Scratch length of [`Metric::step_full_any`] for n inputs.
     pub const fn full_scratch(n: usize) -> usize {
-        2 * n * n + 2 * n
+        2 * tri(n) + 2 * n + n * n
     }
 
     /// `step` of a full metric, `buf` scratch of [`Metric::full_scratch`],
@@ -286,18 +380,26 @@ impl Metric {
     /// ([`sum_scaled_rows`]: blocks of elements in registers, no long
     /// chain of dependent additions). Each element's sum keeps its terms and
     /// their order (from -0.0, as `Iterator::sum`), so the bits are those of
-    /// `step_reference`.
+    /// `step_reference`. The per-element updates run over the packed
+    /// triangle in one loop.
     #[inline(always)]
     pub fn step_full_any<const N: usize>(&mut self, dx: &[f64], s: &MetricStep, buf: &mut [f64]) {
         let n = if N > 0 { N } else { self.n };
+        // The sizes of the visuo-arm map (10) and of the 20-input stream.
+        match n {
+            10 => return self.step_full_fixed::<10, 55, 100>(dx, s, buf),
+            20 => return self.step_full_fixed::<20, 210, 400>(dx, s, buf),
+            _ => {}
+        }
         debug_assert!(self.full && self.n == n);
-        let nn = n * n;
+        let (t, nn) = (tri(n), n * n);
         let dx = &dx[..n];
-        let (dj, rest) = buf[..Self::full_scratch(n)].split_at_mut(nn);
-        let (d2j, rest) = rest.split_at_mut(nn);
-        let (md, diag) = rest.split_at_mut(n);
-        let (m, d) = (&mut self.m[..nn], &mut self.d[..nn]);
-        let (alpha, b, h) = (&mut self.alpha[..nn], &mut self.b[..nn], &mut self.h[..nn]);
+        let (dj, rest) = buf[..Self::full_scratch(n)].split_at_mut(t);
+        let (d2j, rest) = rest.split_at_mut(t);
+        let (md, rest) = rest.split_at_mut(n);
+        let (diag, square) = rest.split_at_mut(n);
+        let (m, d) = (&mut self.m[..t], &mut self.d[..nn]);
+        let (alpha, b, h) = (&mut self.alpha[..t], &mut self.b[..t], &mut self.h[..t]);
         let limit = 0.1 * m.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
         for i in 0..n {
             diag[i] = d[i * n + i];
@@ -306,7 +408,7 @@ impl Metric {
         for r in 0..n {
             // Row r of M's upper triangle and what goes with it, len long.
             let len = n - r;
-            let at = r * n + r;
+            let at = tri_at(n, r, r);
             let row = &m[at..at + len];
             let dxr = &dx[r..r + len];
             let mut z = -0.0;
@@ -319,7 +421,8 @@ impl Metric {
             }
             // md_l = (M D)_r,r+l, j ascending; D symmetric: row r + j of D.
             let md = &mut md[..len];
-            sum_scaled_rows(md, len, |j| (row[j], &d[(r + j) * n + r..(r + j + 1) * n]));
+            let d_rows = d[(r * n)..].chunks_exact(n).map(|c| &c[r..]);
+            sum_scaled_rows(md, row.iter().copied().zip(d_rows));
             let (dj, d2j, diag) = (&mut dj[at..at + len], &mut d2j[at..at + len], &diag[r..]);
             if s.meta.is_none() {
                 // Only IDBD reads the second derivatives.
@@ -340,60 +443,82 @@ impl Metric {
         }
         let tm = s.transient;
         if let Some(rate) = s.meta {
-            for r in 0..n {
-                let (at, len) = (r * n + r, n - r);
-                let (b, h, dj) = (&mut b[at..at + len], &h[at..at + len], &dj[at..at + len]);
-                for l in 0..len {
-                    let step = (rate * tm * dj[l] * h[l]).clamp(-0.1, 0.1);
-                    b[l] = (b[l] - step).clamp(-10.0, 10.0);
-                }
-                let alpha = &mut alpha[at..at + len];
-                for l in 0..len {
-                    alpha[l] = b[l].exp();
-                }
+            for k in 0..t {
+                let step = (rate * tm * dj[k] * h[k]).clamp(-0.1, 0.1);
+                b[k] = (b[k] - step).clamp(-10.0, 10.0);
+            }
+            for k in 0..t {
+                alpha[k] = b[k].exp();
             }
         }
-        let (h_first, h_last) = s.h_update();
+        apply_steps(
+            s,
+            (&mut m[..], &mut alpha[..], &mut b[..], &mut h[..]),
+            (&dj[..], &d2j[..]),
+            limit,
+        );
+        // D = M^T M: D_ij = sum_{k <= i} M_ki M_kj (j >= i), k ascending,
+        // from rows of M in n x n (`square`, upper triangle only), where
+        // row k from column i starts at k n + i.
+        let square = &mut square[..nn];
         for r in 0..n {
-            let (at, len) = (r * n + r, n - r);
-            let (m, a, b) = (
-                &mut m[at..at + len],
-                &mut alpha[at..at + len],
-                &mut b[at..at + len],
-            );
-            let (h, dj, d2j) = (&mut h[at..at + len], &dj[at..at + len], &d2j[at..at + len]);
-            for l in 0..len {
-                let (djdm, d2jdm2) = (dj[l], d2j[l]);
-                if h_first {
-                    h[l] = h[l] * (1.0 - a[l] * d2jdm2 * tm).max(0.0) - a[l] * djdm * tm;
-                }
-                let mut delta = a[l] * tm * djdm;
-                if s.safety.too_large(delta, limit) {
-                    a[l] *= 0.5;
-                    if h_last {
-                        b[l] = a[l].ln();
-                    }
-                    delta = match s.safety {
-                        SafetyStyle::HalveAndStep => a[l] * tm * djdm,
-                        SafetyStyle::HalveAndSkip => 0.0,
-                    };
-                }
-                m[l] -= delta;
-                if h_last {
-                    h[l] = h[l] * (1.0 - a[l] * d2jdm2 * tm).max(0.0) - a[l] * djdm * tm;
-                }
-            }
+            let at = tri_at(n, r, r);
+            square[r * n + r..(r + 1) * n].copy_from_slice(&m[at..at + n - r]);
         }
-        // D = M^T M: D_ij = sum_{k <= i} M_ki M_kj (j >= i), k ascending.
         for i in 0..n {
             let d_i = &mut d[i * n + i..(i + 1) * n];
-            sum_scaled_rows(d_i, i + 1, |k| (m[k * n + i], &m[k * n + i..(k + 1) * n]));
+            let m_rows = square.chunks_exact(n).take(i + 1).map(|c| (c[i], &c[i..]));
+            sum_scaled_rows(d_i, m_rows);
         }
-        for i in 0..n {
-            for j in i + 1..n {
-                d[j * n + i] = d[i * n + j];
+        mirror_upper(d, n);
+    }
+
+    /// `step_full_any` for n = N a constant (T = tri(N), NN = N N), with
+    /// the same operations in the same order: each row of the triangle in
+    /// code of its own with the row a constant, so that every loop has a
+    /// constant length and every index is a constant (no bounds checks, no
+    /// loop counters; in `step_full_any` these were a third of the step).
+    /// Not inlined: in the learner's update the unrolled rows would bloat
+    /// its code past what the compiler optimises well.
+    #[inline(never)]
+    fn step_full_fixed<const N: usize, const T: usize, const NN: usize>(
+        &mut self,
+        dx: &[f64],
+        s: &MetricStep,
+        buf: &mut [f64],
+    ) {
+        const { assert!(T == tri(N) && NN == N * N) };
+        debug_assert!(self.full && self.n == N);
+        let fixed = "a full metric of N inputs";
+        let dx: &[f64; N] = dx[..N].try_into().expect(fixed);
+        let m: &mut [f64; T] = (&mut self.m[..T]).try_into().expect(fixed);
+        let d: &mut [f64; NN] = (&mut self.d[..NN]).try_into().expect(fixed);
+        let alpha: &mut [f64; T] = (&mut self.alpha[..T]).try_into().expect(fixed);
+        let b: &mut [f64; T] = (&mut self.b[..T]).try_into().expect(fixed);
+        let h: &mut [f64; T] = (&mut self.h[..T]).try_into().expect(fixed);
+        let limit = 0.1 * max_abs(m);
+        // The gradients in the caller's scratch: local arrays would be
+        // zeroed first, each step.
+        let (dj, rest) = buf[..Self::full_scratch(N)].split_at_mut(T);
+        let dj: &mut [f64; T] = dj.try_into().expect(fixed);
+        let d2j: &mut [f64; T] = (&mut rest[..T]).try_into().expect(fixed);
+        fixed_rows!(
+            fixed_grad_row,
+            [N, T, NN],
+            (m, d, dx, s, (&mut *dj, &mut *d2j))
+        );
+        let tm = s.transient;
+        if let Some(rate) = s.meta {
+            for k in 0..T {
+                let step = (rate * tm * dj[k] * h[k]).clamp(-0.1, 0.1);
+                b[k] = (b[k] - step).clamp(-10.0, 10.0);
+            }
+            for k in 0..T {
+                alpha[k] = b[k].exp();
             }
         }
+        apply_steps(s, (m, alpha, b, h), (dj, d2j), limit);
+        fixed_rows!(fixed_d_row, [N, T, NN], (m, d));
     }
 
     /// `step` of a full metric with n = N > 0 a constant (the learners'
@@ -409,13 +534,20 @@ impl Metric {
     #[inline(always)]
     pub fn step_full<const N: usize>(&mut self, dx: &[f64], s: &MetricStep) {
         debug_assert!(self.full && self.n == N && dx.len() == N);
-        let nn = N * N;
+        let (t, nn) = (tri(N), N * N);
         let dx: [f64; N] = std::array::from_fn(|i| dx[i]);
+        // The packed triangles into square arrays (0 below the diagonal).
         let load = |v: &[f64]| -> [[f64; N]; N] {
-            let v = &v[..nn];
+            let v = &v[..t];
+            std::array::from_fn(|r| {
+                std::array::from_fn(|l| if l >= r { v[tri_at(N, r, l)] } else { 0.0 })
+            })
+        };
+        let d: [[f64; N]; N] = {
+            let v = &self.d[..nn];
             std::array::from_fn(|r| std::array::from_fn(|l| v[r * N + l]))
         };
-        let (mut m, d) = (load(&self.m), load(&self.d));
+        let mut m = load(&self.m);
         let (mut alpha, mut b, mut h) = (load(&self.alpha), load(&self.b), load(&self.h));
         let limit = 0.1 * m.iter().flatten().fold(0.0_f64, |a, v| a.max(v.abs()));
         let mut g = [[(0.0, 0.0); N]; N];
@@ -480,9 +612,9 @@ impl Metric {
             }
         }
         let store = |v: &mut [f64], a: &[[f64; N]; N]| {
-            let v = &mut v[..nn];
+            let v = &mut v[..t];
             for r in 0..N {
-                v[r * N..(r + 1) * N].copy_from_slice(&a[r]);
+                v[tri_at(N, r, r)..tri_at(N, r, r) + N - r].copy_from_slice(&a[r][r..]);
             }
         };
         store(&mut self.m, &m);
@@ -555,20 +687,21 @@ impl Metric {
         let n = self.n;
         let limit = 0.1 * self.m.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
         let mut row_grads = vec![(0.0, 0.0); n];
+        let at = |r, l| tri_at(n, r, l);
         for r in 0..n {
-            let z: f64 = (r..n).map(|l| self.m[r * n + l] * dx[l]).sum();
-            let row_sq: f64 = (r..n).map(|j| self.m[r * n + j].powi(2)).sum();
+            let z: f64 = (r..n).map(|l| self.m[at(r, l)] * dx[l]).sum();
+            let row_sq: f64 = (r..n).map(|j| self.m[at(r, j)].powi(2)).sum();
             for l in r..n {
-                let k = r * n + l;
-                let md: f64 = (r..n).map(|j| self.m[r * n + j] * self.d[j * n + l]).sum();
+                let md: f64 = (r..n).map(|j| self.m[at(r, j)] * self.d[j * n + l]).sum();
                 let dq = 2.0 * z * dx[l];
                 let d2q = 2.0 * dx[l] * dx[l];
                 let dj2 = 4.0 * s.penalty * md;
-                let d2j2 = 4.0 * s.penalty * (self.d[l * n + l] + self.m[k].powi(2) + row_sq);
+                let d2j2 =
+                    4.0 * s.penalty * (self.d[l * n + l] + self.m[at(r, l)].powi(2) + row_sq);
                 row_grads[l] = grad(s, dq, d2q, dj2, d2j2);
             }
             for l in r..n {
-                self.apply(r * n + l, row_grads[l], limit, s);
+                self.apply(at(r, l), row_grads[l], limit, s);
             }
         }
         self.recompute_d();
@@ -592,7 +725,9 @@ impl Metric {
             for i in 0..n {
                 for j in i..n {
                     // D_ij = sum_k M_ki M_kj, M upper triangular: k <= min(i, j) = i.
-                    let v: f64 = (0..=i).map(|k| self.m[k * n + i] * self.m[k * n + j]).sum();
+                    let v: f64 = (0..=i)
+                        .map(|k| self.m[tri_at(n, k, i)] * self.m[tri_at(n, k, j)])
+                        .sum();
                     self.d[i * n + j] = v;
                     self.d[j * n + i] = v;
                 }
@@ -605,48 +740,233 @@ impl Metric {
     }
 }
 
-/// out_t = sum_{j < count} a_j row_j[t] with (a_j, row_j) = `term(j)`,
-/// each sum from -0.0 with j ascending (as `Iterator::sum`), so the same
-/// bits as a sum per element; in blocks of 8, 4, then 3, 2 or 1 outputs,
-/// whose partial sums stay in registers while the rows stream by. Each
-/// row_j is at least as long as `out`.
+/// D's lower triangle from its upper one (n x n row-major).
 #[inline(always)]
-fn sum_scaled_rows<'a>(out: &mut [f64], count: usize, term: impl Fn(usize) -> (f64, &'a [f64])) {
+fn mirror_upper(d: &mut [f64], n: usize) {
+    for i in 1..n {
+        let (above, row) = d[..(i + 1) * n].split_at_mut(i * n);
+        for (j, v) in row[..i].iter_mut().enumerate() {
+            *v = above[j * n + i];
+        }
+    }
+}
+
+/// out_t = sum_j a_j row_j[t] over the terms (a_j, row_j), each sum from
+/// -0.0 in the terms' order (as `Iterator::sum`), so the same bits as a
+/// sum per element; in blocks of 8, 4, then 3, 2 or 1 outputs, whose
+/// partial sums stay in registers while the rows stream by (the terms walk
+/// their slices, no index arithmetic per term). Each row_j is at least as
+/// long as `out`.
+#[inline(always)]
+fn sum_scaled_rows<'a>(out: &mut [f64], terms: impl Iterator<Item = (f64, &'a [f64])> + Clone) {
     let len = out.len();
     let mut t0 = 0;
     while t0 + 8 <= len {
-        scaled_rows_block::<8, _>(out, t0, count, &term);
+        scaled_rows_block::<8>(out, t0, terms.clone());
         t0 += 8;
     }
     if t0 + 4 <= len {
-        scaled_rows_block::<4, _>(out, t0, count, &term);
+        scaled_rows_block::<4>(out, t0, terms.clone());
         t0 += 4;
     }
     match len - t0 {
-        3 => scaled_rows_block::<3, _>(out, t0, count, &term),
-        2 => scaled_rows_block::<2, _>(out, t0, count, &term),
-        1 => scaled_rows_block::<1, _>(out, t0, count, &term),
+        3 => scaled_rows_block::<3>(out, t0, terms),
+        2 => scaled_rows_block::<2>(out, t0, terms),
+        1 => scaled_rows_block::<1>(out, t0, terms),
         _ => {}
     }
 }
 
 /// Outputs t0..t0 + W of [`sum_scaled_rows`].
 #[inline(always)]
-fn scaled_rows_block<'a, const W: usize, F: Fn(usize) -> (f64, &'a [f64])>(
+fn scaled_rows_block<'a, const W: usize>(
     out: &mut [f64],
     t0: usize,
-    count: usize,
-    term: &F,
+    terms: impl Iterator<Item = (f64, &'a [f64])>,
 ) {
     let mut acc = [-0.0; W];
-    for j in 0..count {
-        let (a, row) = term(j);
+    for (a, row) in terms {
         let row = &row[t0..t0 + W];
         for t in 0..W {
             acc[t] += a * row[t];
         }
     }
     out[t0..t0 + W].copy_from_slice(&acc);
+}
+
+/// The largest |v| (0 for none; NaNs ignored, as `f64::max`), in four
+/// independent chains: a maximum is the same in any order.
+#[inline(always)]
+fn max_abs(v: &[f64]) -> f64 {
+    let mut acc = [0.0_f64; 4];
+    let mut chunks = v.chunks_exact(4);
+    // As a select, which is one instruction (a.max(x) tests for NaN too).
+    let max = |a: f64, x: f64| if x > a { x } else { a };
+    for c in &mut chunks {
+        for (a, x) in acc.iter_mut().zip(c) {
+            *a = max(*a, x.abs());
+        }
+    }
+    for x in chunks.remainder() {
+        acc[0] = max(acc[0], x.abs());
+    }
+    max(max(acc[0], acc[1]), max(acc[2], acc[3]))
+}
+
+/// Row R of the gradients of [`Metric::step_full_fixed`]: z, the row's
+/// squares and (M D)_Rl from whole rows of D, then dJ/dM_Rl (and
+/// d2J/dM_Rl^2 with meta learning), as `step_full_any` computes them.
+#[inline(always)]
+fn fixed_grad_row<const N: usize, const T: usize, const NN: usize, const R: usize>(
+    m: &[f64; T],
+    d: &[f64; NN],
+    dx: &[f64; N],
+    s: &MetricStep,
+    (dj, d2j): (&mut [f64; T], &mut [f64; T]),
+) {
+    if R >= N {
+        return;
+    }
+    let at = tri_at(N, R, R);
+    let mut z = -0.0;
+    for l in R..N {
+        z += m[at + l - R] * dx[l];
+    }
+    let mut row_sq = -0.0;
+    for l in R..N {
+        row_sq += m[at + l - R].powi(2);
+    }
+    let mut md = [-0.0; N];
+    for j in R..N {
+        let a = m[at + j - R];
+        for l in R..N {
+            md[l] += a * d[j * N + l];
+        }
+    }
+    let k_pen = 4.0 * s.penalty;
+    if s.meta.is_none() {
+        for l in R..N {
+            let dq = 2.0 * z * dx[l];
+            dj[at + l - R] = s.dwdq * dq * s.dj1dw + s.w_over_sum_w * (k_pen * md[l]);
+        }
+    } else {
+        for l in R..N {
+            let x = dx[l];
+            let dq = 2.0 * z * x;
+            let d2q = 2.0 * x * x;
+            let dj2 = k_pen * md[l];
+            let d2j2 = k_pen * (d[l * N + l] + m[at + l - R].powi(2) + row_sq);
+            (dj[at + l - R], d2j[at + l - R]) = grad(s, dq, d2q, dj2, d2j2);
+        }
+    }
+}
+
+/// Row I of D = M^T M for [`Metric::step_full_fixed`], D_Ij = sum_{k <=
+/// I} M_kI M_kj (k ascending, from -0.0), stored with its mirror D_jI.
+#[inline(always)]
+fn fixed_d_row<const N: usize, const T: usize, const NN: usize, const I: usize>(
+    m: &[f64; T],
+    d: &mut [f64; NN],
+) {
+    if I >= N {
+        return;
+    }
+    let mut acc = [-0.0; N];
+    for k in 0..=I {
+        let at = tri_at(N, k, I);
+        let a = m[at];
+        for t in I..N {
+            acc[t] += a * m[at + t - I];
+        }
+    }
+    for t in I..N {
+        d[I * N + t] = acc[t];
+        d[t * N + I] = acc[t];
+    }
+}
+
+/// The steps of all elements of a metric (`apply_elem` without the meta
+/// update, which came before): one loop per combination of the rules, so
+/// that the rules' tests leave the loop and LWPR's safety rule is a
+/// select, not a branch.
+#[inline(always)]
+fn apply_steps(
+    s: &MetricStep,
+    arrays: (&mut [f64], &mut [f64], &mut [f64], &mut [f64]),
+    grads: (&[f64], &[f64]),
+    limit: f64,
+) {
+    let tm = s.transient;
+    match (s.safety, s.h_update()) {
+        (SafetyStyle::HalveAndSkip, (true, _)) => {
+            apply_steps_as::<true, false, true>(arrays, grads, tm, limit)
+        }
+        (SafetyStyle::HalveAndSkip, (false, _)) => {
+            apply_steps_as::<false, false, true>(arrays, grads, tm, limit)
+        }
+        (SafetyStyle::HalveAndStep, (_, true)) => {
+            apply_steps_as::<false, true, false>(arrays, grads, tm, limit)
+        }
+        (SafetyStyle::HalveAndStep, (_, false)) => {
+            apply_steps_as::<false, false, false>(arrays, grads, tm, limit)
+        }
+    }
+}
+
+/// [`apply_steps`] for one combination: h updated before the safety rule
+/// (H_FIRST) or after it (H_LAST), the rule halving and skipping (SKIP) or
+/// halving and stepping.
+#[inline(always)]
+fn apply_steps_as<const H_FIRST: bool, const H_LAST: bool, const SKIP: bool>(
+    (m, alpha, b, h): (&mut [f64], &mut [f64], &mut [f64], &mut [f64]),
+    (dj, d2j): (&[f64], &[f64]),
+    tm: f64,
+    limit: f64,
+) {
+    let len = m.len();
+    let (alpha, b, h, dj, d2j) = (
+        &mut alpha[..len],
+        &mut b[..len],
+        &mut h[..len],
+        &dj[..len],
+        &d2j[..len],
+    );
+    for k in 0..len {
+        let (djdm, d2jdm2) = (dj[k], d2j[k]);
+        let a0 = alpha[k];
+        // (1 - x).max(0.0) as a select: 1 - x is never -0.0, and a NaN
+        // gives 0 either way.
+        let keep = |a: f64| {
+            let v = 1.0 - a * d2jdm2 * tm;
+            if v > 0.0 {
+                v
+            } else {
+                0.0
+            }
+        };
+        if H_FIRST {
+            h[k] = h[k] * keep(a0) - a0 * djdm * tm;
+        }
+        let delta = a0 * tm * djdm;
+        let big = if SKIP {
+            delta > limit
+        } else {
+            delta.abs() > limit
+        };
+        let a = if big { a0 * 0.5 } else { a0 };
+        alpha[k] = a;
+        if H_LAST && big {
+            b[k] = a.ln();
+        }
+        m[k] -= match (big, SKIP) {
+            (false, _) => delta,
+            (true, true) => 0.0,
+            (true, false) => a * tm * djdm,
+        };
+        if H_LAST {
+            h[k] = h[k] * keep(a) - a * djdm * tm;
+        }
+    }
 }
 
 /// One element of a metric's arrays.
@@ -717,7 +1037,7 @@ mod tests {
         let mut m = Metric::new(&vec![25.0; n], 250.0, true);
         for r in 0..n {
             for l in r..n {
-                let k = r * n + l;
+                let k = tri_at(n, r, l);
                 m.m[k] += next();
                 m.alpha[k] *= 1.0 + next();
                 m.b[k] += next();
