@@ -441,16 +441,7 @@ impl Metric {
                 (dj[l], d2j[l]) = grad(s, dq, d2q, dj2, d2j2);
             }
         }
-        let tm = s.transient;
-        if let Some(rate) = s.meta {
-            for k in 0..t {
-                let step = (rate * tm * dj[k] * h[k]).clamp(-0.1, 0.1);
-                b[k] = (b[k] - step).clamp(-10.0, 10.0);
-            }
-            for k in 0..t {
-                alpha[k] = b[k].exp();
-            }
-        }
+        meta_steps(s, &dj[..t], &h[..t], &mut b[..t], &mut alpha[..t]);
         apply_steps(
             s,
             (&mut m[..], &mut alpha[..], &mut b[..], &mut h[..]),
@@ -507,16 +498,7 @@ impl Metric {
             [N, T, NN],
             (m, d, dx, s, (&mut *dj, &mut *d2j))
         );
-        let tm = s.transient;
-        if let Some(rate) = s.meta {
-            for k in 0..T {
-                let step = (rate * tm * dj[k] * h[k]).clamp(-0.1, 0.1);
-                b[k] = (b[k] - step).clamp(-10.0, 10.0);
-            }
-            for k in 0..T {
-                alpha[k] = b[k].exp();
-            }
-        }
+        meta_steps(s, &dj[..], &h[..], &mut b[..], &mut alpha[..]);
         apply_steps(s, (m, alpha, b, h), (dj, d2j), limit);
         fixed_rows!(fixed_d_row, [N, T, NN], (m, d));
     }
@@ -882,6 +864,23 @@ fn fixed_d_row<const N: usize, const T: usize, const NN: usize, const I: usize>(
     for t in I..N {
         d[I * N + t] = acc[t];
         d[t * N + I] = acc[t];
+    }
+}
+
+/// The meta update of a packed triangle's elements (IDBD, before the
+/// steps): b <- clamp(b - clamp(rate t dJ/dM h)), alpha = exp(b). Inlined,
+/// so the constant-row step keeps its constant lengths.
+#[inline(always)]
+fn meta_steps(s: &MetricStep, dj: &[f64], h: &[f64], b: &mut [f64], alpha: &mut [f64]) {
+    let tm = s.transient;
+    if let Some(rate) = s.meta {
+        for ((b, &dj), &h) in b.iter_mut().zip(dj).zip(h) {
+            let step = (rate * tm * dj * h).clamp(-0.1, 0.1);
+            *b = (*b - step).clamp(-10.0, 10.0);
+        }
+        for (a, &b) in alpha.iter_mut().zip(b.iter()) {
+            *a = b.exp();
+        }
     }
 }
 
