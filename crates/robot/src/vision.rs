@@ -185,8 +185,8 @@ fn shade_table() -> &'static [[[u8; 3]; SHADE_STEPS + 1]; 2] {
     })
 }
 
-/// A pixel rectangle `[x0, x1) x [y0, y1)`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// A pixel rectangle `[x0, x1) x [y0, y1)` (the default is empty).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct Rect {
     /// First column.
     pub x0: usize,
@@ -282,10 +282,11 @@ fn ceil(v: f64) -> f64 {
     -floor(-v)
 }
 
-/// Copy `rect` of `src` into `dst` (same size).
-fn restore(dst: &mut RgbImage, src: &RgbImage, rect: &Rect) {
+/// Copy `rect` of `src` into `dst` (same size), in the rows painted with
+/// `row_step` (the others still hold `src`).
+fn restore(dst: &mut RgbImage, src: &RgbImage, rect: &Rect, row_step: usize) {
     let stride = dst.width as usize * 3;
-    for y in rect.y0..rect.y1 {
+    for y in (rect.y0.next_multiple_of(row_step)..rect.y1).step_by(row_step) {
         let (a, b) = (y * stride + rect.x0 * 3, y * stride + rect.x1 * 3);
         dst.data[a..b].copy_from_slice(&src.data[a..b]);
     }
@@ -301,8 +302,12 @@ pub struct StereoRenderer {
     /// Copied on a clone's first render only: cloning a simulator to ask
     /// it a ground-truth question costs no image copy.
     frames: Arc<[RgbImage; 2]>,
-    /// Rectangles painted over the background in each frame.
-    drawn: [[Option<Rect>; 2]; 2],
+    /// Rectangles painted over the background in each frame, and the row
+    /// step they were painted with.
+    drawn: [[Option<(Rect, usize)>; 2]; 2],
+    /// Whether no background pixel is green or red (true for the texture
+    /// of [`Self::new`]): then the segmenter need scan only `drawn`.
+    colourless: [bool; 2],
     segmenter: Segmenter,
 }
 
@@ -329,7 +334,13 @@ impl StereoRenderer {
             }
         };
         let background = Arc::new([bg(&cameras[0]), bg(&cameras[1])]);
+        let colourless = |img: &RgbImage| {
+            img.data
+                .chunks_exact(3)
+                .all(|px| classify(px) == BACKGROUND)
+        };
         Self {
+            colourless: [colourless(&background[0]), colourless(&background[1])],
             frames: Arc::clone(&background),
             background,
             drawn: [[None; 2]; 2],
@@ -371,7 +382,19 @@ impl StereoRenderer {
         pp: &[Vector2<f64>; 2],
     ) -> (StereoPoint, StereoPoint) {
         self.render_rows(cameras, frames, hand, target, READ_ROW_STEP);
-        self.segment(pp)
+        let mut found = [[None; 2]; 2];
+        for (i, f) in found.iter_mut().enumerate() {
+            let img = &self.frames[i];
+            *f = if self.colourless[i] {
+                let mut regions = [Rect::default(); 2];
+                let painted = self.drawn[i].iter().flatten().map(|(rect, _)| *rect);
+                let n = regions.iter_mut().zip(painted).map(|(r, p)| *r = p).count();
+                self.segmenter.detect_in(img, &regions[..n])
+            } else {
+                self.segmenter.detect(img)
+            };
+        }
+        stereo_pair(found, pp)
     }
 
     #[allow(clippy::needless_range_loop)] // i indexes cameras, eyes and frames
@@ -386,8 +409,8 @@ impl StereoRenderer {
         let images = Arc::make_mut(&mut self.frames);
         for i in 0..2 {
             let img = &mut images[i];
-            for rect in self.drawn[i].iter_mut().filter_map(Option::take) {
-                restore(img, &self.background[i], &rect);
+            for (rect, step) in self.drawn[i].iter_mut().filter_map(Option::take) {
+                restore(img, &self.background[i], &rect, step);
             }
             let eye = &frames.eyes[i];
             let mut balls = [None, None];
@@ -406,7 +429,8 @@ impl StereoRenderer {
             for (k, (_, pc, radius, colour)) in balls.into_iter().flatten().enumerate() {
                 if let Some(uv) = cameras[i].project(&pc) {
                     let r = cameras[i].apparent_radius(radius, &pc);
-                    self.drawn[i][k] = draw_ball_rows(img, uv, r, colour, row_step);
+                    self.drawn[i][k] =
+                        draw_ball_rows(img, uv, r, colour, row_step).map(|rect| (rect, row_step));
                 }
             }
         }
@@ -416,20 +440,29 @@ impl StereoRenderer {
     /// (hand) and the red (target) centres, relative to the nominal
     /// principal points `pp`.
     pub fn segment(&mut self, pp: &[Vector2<f64>; 2]) -> (StereoPoint, StereoPoint) {
-        let [gl, rl] = self.segmenter.detect(&self.frames[0]);
-        let [gr, rr] = self.segmenter.detect(&self.frames[1]);
-        let rel = |d: Option<BallDetection>, i: usize| d.map(|d| d.centre - pp[i]);
-        (
-            StereoPoint {
-                left: rel(gl, 0),
-                right: rel(gr, 1),
-            },
-            StereoPoint {
-                left: rel(rl, 0),
-                right: rel(rr, 1),
-            },
-        )
+        let left = self.segmenter.detect(&self.frames[0]);
+        let right = self.segmenter.detect(&self.frames[1]);
+        stereo_pair([left, right], pp)
     }
+}
+
+/// The hand's and the target's stereo points from the left and the right
+/// image's detections, relative to the nominal principal points `pp`.
+fn stereo_pair(
+    [[gl, rl], [gr, rr]]: [[Option<BallDetection>; 2]; 2],
+    pp: &[Vector2<f64>; 2],
+) -> (StereoPoint, StereoPoint) {
+    let rel = |d: Option<BallDetection>, i: usize| d.map(|d| d.centre - pp[i]);
+    (
+        StereoPoint {
+            left: rel(gl, 0),
+            right: rel(gr, 1),
+        },
+        StereoPoint {
+            left: rel(rl, 0),
+            right: rel(rr, 1),
+        },
+    )
 }
 
 /// One ball found in an image.
@@ -553,6 +586,23 @@ impl Segmenter {
 
     /// The green (index 0) and the red (index 1) ball in `img`, if seen.
     pub fn detect(&mut self, img: &RgbImage) -> [Option<BallDetection>; 2] {
+        self.detect_rows(img, None)
+    }
+
+    /// [`Self::detect`] for an image whose pixels outside `regions` are all
+    /// background (not green, not red): a renderer that paints balls over a
+    /// colourless background knows where it painted. The answer is the
+    /// same as `detect`'s; the coarse scan reads only the regions' samples.
+    /// A coloured pixel outside the regions is not seen.
+    pub fn detect_in(&mut self, img: &RgbImage, regions: &[Rect]) -> [Option<BallDetection>; 2] {
+        self.detect_rows(img, Some(regions))
+    }
+
+    fn detect_rows(
+        &mut self,
+        img: &RgbImage,
+        regions: Option<&[Rect]>,
+    ) -> [Option<BallDetection>; 2] {
         let (w, h) = (img.width as usize, img.height as usize);
         if w == 0 || h == 0 || img.data.len() != w * h * 3 {
             return [None, None];
@@ -568,26 +618,58 @@ impl Segmenter {
         self.grid.clear();
         self.grid.resize(pw * (gh + 2), BACKGROUND);
         self.hits.clear();
-        // whole grid cells of a row, then the last (clamped) sample
-        let full = w / GRID_X;
-        for gy in 0..gh {
-            let y = sample_y(gy);
-            let row = &img.data[y * w * 3..(y + 1) * w * 3];
-            let base = (gy + 1) * pw + 1;
-            let cells = &mut self.grid[base..base + gw];
-            let samples = row
-                .chunks_exact(GRID_X * 3)
-                .map(|cell| &cell[GRID_X / 2 * 3..GRID_X / 2 * 3 + 3]);
-            for (c, px) in cells[..full].iter_mut().zip(samples) {
-                *c = classify(px);
+        if let Some(regions) = regions {
+            for gy in 0..gh {
+                let y = sample_y(gy);
+                // the cells whose samples lie in a region covering this row
+                // (and those between two such regions: background anyway)
+                let (mut ga, mut gb) = (gw, 0);
+                for r in regions.iter().filter(|r| r.y0 <= y && y < r.y1) {
+                    let mut a = r.x0.saturating_sub(GRID_X / 2) / GRID_X;
+                    while a < gw && sample_x(a) < r.x0 {
+                        a += 1;
+                    }
+                    let mut b = a;
+                    while b < gw && sample_x(b) < r.x1 {
+                        b += 1;
+                    }
+                    if a < b {
+                        (ga, gb) = (ga.min(a), gb.max(b));
+                    }
+                }
+                let row = &img.data[y * w * 3..(y + 1) * w * 3];
+                let base = (gy + 1) * pw + 1;
+                for gx in ga..gb {
+                    let x = sample_x(gx) * 3;
+                    let c = classify(&row[x..x + 3]);
+                    self.grid[base + gx] = c;
+                    if c != BACKGROUND {
+                        self.hits.push(pack(gx, gy));
+                    }
+                }
             }
-            for (gx, c) in cells.iter_mut().enumerate().skip(full) {
-                let x = sample_x(gx) * 3;
-                *c = classify(&row[x..x + 3]);
-            }
-            for (gx, &c) in cells.iter().enumerate() {
-                if c != BACKGROUND {
-                    self.hits.push(pack(gx, gy));
+        } else {
+            // whole grid cells of a row, then the last (clamped) sample
+            let full = w / GRID_X;
+            for gy in 0..gh {
+                let y = sample_y(gy);
+                let row = &img.data[y * w * 3..(y + 1) * w * 3];
+                let base = (gy + 1) * pw + 1;
+                let cells = &mut self.grid[base..base + gw];
+                let samples = row
+                    .chunks_exact(GRID_X * 3)
+                    .map(|cell| &cell[GRID_X / 2 * 3..GRID_X / 2 * 3 + 3]);
+                for (c, px) in cells[..full].iter_mut().zip(samples) {
+                    *c = classify(px);
+                }
+                for (gx, c) in cells.iter_mut().enumerate().skip(full) {
+                    let x = sample_x(gx) * 3;
+                    *c = classify(&row[x..x + 3]);
+                }
+                for (gx, &c) in cells.iter().enumerate() {
+                    if c != BACKGROUND {
+                        self.hits.push(pack(gx, gy));
+                    }
                 }
             }
         }
@@ -750,10 +832,18 @@ impl Segmenter {
 /// the ball's colour or its occluder's, while a circle fitted to a short,
 /// noisy arc of a mostly hidden ball strays over the background.
 fn background_inside(img: &RgbImage, c: &Vector2<f64>, r: f64) -> bool {
+    // the 16 directions, computed once (a sin/cos pair per point and frame
+    // was a visible part of render mode's cost)
+    static DIRS: std::sync::OnceLock<[(f64, f64); 16]> = std::sync::OnceLock::new();
+    let dirs = DIRS.get_or_init(|| {
+        std::array::from_fn(|k| {
+            let a = k as f64 * std::f64::consts::TAU / 16.0;
+            (a.cos(), a.sin())
+        })
+    });
     let (w, h) = (img.width as usize, img.height as usize);
-    (0..16).any(|k| {
-        let a = f64::from(k) * std::f64::consts::TAU / 16.0;
-        let (x, y) = (c.x + r * a.cos(), c.y + r * a.sin());
+    dirs.iter().any(|&(cos, sin)| {
+        let (x, y) = (c.x + r * cos, c.y + r * sin);
         if x < 0.0 || y < 0.0 || x >= w as f64 || y >= h as f64 {
             return false;
         }
@@ -777,14 +867,15 @@ fn row_ends(
     other: u8,
     span: (usize, usize),
 ) -> Option<(usize, usize)> {
+    // the first pixel of the class from the left and the last from the
+    // right (the pixels between are not read)
     let scan = || {
-        let mut ends = None;
-        for x in span.0..span.1 {
-            if class_in(row, x) == class {
-                ends = Some(ends.map_or((x, x), |(l, _): (usize, usize)| (l, x)));
-            }
-        }
-        ends
+        let (a, b) = (span.0, span.1.min(row.len() / 3));
+        let l = (a..b).find(|&x| classify(&row[x * 3..x * 3 + 3]) == class)?;
+        let r = (l..b)
+            .rev()
+            .find(|&x| classify(&row[x * 3..x * 3 + 3]) == class)?;
+        Some((l, r))
     };
     let l = match class_in(row, gl) {
         c if c == class => {

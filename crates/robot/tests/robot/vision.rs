@@ -306,3 +306,47 @@ fn painting_only_the_rows_the_segmenter_reads_changes_no_detection() {
     }
     assert!(compared >= 32);
 }
+
+/// Scanning only where balls were painted is an optimisation, not a
+/// different detector: over random pairs of balls (overlapping, touching,
+/// cut by the edge, off the image; seeded) it gives exactly the full
+/// scan's answer.
+#[test]
+fn scanning_only_the_painted_regions_gives_the_full_scans_answer() {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+    let bg = background();
+    let mut seg = Segmenter::new();
+    let mut seen = [0; 2];
+    for _ in 0..2000 {
+        let mut ball = |colour| {
+            let c = Vector2::new(
+                rng.random_range(-30.0..350.0),
+                rng.random_range(-30.0..270.0),
+            );
+            (c, rng.random_range(3.0..40.0), colour)
+        };
+        let mut order = [ball(BallColour::Green), ball(BallColour::Red)];
+        if rng.random_bool(0.5) {
+            order.swap(0, 1);
+        }
+        // half the time the second ball touches or overlaps the first
+        if rng.random_bool(0.5) {
+            let dir = Vector2::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0));
+            let d = (order[0].1 + order[1].1) * rng.random_range(0.3..1.05);
+            order[1].0 = order[0].0 + dir.normalize() * d;
+        }
+        let mut img = bg.clone();
+        let regions: Vec<_> = order
+            .iter()
+            .filter_map(|&(c, r, colour)| draw_ball(&mut img, c, r, colour))
+            .collect();
+        let full = seg.detect(&img);
+        assert_eq!(seg.detect_in(&img, &regions), full, "balls {order:?}");
+        for (n, d) in seen.iter_mut().zip(&full) {
+            *n += usize::from(d.is_some());
+        }
+    }
+    // the comparison covers detections, not just empty images
+    assert!(seen.iter().all(|&n| n > 1000), "detections {seen:?}");
+}
