@@ -163,6 +163,10 @@ pub struct Agent {
     target: Sight,
     outcome: Option<TrialOutcome>,
     ticks: u64,
+    /// The visuo-arm inverse map learns nothing from frame pairs
+    /// ([`Self::freeze_inverse_map`]); not part of a checkpoint.
+    #[serde(skip)]
+    inverse_frozen: bool,
 }
 
 impl Agent {
@@ -211,6 +215,7 @@ impl Agent {
             target: Sight::Lost,
             outcome: None,
             ticks: 0,
+            inverse_frozen: false,
             limits,
             config,
         })
@@ -480,6 +485,15 @@ impl Agent {
             }
         }
         new_frame
+    }
+
+    /// Stop (`true`) or resume the visuo-arm inverse map's learning from
+    /// frame pairs; the initialization map goes on learning. With an empty
+    /// inverse map frozen, the closed loop runs on the initialization map
+    /// alone, as in the paper's Fig. 3. Off in a new agent and after a
+    /// checkpoint is loaded.
+    pub fn freeze_inverse_map(&mut self, frozen: bool) {
+        self.inverse_frozen = frozen;
     }
 
     /// Closed-loop probe (paper section 6.2, Figs. 7-8): one tick of eq. 9
@@ -758,6 +772,7 @@ impl Agent {
         if let (Some(x), Some(xp)) = (x, anchor.hand) {
             let dx = x - xp;
             self.models.learn_pair(
+                !self.inverse_frozen,
                 self.adapt.as_deref_mut().map(|a| &mut a[1]),
                 &self.config.maps.inverse.norm_out,
                 c.broyden_min_dx_px,

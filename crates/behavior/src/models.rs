@@ -183,13 +183,15 @@ impl Models {
         })
     }
 
-    /// A pair of frames (section 5.3): the inverse map (after `adapt`, if
-    /// on) learns that moving the arm by `dq` from `(q_arm, q_head)` moved
-    /// the hand by `dx`, the initialization map too when `|dx|` exceeds
+    /// A pair of frames (section 5.3): the inverse map (when `inverse`,
+    /// after `adapt`, if on) learns that moving the arm by `dq` from
+    /// `(q_arm, q_head)` moved the hand by `dx`, the initialization map
+    /// when `|dx|` exceeds
     /// `broyden_min_dx` (px). Learner errors skip the sample.
     #[allow(clippy::too_many_arguments)]
     pub(crate) fn learn_pair(
         &mut self,
+        inverse: bool,
         adapt: Option<&mut MapAdapter>,
         norm_out: &[f64],
         broyden_min_dx: f64,
@@ -201,11 +203,13 @@ impl Models {
         if !self.learns() {
             return;
         }
-        if let Some(a) = adapt {
-            let input = crate::closed_loop::inverse_input(q_arm, q_head, dx);
-            a.before_update(&mut self.inverse.model, &input, dq, norm_out);
+        if inverse {
+            if let Some(a) = adapt {
+                let input = crate::closed_loop::inverse_input(q_arm, q_head, dx);
+                a.before_update(&mut self.inverse.model, &input, dq, norm_out);
+            }
+            let _ = self.inverse.train(q_arm, q_head, dx, dq);
         }
-        let _ = self.inverse.train(q_arm, q_head, dx, dq);
         if dx.norm() > broyden_min_dx {
             let _ = self.init.train(q_arm, dx, dq);
         }

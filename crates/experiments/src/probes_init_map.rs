@@ -2,7 +2,9 @@
 //! inverse map, no initialization map) drives the hand to the fixation
 //! point by the closed loop, which then falls back to the all-ones matrix;
 //! once without any update (the matrix stays all ones) and once with the
-//! initialization map learning online (the Broyden-style update).
+//! initialization map learning online (the Broyden-style update). The
+//! visuo-arm inverse map stays empty in both, so the closed loop runs on
+//! the initialization map alone.
 //!
 //! Setup (the paper's is not given): the head at Table 1 configuration 3,
 //! the arm at the ground-truth posture that reaches its fixation point,
@@ -94,6 +96,10 @@ pub fn run_init_map(settings: &InitMapSettings, seed: u64) -> Result<InitMapReco
     let goal = Vector3::zeros();
     let movement = |learn: bool| {
         let (mut b, mut a) = (sim.clone(), agent.clone());
+        // the figure shows the initialization map alone: an inverse map
+        // learning in the same movement takes over with fields trained on
+        // a few pairs of one direction
+        a.freeze_inverse_map(true);
         let m = servo_to(&mut b, &mut a, &goal, 3.0, settings.max_s, learn);
         (m, a.map_stats().init.samples)
     };

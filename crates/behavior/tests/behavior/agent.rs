@@ -213,3 +213,18 @@ fn bad_config_is_a_typed_error_not_a_panic() {
         "closed_loop.success_tol_px must be in (0, inf), got NaN"
     );
 }
+
+#[test]
+fn a_frozen_inverse_map_learns_nothing_while_the_initialization_map_learns() {
+    let mut sim = SimHumanoid::james_ideal(3);
+    let mut agent = Agent::new(AgentConfig::default(), &sim.info(), 3).expect("agent");
+    agent.freeze_inverse_map(true);
+    run_trials(&mut sim, &mut agent, 6);
+    let s = agent.map_stats();
+    assert_eq!(s.inverse.samples, 0, "frozen: {s:?}");
+    assert!(s.init.samples > 10 && s.forward.samples > 0, "{s:?}");
+    // thawed, the inverse map learns again from the next movements
+    agent.freeze_inverse_map(false);
+    run_trials(&mut sim, &mut agent, 2);
+    assert!(agent.map_stats().inverse.samples > 0);
+}
