@@ -343,7 +343,7 @@ pub(super) fn init_map_outputs(
         title: "Fig. 3: the initialization map".into(),
         svg: render(&fig3, figs)?,
         text: format!(
-            "A fresh agent (no maps) drives the hand to the fixation point by the closed loop: the all-ones fallback matrix without any update, and with the initialization map learning online; head at Table 1 configuration 3, seed {}.",
+            "A fresh agent (no maps) drives the hand to the fixation point by the closed loop: the all-ones fallback matrix without any update, and with the initialization map learning online (the visuo-arm inverse map held empty, so the initialization map drives alone); head at Table 1 configuration 3, seed {}.",
             first.seed
         ),
         comparisons: vec![
