@@ -22,6 +22,8 @@ macro_rules! fixed_rows {
     };
 }
 
+pub(crate) use fixed_rows;
+
 /// How an element whose step is too large is treated (the references differ).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(crate) enum SafetyStyle {
@@ -357,7 +359,7 @@ impl Metric {
                 heap.resize(len, 0.0);
                 &mut heap
             };
-            self.step_full_any::<0>(dx, s, buf);
+            self.step_full_any::<0>(dx, None, s, buf);
         } else if s.meta.is_none() {
             self.step_diagonal(dx, s);
         } else {
@@ -382,13 +384,23 @@ impl Metric {
     /// their order (from -0.0, as `Iterator::sum`), so the bits are those of
     /// `step_reference`. The per-element updates run over the packed
     /// triangle in one loop.
+    ///
+    /// `z`: z_r = (M dx)_r, r = 1..n, where the caller has them (LWPR's
+    /// activation scan computes them, with the same terms in the same
+    /// order: the same bits), else computed here.
     #[inline(always)]
-    pub fn step_full_any<const N: usize>(&mut self, dx: &[f64], s: &MetricStep, buf: &mut [f64]) {
+    pub fn step_full_any<const N: usize>(
+        &mut self,
+        dx: &[f64],
+        z: Option<&[f64]>,
+        s: &MetricStep,
+        buf: &mut [f64],
+    ) {
         let n = if N > 0 { N } else { self.n };
         // The sizes of the visuo-arm map (10) and of the 20-input stream.
         match n {
-            10 => return self.step_full_fixed::<10, 55, 100>(dx, s, buf),
-            20 => return self.step_full_fixed::<20, 210, 400>(dx, s, buf),
+            10 => return self.step_full_fixed::<10, 55, 100>(dx, z, s, buf),
+            20 => return self.step_full_fixed::<20, 210, 400>(dx, z, s, buf),
             _ => {}
         }
         debug_assert!(self.full && self.n == n);
@@ -411,11 +423,17 @@ impl Metric {
             let at = tri_at(n, r, r);
             let row = &m[at..at + len];
             let dxr = &dx[r..r + len];
-            let mut z = -0.0;
+            let z = match z {
+                Some(z) => z[r],
+                None => {
+                    let mut z = -0.0;
+                    for l in 0..len {
+                        z += row[l] * dxr[l];
+                    }
+                    z
+                }
+            };
             let mut row_sq = -0.0;
-            for l in 0..len {
-                z += row[l] * dxr[l];
-            }
             for l in 0..len {
                 row_sq += row[l].powi(2);
             }
@@ -475,6 +493,7 @@ impl Metric {
     fn step_full_fixed<const N: usize, const T: usize, const NN: usize>(
         &mut self,
         dx: &[f64],
+        z: Option<&[f64]>,
         s: &MetricStep,
         buf: &mut [f64],
     ) {
@@ -488,6 +507,14 @@ impl Metric {
         let b: &mut [f64; T] = (&mut self.b[..T]).try_into().expect(fixed);
         let h: &mut [f64; T] = (&mut self.h[..T]).try_into().expect(fixed);
         let limit = 0.1 * max_abs(m);
+        let z: [f64; N] = match z {
+            Some(z) => z[..N].try_into().expect(fixed),
+            None => {
+                let mut z = [0.0; N];
+                fixed_rows!(fixed_z_row, [N, T], (m, dx, &mut z));
+                z
+            }
+        };
         // The gradients in the caller's scratch: local arrays would be
         // zeroed first, each step.
         let (dj, rest) = buf[..Self::full_scratch(N)].split_at_mut(T);
@@ -496,7 +523,7 @@ impl Metric {
         fixed_rows!(
             fixed_grad_row,
             [N, T, NN],
-            (m, d, dx, s, (&mut *dj, &mut *d2j))
+            (m, d, dx, &z, s, (&mut *dj, &mut *d2j))
         );
         meta_steps(s, &dj[..], &h[..], &mut b[..], &mut alpha[..]);
         apply_steps(s, (m, alpha, b, h), (dj, d2j), limit);
@@ -795,14 +822,35 @@ fn max_abs(v: &[f64]) -> f64 {
     max(max(acc[0], acc[1]), max(acc[2], acc[3]))
 }
 
-/// Row R of the gradients of [`Metric::step_full_fixed`]: z, the row's
+/// z_R = (M dx)_R for [`Metric::step_full_fixed`] (from -0.0, l
+/// ascending, as `Iterator::sum`).
+#[inline(always)]
+fn fixed_z_row<const N: usize, const T: usize, const R: usize>(
+    m: &[f64; T],
+    dx: &[f64; N],
+    z: &mut [f64; N],
+) {
+    if R >= N {
+        return;
+    }
+    let at = tri_at(N, R, R);
+    let mut v = -0.0;
+    for l in R..N {
+        v += m[at + l - R] * dx[l];
+    }
+    z[R] = v;
+}
+
+/// Row R of the gradients of [`Metric::step_full_fixed`]: the row's
 /// squares and (M D)_Rl from whole rows of D, then dJ/dM_Rl (and
-/// d2J/dM_Rl^2 with meta learning), as `step_full_any` computes them.
+/// d2J/dM_Rl^2 with meta learning) from z_R, as `step_full_any` computes
+/// them.
 #[inline(always)]
 fn fixed_grad_row<const N: usize, const T: usize, const NN: usize, const R: usize>(
     m: &[f64; T],
     d: &[f64; NN],
     dx: &[f64; N],
+    z: &[f64; N],
     s: &MetricStep,
     (dj, d2j): (&mut [f64; T], &mut [f64; T]),
 ) {
@@ -810,10 +858,7 @@ fn fixed_grad_row<const N: usize, const T: usize, const NN: usize, const R: usiz
         return;
     }
     let at = tri_at(N, R, R);
-    let mut z = -0.0;
-    for l in R..N {
-        z += m[at + l - R] * dx[l];
-    }
+    let z = z[R];
     let mut row_sq = -0.0;
     for l in R..N {
         row_sq += m[at + l - R].powi(2);
@@ -854,16 +899,28 @@ fn fixed_d_row<const N: usize, const T: usize, const NN: usize, const I: usize>(
         return;
     }
     let mut acc = [-0.0; N];
-    for k in 0..=I {
-        let at = tri_at(N, k, I);
-        let a = m[at];
-        for t in I..N {
-            acc[t] += a * m[at + t - I];
-        }
-    }
+    // The terms k as constants too: as a loop, the compiler left the last
+    // rows' terms rolled, with their index arithmetic.
+    fixed_rows!(fixed_d_term, [N, T, I], (m, &mut acc));
     for t in I..N {
         d[I * N + t] = acc[t];
         d[t * N + I] = acc[t];
+    }
+}
+
+/// Term K of row I of [`fixed_d_row`]: acc_t += M_KI M_Kt for t >= I.
+#[inline(always)]
+fn fixed_d_term<const N: usize, const T: usize, const I: usize, const K: usize>(
+    m: &[f64; T],
+    acc: &mut [f64; N],
+) {
+    if K > I || I >= N {
+        return;
+    }
+    let at = tri_at(N, K, I);
+    let a = m[at];
+    for t in I..N {
+        acc[t] += a * m[at + t - I];
     }
 }
 
@@ -1088,7 +1145,7 @@ mod tests {
                     c.step_full::<N>(&dx, &s);
                 } else {
                     let mut buf = vec![0.0; Metric::full_scratch(N)];
-                    c.step_full_any::<N>(&dx, &s, &mut buf);
+                    c.step_full_any::<N>(&dx, None, &s, &mut buf);
                 }
                 assert_eq!(bits(&a), bits(&c), "constant n = {N}, case {case}");
             }

@@ -22,10 +22,12 @@
 //!
 //! Speed: every field's per-projection state is one contiguous vector, and
 //! each output keeps a packed copy of the fields' centres and metrics (for
-//! a full metric, M's upper triangle), so the activation scan over all
-//! fields reads memory in order, one row of M at a time over all fields,
-//! and computes `exp` only where the result can matter. The input size is
-//! a compile-time constant for n_in <= 4 and 10 (the visuo-arm map's).
+//! a full metric, M's upper triangle) in blocks of a few fields, so the
+//! activation scan reads memory in order, computes a block's q with its
+//! sums in registers, and computes `exp` only where the result can matter;
+//! the rows' z_r = (M (x - c))_r it finds are the full metric step's own.
+//! The input size is a compile-time constant for n_in <= 4 and 10 (the
+//! visuo-arm map's).
 //!
 //! Layout: `field` (one receptive field and its projections), `output` (the
 //! fields of one output and the activation scan), `update` (the update of

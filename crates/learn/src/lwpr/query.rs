@@ -18,6 +18,7 @@ thread_local! {
                 q: Vec::new(),
                 active: Vec::new(),
                 buf: Vec::new(),
+                z: Vec::new(),
             },
         })
     };
@@ -79,7 +80,7 @@ impl Lwpr {
         let p = &self.params;
         let (n, full) = (dim::<N>(p.n_in), self.full());
         let q_skip = self.q_skip.1;
-        let count = sub.scan::<N>(xn, full, q_limit(p.kernel, q_skip), bufs);
+        let count = sub.scan::<N>(xn, full, false, q_limit(p.kernel, q_skip), bufs);
         let (mut sw, mut swy, mut swyy, mut swsig) = (0.0, 0.0, 0.0, 0.0);
         for &k in &bufs.active[..count] {
             let f = &sub.fields[k];

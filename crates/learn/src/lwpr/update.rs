@@ -229,7 +229,7 @@ impl Lwpr {
         f: &mut Field,
         xn: &[f64],
         temps: &mut [f64],
-        metric_buf: &mut [f64],
+        (metric_buf, z_rows): (&mut [f64], (usize, &ScanBufs)),
         started: &Started<N>,
     ) {
         let n = dim::<N>(params.n_in);
@@ -276,7 +276,8 @@ impl Lwpr {
         }
         // 4. Distance metric, once the field has enough data for a gradient.
         if params.update_d && ready {
-            Self::update_metric::<N, R, F>(params, f, xn, (temps, metric_buf), started, e);
+            let bufs = (temps, metric_buf, z_rows);
+            Self::update_metric::<N, R, F>(params, f, xn, bufs, started, e);
         }
         // 5. Add a projection?
         if r_n < n && r_n >= 2 {
@@ -316,7 +317,7 @@ impl Lwpr {
         params: &Params,
         f: &mut Field,
         xn: &[f64],
-        (temps, metric_buf): (&mut [f64], &mut [f64]),
+        (temps, metric_buf, (k, scan)): (&mut [f64], &mut [f64], (usize, &ScanBufs)),
         started: &Started<N>,
         e: f64,
     ) {
@@ -396,7 +397,11 @@ impl Lwpr {
         if N > 0 && N <= 4 && F {
             f.metric.step_full::<N>(dx, &step);
         } else if f.metric.full {
-            f.metric.step_full_any::<N>(dx, &step, metric_buf);
+            // z_r from the scan, which stores them for N > 4 (for N = 0 the
+            // step computes them).
+            let mut z = [0.0; N];
+            let z = (N > 4 && scan.rows_z(k, &mut z)).then_some(&z[..]);
+            f.metric.step_full_any::<N>(dx, z, &step, metric_buf);
         } else {
             f.metric.step(dx, &step);
         }
@@ -423,7 +428,7 @@ impl Lwpr {
         xn: &[f64],
         temps: &mut [f64],
         metric_buf: &mut [f64],
-        k: usize,
+        (k, scan): (usize, &ScanBufs),
         started: &Started<N>,
     ) {
         let mut stack = [[0.0; N]; TEMPS];
@@ -433,14 +438,16 @@ impl Lwpr {
             temps
         };
         let f = &mut sub.fields[k];
+        let bufs = (metric_buf, (k, scan));
         // n_reg is as start_field saw it: it changes only at the end.
         if N > 0 && f.n_reg == N {
-            Self::finish_field::<N, N, F>(params, f, xn, temps, metric_buf, started);
+            Self::finish_field::<N, N, F>(params, f, xn, temps, bufs, started);
         } else {
-            Self::finish_field::<N, 0, F>(params, f, xn, temps, metric_buf, started);
+            Self::finish_field::<N, 0, F>(params, f, xn, temps, bufs, started);
         }
         if params.update_d {
-            sub.sync_metric::<N>(k, params.n_in);
+            let full = F || sub.fields[k].metric.full;
+            sub.sync_metric::<N>(k, params.n_in, full);
         }
     }
 
@@ -460,7 +467,13 @@ impl Lwpr {
         let full = F || params.metric == MetricKind::Full;
         let n = dim::<N>(params.n_in);
         let y = s.yn[o];
-        let count = sub.scan::<N>(&s.xn, full, q_limit(params.kernel, q_skip), &mut s.scan);
+        let count = sub.scan::<N>(
+            &s.xn,
+            full,
+            N > 4,
+            q_limit(params.kernel, q_skip),
+            &mut s.scan,
+        );
         // Activations from the scan before any update, and each field's
         // 1 / (lw + w), all first: the exp calls, the divisions and the first
         // reads of each field's memory are independent, so they overlap
@@ -533,7 +546,7 @@ impl Lwpr {
                         &s.xn,
                         theirs,
                         &mut s.metric_buf,
-                        kp,
+                        (kp, &s.scan),
                         &sp,
                     );
                 }
@@ -552,7 +565,8 @@ impl Lwpr {
         }
         if let Some((kp, sp_slot, sp)) = pending {
             let temps = &mut s.temps[sp_slot * tn..(sp_slot + 1) * tn];
-            Self::finish_pending::<N, F>(params, sub, &s.xn, temps, &mut s.metric_buf, kp, &sp);
+            let (buf, z) = (&mut s.metric_buf, &s.scan);
+            Self::finish_pending::<N, F>(params, sub, &s.xn, temps, buf, (kp, z), &sp);
         }
         let before = (sw > 0.0).then(|| swy / sw);
         let w_max = best.0;
