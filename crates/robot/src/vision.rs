@@ -586,7 +586,7 @@ impl Segmenter {
 
     /// The green (index 0) and the red (index 1) ball in `img`, if seen.
     pub fn detect(&mut self, img: &RgbImage) -> [Option<BallDetection>; 2] {
-        self.detect_rows(img, None)
+        self.detect_regions(img, None)
     }
 
     /// [`Self::detect`] for an image whose pixels outside `regions` are all
@@ -595,10 +595,10 @@ impl Segmenter {
     /// same as `detect`'s; the coarse scan reads only the regions' samples.
     /// A coloured pixel outside the regions is not seen.
     pub fn detect_in(&mut self, img: &RgbImage, regions: &[Rect]) -> [Option<BallDetection>; 2] {
-        self.detect_rows(img, Some(regions))
+        self.detect_regions(img, Some(regions))
     }
 
-    fn detect_rows(
+    fn detect_regions(
         &mut self,
         img: &RgbImage,
         regions: Option<&[Rect]>,

@@ -274,13 +274,7 @@ impl SubModel {
                     }
                 }
                 at += n - r;
-                for t in 0..LANES {
-                    if r == 0 {
-                        acc[t] = z[t] * z[t];
-                    } else {
-                        acc[t] += z[t] * z[t];
-                    }
-                }
+                add_squares(&mut acc, &z, r == 0);
                 if Z {
                     zb[r * LANES..(r + 1) * LANES].copy_from_slice(&z);
                 }
@@ -313,15 +307,22 @@ fn q_row<const N: usize, const Z: bool, const R: usize>(
             z[t] += blk[(at + l - R) * LANES + t] * dx[l * LANES + t];
         }
     }
+    add_squares(acc, &z, R == 0);
+    if Z {
+        zr[R] = z;
+    }
+}
+
+/// q's running sum over rows: `acc` = z^2 lane by lane for the first row,
+/// `acc` += z^2 after.
+#[inline(always)]
+fn add_squares(acc: &mut [f64; LANES], z: &[f64; LANES], first: bool) {
     for t in 0..LANES {
-        if R == 0 {
+        if first {
             acc[t] = z[t] * z[t];
         } else {
             acc[t] += z[t] * z[t];
         }
-    }
-    if Z {
-        zr[R] = z;
     }
 }
 
