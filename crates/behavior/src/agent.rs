@@ -188,7 +188,8 @@ impl Agent {
             head_vmax: body.head_max_velocity,
         };
         Ok(Self {
-            gaze: GazeController::for_body(&config.gaze, body),
+            gaze: GazeController::for_body(&config.gaze, body)
+                .with_learned_map(&config.maps.gaze)?,
             synergies: Synergies::new(&config.open_loop, body),
             inverter: Inverter::new(&config.open_loop),
             closed: ClosedLoopController::new(&config.closed_loop),
@@ -558,7 +559,9 @@ impl Agent {
 
     fn gaze_at(&mut self, sight: Sight, q_head: &Vector3<f64>, new_frame: bool) -> Vector3<f64> {
         if new_frame {
-            self.gaze.observe(&sight, q_head);
+            // the image pairs with the head as it was at the exposure
+            let exposed = self.frame_q.map_or(*q_head, |(_, h)| h);
+            self.gaze.observe(&sight, &exposed);
         }
         match self.gaze.command(&sight, q_head) {
             Some(v) => v,

@@ -30,6 +30,19 @@ pub enum GazeLaw {
     /// targets (false 0-labels), and accuracy moves by -0.012 / -0.006 /
     /// -0.002.
     Broyden,
+    /// The Broyden law with a memory: the image Jacobian is learned online
+    /// as a map of the head configuration, `J(q_head)` (`maps.gaze`, the
+    /// way the initialization map learns the arm's), trained with every
+    /// Broyden step; each fixation starts from the map's estimate where it
+    /// has one and from the previous fixation's final estimate elsewhere,
+    /// eq. 1's G for a newborn (crate::gaze). A deviation from the paper,
+    /// for a head whose image Jacobian is not eq. 1's (near yaw 90 deg) or
+    /// changes (a rotated camera). Option, off by default: after a 90 deg
+    /// rotation of the visual space it reaches on 0.98 of the next 200
+    /// trials where eq. 1 fixates nothing (seeds 1-10), but the targets it
+    /// newly fixates near yaw 90 deg are mostly failed reaches, which
+    /// mislabel the reachable-space map (docs/design.md, Options).
+    Learned,
 }
 
 /// Gaze controller (section 5.1, eq. 1): `qdot_head = -G x`.
@@ -76,8 +89,9 @@ pub struct GazeConfig {
     pub search_speed_deg_s: f64,
     /// Vergence the search returns to (encoder deg). Default 0.
     pub search_vergence_deg: f64,
-    /// The law: `diagonal` (default: eq. 1 as printed, the paper's) or
-    /// `broyden` (see [`GazeLaw::Broyden`]).
+    /// The law: `diagonal` (default: eq. 1 as printed, the paper's),
+    /// `broyden` (see [`GazeLaw::Broyden`]) or `learned` (see
+    /// [`GazeLaw::Learned`]).
     pub law: GazeLaw,
     /// Broyden law: head motion (deg, norm over the three joints) between
     /// the two frames of one update. Default 1: about 4.5 px of image
@@ -369,7 +383,7 @@ impl MapConfig {
     }
 }
 
-/// The four maps' learners.
+/// The maps' learners: the four of the paper and the learned gaze law's.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct MapsConfig {
@@ -418,6 +432,17 @@ pub struct MapsConfig {
     /// resolve the reach boundary in depth (seeds 1-3: accuracy 0.87-0.89
     /// -> 0.90-0.91, ROC AUC 0.94-0.95 -> 0.967).
     pub reachable: MapConfig,
+    /// Image Jacobian of the head (`gaze.law = "learned"` only): q_head (3,
+    /// rad) -> vec(dx/dq_head) (9, row-major 3x3, px/rad), outputs scaled
+    /// by the focal length (257 px/rad), so eq. 1's G is of order one.
+    /// init_d 25 along yaw and pitch (a new field about 25 deg from the
+    /// nearest: a dozen over the reachable-space box, so the coupling that
+    /// grows towards yaw 90 deg is resolved) and 4 along vergence (it
+    /// changes the Jacobian little). Constant forgetting 0.98 (a memory of
+    /// about 50 Broyden steps per field, two or three fixations): the map
+    /// is only the starting guess of each fixation, and a changed camera
+    /// must reach it within a few trials.
+    pub gaze: MapConfig,
 }
 
 /// LWPR's forgetting schedule (init, final, tau) for the inverse and the
@@ -455,6 +480,16 @@ impl Default for MapsConfig {
             inverse,
             init: m(vec![1.0; 4], vec![1.0 / 257.34; 12], vec![4.0; 4], 0.1, 400),
             reachable: m(vec![0.2, 1.0, 1.0], vec![1.0], vec![25.0; 3], 0.1, 100),
+            gaze: MapConfig {
+                forgetting: Some([0.98, 0.98, 0.99999]),
+                ..m(
+                    vec![1.0; 3],
+                    vec![257.34; 9],
+                    vec![4.0, 25.0, 25.0],
+                    0.1,
+                    100,
+                )
+            },
         }
     }
 }
@@ -553,7 +588,7 @@ pub struct AgentConfig {
     pub closed_loop: ClosedLoopConfig,
     /// Reachable-space map use.
     pub reachable: ReachableConfig,
-    /// Learners of the four maps.
+    /// Learners of the maps.
     pub maps: MapsConfig,
     /// Change-aware forgetting of the forward and inverse maps (off by
     /// default).
@@ -626,23 +661,30 @@ impl AgentConfig {
     }
 
     /// The maps' learners as a label (checkpoints name it): one name when
-    /// all four agree (`rfwr`), else each map's (`forward rfwr, inverse
-    /// lwpr, init rfwr, reachable rfwr`).
+    /// all the maps in use agree (`rfwr`), else each map's (`forward rfwr,
+    /// inverse lwpr, init rfwr, reachable rfwr`; the gaze map's only under
+    /// the learned gaze law).
     pub fn learner_label(&self) -> String {
         let m = &self.maps;
-        let maps = [
+        let mut maps = vec![
             ("forward", m.forward.learner),
             ("inverse", m.inverse.learner),
             ("init", m.init.learner),
             ("reachable", m.reachable.learner),
         ];
+        if self.gaze.law == GazeLaw::Learned {
+            maps.push(("gaze", m.gaze.learner));
+        }
         if maps.iter().all(|(_, k)| *k == maps[0].1) {
             return maps[0].1.name().to_string();
         }
-        maps.map(|(n, k)| format!("{n} {}", k.name())).join(", ")
+        maps.iter()
+            .map(|(n, k)| format!("{n} {}", k.name()))
+            .collect::<Vec<_>>()
+            .join(", ")
     }
 
-    /// Uses `kind` for all four maps, keeping their parameters (ISSGPR: no
+    /// Uses `kind` for all the maps, keeping their parameters (ISSGPR: no
     /// cap on fields, it has none; only RFWR regresses on a subset of the
     /// inputs, another kind on all). Change-aware forgetting needs RFWR: any
     /// other kind turns it off.
@@ -674,6 +716,7 @@ impl AgentConfig {
             &mut self.maps.inverse,
             &mut self.maps.init,
             &mut self.maps.reachable,
+            &mut self.maps.gaze,
         ] {
             m.learner = kind;
             if kind != LearnerKind::Rfwr {

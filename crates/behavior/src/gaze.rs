@@ -20,12 +20,26 @@
 //! arm), and commands `qdot_head = J^+ (-B x)` (damped least squares, B the
 //! per-axis bandwidths), leaving out a joint held at its range limit so that
 //! the others finish the fixation. With `J = J0` this is eq. 1 exactly.
+//!
+//! [`GazeLaw::Learned`] gives that estimate a memory, the way the
+//! initialization map remembers the arm's Jacobian (section 5.3): every
+//! Broyden step also trains a map `J(q_head)` (a learner q_head -> vec(J),
+//! `maps.gaze`) at the step's mid-point, and the estimate is no longer
+//! reset to `J0` for a new object: each fixation starts from the map's
+//! answer at the head's configuration where the map has one, and from the
+//! previous fixation's final estimate elsewhere (eq. 1's `J0` for a
+//! newborn). Within a fixation the commands follow the running estimate,
+//! which a changed camera corrects within a few frames, while the map
+//! catches up over a few fixations.
 
 use autoreach_robot::{BodyInfo, StereoPoint};
-use nalgebra::{Matrix3, Vector2, Vector3};
+use nalgebra::{Matrix3, SVector, Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 
-use crate::config::{GazeConfig, GazeLaw};
+use crate::config::{GazeConfig, GazeLaw, MapConfig};
+use crate::error::Result;
+use crate::map::Map;
+use crate::trial::MapStats;
 
 /// A head joint this close to its range limit (rad, 0.5 deg) counts as at it.
 const LIMIT_MARGIN: f64 = 0.5 * std::f64::consts::PI / 180.0;
@@ -57,7 +71,7 @@ impl Sight {
 /// The proportional gaze law `qdot_head = -G x` (eq. 1) with diagonal G,
 /// `G_ii = -sign_i * bandwidth_i / focal_px` (the signs that reduce x for the
 /// body's encoders), and the search pattern.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct GazeController {
     /// `-diag(G)`: rad/s of [vergence, yaw, pitch] per px of [x0, x1, x2].
     gain: Vector3<f64>,
@@ -85,6 +99,11 @@ pub struct GazeController {
     ranges: [(f64, f64); 3],
     /// The frame the next Broyden step starts from: head encoders and x.
     anchor: Option<(Vector3<f64>, Vector3<f64>)>,
+    /// Learned law: `J(q_head)`, row-major, px/rad.
+    map: Option<Map<3, 9>>,
+    /// Learned law: the next stereo frame starts a new object's fixation
+    /// (the estimate is taken from the map there).
+    fresh: bool,
 }
 
 impl GazeController {
@@ -124,6 +143,8 @@ impl GazeController {
             damping_px: c.broyden_damping_px,
             ranges,
             anchor: None,
+            map: None,
+            fresh: true,
             gain: Vector3::from_fn(|i, _| sign[i] * c.bandwidth[i] / c.focal_px),
             tol: c.fixation_tol_px,
             frames: c.fixation_frames,
@@ -133,6 +154,33 @@ impl GazeController {
             next_point: 0,
             under_tol: 0,
         }
+    }
+
+    /// Under [`GazeLaw::Learned`], the map of the image Jacobian that `c`
+    /// describes (3 -> 9); under the other laws `self` unchanged. Without
+    /// it the learned law is the Broyden law with its estimate carried
+    /// from one fixation to the next.
+    pub fn with_learned_map(mut self, c: &MapConfig) -> Result<Self> {
+        if self.law == GazeLaw::Learned {
+            self.map = Some(Map::new(c, "gaze")?);
+        }
+        Ok(self)
+    }
+
+    /// Samples and receptive fields of the learned Jacobian map, `None`
+    /// without one.
+    pub fn map_stats(&self) -> Option<MapStats> {
+        self.map.as_ref().map(Map::stats)
+    }
+
+    /// The learned map's Jacobian at `q_head` (px/rad), `None` without a
+    /// map or where it is null.
+    pub fn learned_jacobian(&self, q_head: &Vector3<f64>) -> Option<Matrix3<f64>> {
+        self.map
+            .as_ref()?
+            .predict(q_head)
+            .filter(|y| y.iter().all(|v| v.is_finite()))
+            .map(|y| Matrix3::from_row_slice(y.as_slice()))
     }
 
     /// Eq. 1: head velocity that reduces the visual state x (px -> rad/s).
@@ -156,11 +204,14 @@ impl GazeController {
     }
 
     /// Feeds the Broyden estimate one new frame of the (still) object seen
-    /// with the head at `q_head`: `J <- J + (dx - J dq) dq^T / |dq|^2` over
-    /// the head motion since the anchor frame, once it exceeds
-    /// `broyden_min_dq_deg`. No-op under the diagonal law.
+    /// with the head at `q_head` (as it was when the frame was exposed):
+    /// `J <- J + (dx - J dq) dq^T / |dq|^2` over the head motion since the
+    /// anchor frame, once it exceeds `broyden_min_dq_deg`. The learned law
+    /// starts a new object from the map's estimate at `q_head` and trains
+    /// the map with each step's J at the step's mid-point. No-op under the
+    /// diagonal law.
     pub fn observe(&mut self, sight: &Sight, q_head: &Vector3<f64>) {
-        if self.law != GazeLaw::Broyden {
+        if self.law == GazeLaw::Diagonal {
             return;
         }
         let Sight::Stereo(x) = sight else {
@@ -168,6 +219,12 @@ impl GazeController {
             return;
         };
         let Some((qa, xa)) = self.anchor else {
+            if self.fresh {
+                if let Some(j) = self.learned_jacobian(q_head) {
+                    self.jacobian = j;
+                }
+                self.fresh = false;
+            }
             self.anchor = Some((*q_head, *x));
             return;
         };
@@ -180,6 +237,11 @@ impl GazeController {
         let step = (dx - self.jacobian * dq) * dq.transpose() / n2;
         if step.iter().all(|v| v.is_finite()) {
             self.jacobian += step;
+            if let Some(map) = &mut self.map {
+                let y = SVector::<f64, 9>::from_fn(|i, _| self.jacobian[(i / 3, i % 3)]);
+                // a learner error (it refuses nothing finite) skips the sample
+                let _ = map.update(&((qa + q_head) * 0.5), &y);
+            }
         }
         self.anchor = Some((*q_head, *x));
     }
@@ -253,10 +315,15 @@ impl GazeController {
     }
 
     /// Forgets the fixation count and restarts the search pattern where it
-    /// left off (a new object to look for).
+    /// left off (a new object to look for). The Broyden law's estimate goes
+    /// back to `J0`; the learned law's is kept, to be replaced by the map's
+    /// where it has one.
     pub fn reset(&mut self) {
         self.under_tol = 0;
-        self.jacobian = self.j0;
+        if self.law != GazeLaw::Learned {
+            self.jacobian = self.j0;
+        }
+        self.fresh = true;
         self.anchor = None;
     }
 
@@ -373,6 +440,81 @@ mod tests {
         // a new object: back to eq. 1's estimate
         g.reset();
         assert_eq!(*g.jacobian(), g.j0);
+    }
+
+    /// Fixates q* from q under the linear image model `x = truth (q -
+    /// q*)`, frames at 15 Hz: the frames it took (`None`: not within 300)
+    /// and the angle (deg) between the image motion of the first command
+    /// and the direction to the image centre.
+    fn fixate(
+        g: &mut GazeController,
+        truth: &Matrix3<f64>,
+        q: &mut Vector3<f64>,
+        q_star: &Vector3<f64>,
+    ) -> (Option<usize>, f64) {
+        g.reset();
+        let mut first = None;
+        for k in 0..300 {
+            let x = truth * (*q - q_star);
+            if x.norm() < 1.0 {
+                return (Some(k), first.unwrap_or(0.0));
+            }
+            let s = Sight::Stereo(x);
+            g.observe(&s, q);
+            let v = g.command(&s, q).expect("seen");
+            first.get_or_insert_with(|| (truth * v).angle(&-x).to_degrees());
+            *q += v / 15.0;
+        }
+        (None, first.unwrap_or(0.0))
+    }
+
+    #[test]
+    fn the_learned_law_remembers_a_rotated_camera_from_one_object_to_the_next() {
+        // The camera rolled by 90 deg: eq. 1's G is orthogonal to the truth
+        // in the image plane, so its commands move the target sideways. The
+        // Broyden law relearns that in every fixation; the learned law once.
+        let f = 257.34;
+        let j0 = Matrix3::from_diagonal(&Vector3::new(f, -f, f));
+        let roll = Matrix3::new(1.0, 0.0, 0.0, 0.0, 0.0, -1.0, 0.0, 1.0, 0.0);
+        let truth = roll * j0;
+        let targets = [
+            Vector3::new(0.05, 0.6, 0.1),
+            Vector3::new(0.0, 0.9, -0.2),
+            Vector3::new(0.08, 0.7, 0.25),
+            Vector3::new(0.02, 1.0, 0.0),
+        ];
+        let c = |law| GazeConfig {
+            law,
+            ..GazeConfig::default()
+        };
+        let r = 90f64.to_radians();
+        let ranges = [(-r, r), (-r, r), (-r, r)];
+        let mut learned = GazeController::with_ranges(&c(GazeLaw::Learned), &james(), ranges)
+            .with_learned_map(&crate::config::MapsConfig::default().gaze)
+            .expect("valid map");
+        let mut broyden = GazeController::with_ranges(&c(GazeLaw::Broyden), &james(), ranges);
+        let (mut ql, mut qb) = (Vector3::new(0.0, 0.8, 0.0), Vector3::new(0.0, 0.8, 0.0));
+        // two rounds over the targets: the second also starts from the map
+        for (i, t) in targets.iter().chain(&targets).enumerate() {
+            let (nl, al) = fixate(&mut learned, &truth, &mut ql, t);
+            let (nb, ab) = fixate(&mut broyden, &truth, &mut qb, t);
+            // both fixate (Broyden's rank-one steps learn within one)
+            assert!(nl.is_some() && nb.is_some(), "object {i}: {nl:?} {nb:?}");
+            // the Broyden law starts every object from eq. 1: its first
+            // command moves the image at right angles to the centre
+            assert!(ab > 60.0, "object {i}: broyden starts {ab} deg off");
+            // from the second object on the learned law starts from the
+            // map's rotated estimate: within 30 deg, and within 15 deg from
+            // the second round on (the map, forgetting at 0.98, moves
+            // towards each fixation's estimates over a few fixations;
+            // measured: 23, 14, 13 deg, then 10, 5, 5, 4)
+            if i > 0 {
+                let bound = if i < targets.len() { 30.0 } else { 15.0 };
+                assert!(al < bound, "object {i}: learned starts {al} deg off");
+            }
+        }
+        // every Broyden step trained the map
+        assert!(learned.map_stats().expect("a map").samples > 20);
     }
 
     #[test]
