@@ -11,6 +11,8 @@
 //! - [`probes`]: ballistic (Fig. 5) and closed-loop (Fig. 7) probes on clones.
 //! - [`probes_rotation`]: experiment `rotation` (Fig. 8).
 //! - [`probes_init_map`]: experiment `init-map` (Fig. 3).
+//! - [`rotation_sweep`]: experiment `rotation-sweep`, visual rotations from
+//!   -90 to 90 deg under eq. 1 and under the learned gaze law.
 //! - [`reproduce`]: the experiment registry behind `autoreach reproduce`.
 //! - [`report`]: the self-contained `report.html`.
 //! - [`figures`]: plotters figures with an embedded font (PNG + SVG).
@@ -30,5 +32,6 @@ pub mod reachable_space;
 pub mod reaching;
 pub mod report;
 pub mod reproduce;
+pub mod rotation_sweep;
 pub mod setup;
 pub mod stats;

@@ -24,6 +24,18 @@ pub use autoreach_runtime::probes::{
 
 use crate::stats::{median, rms};
 
+/// The closed-loop test movement on the simulated body as it stands
+/// (learning on if `learn`), with its target ball taken away for the
+/// movement and put back afterwards (section 6.2: no object at the
+/// fixation point); no movements if the hand was lost.
+pub fn test_movement(sim: &mut SimHumanoid, agent: &mut Agent, learn: bool) -> Vec<ProbeMovement> {
+    let target = sim.target();
+    sim.set_target(None);
+    let movements = closed_loop_probe(sim, agent, learn).unwrap_or_default();
+    sim.set_target(target);
+    movements
+}
+
 /// One ballistic probe: the 8 Table 1 reaches at one learning stage.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct BallisticProbe {

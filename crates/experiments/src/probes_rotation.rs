@@ -16,7 +16,7 @@ use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
 use crate::job::Job;
-use crate::probes::{closed_loop_probe, ProbeMovement};
+use crate::probes::{test_movement, ProbeMovement};
 use crate::setup::Setup;
 use crate::stats::median;
 use autoreach_runtime::lifelong::{self as run, RunError, RunProgress, RunSettings, Targets};
@@ -165,12 +165,8 @@ impl RotationJob {
 
     /// One iteration of the test movement, learning on.
     fn probe(&mut self, phase: &str, iteration: usize) {
-        // the test movement has no object at the fixation point (section
-        // 6.2): the target the re-reach uses is put back afterwards
-        let target = self.sim.target();
-        self.sim.set_target(None);
-        let movements = closed_loop_probe(&mut self.sim, &mut self.agent, true).unwrap_or_default();
-        self.sim.set_target(target);
+        // the target the re-reach uses is put back afterwards
+        let movements = test_movement(&mut self.sim, &mut self.agent, true);
         self.rec.iterations.push(RotationIteration {
             phase: phase.to_string(),
             iteration,

@@ -67,6 +67,11 @@ pub struct ReachableSpaceSettings {
     /// Metrics are also split at this yaw (deg): at and above it the gaze
     /// is known to fail to fixate some targets.
     pub fixation_band_yaw_deg: f64,
+    /// Edges (encoder deg) of the head regions the fixation rate is
+    /// reported for: yaw, then pitch, each ascending. Default yaw 10, 30,
+    /// 50, 70, 90 and pitch -30, -10, 10, 30: twelve 20 x 20 deg regions
+    /// over the box.
+    pub fixation_regions_deg: [Vec<f64>; 2],
     /// Body, agent and, optionally, a schedule for the learning trials.
     #[serde(default)]
     pub setup: Setup,
@@ -85,6 +90,10 @@ impl Default for ReachableSpaceSettings {
             yaw_slice_deg: 90.0,
             pitch_slices_deg: vec![-30.0, -15.0, 0.0, 15.0, 30.0],
             fixation_band_yaw_deg: 80.0,
+            fixation_regions_deg: [
+                vec![10.0, 30.0, 50.0, 70.0, 90.0],
+                vec![-30.0, -10.0, 10.0, 30.0],
+            ],
             setup: Setup::default(),
         }
     }
@@ -216,6 +225,14 @@ pub struct ReachableMetrics {
     pub target_not_found_rate_below_band: f64,
     /// The same, among targets drawn in the band.
     pub target_not_found_rate_in_band: f64,
+    /// Fraction of learning trials whose target was fixated
+    /// (`reachable.fixation_rate`).
+    pub fixation_rate: f64,
+    /// The fixation rate per head region of `fixation_regions_deg`.
+    pub fixation_by_region: Vec<FixationRegion>,
+    /// The lowest of them among regions with trials
+    /// (`reachable.fixation_rate_worst_region`).
+    pub fixation_rate_worst_region: Option<f64>,
     /// Fraction of learning trials that reached their target.
     pub success_rate: f64,
     /// Success rate among ground-truth reachable targets.
@@ -265,6 +282,11 @@ impl ReachableMetrics {
                 "reachable.target_not_found_rate_in_band",
                 Some(self.target_not_found_rate_in_band),
             ),
+            ("reachable.fixation_rate", Some(self.fixation_rate)),
+            (
+                "reachable.fixation_rate_worst_region",
+                self.fixation_rate_worst_region,
+            ),
             ("reachable.success_rate", Some(self.success_rate)),
             (
                 "reachable.clean_label_accuracy",
@@ -281,6 +303,58 @@ impl ReachableMetrics {
             .filter_map(|(k, x)| x.map(|x| (k.to_string(), x)))
             .collect()
     }
+}
+
+/// The targets drawn in one head region and how many were fixated.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FixationRegion {
+    /// Yaw range [lo, hi) (encoder deg; the last region includes hi).
+    pub yaw_deg: [f64; 2],
+    /// Pitch range [lo, hi) (encoder deg; likewise).
+    pub pitch_deg: [f64; 2],
+    /// Learning trials whose target was drawn there.
+    pub trials: u64,
+    /// Of which the gaze fixated the target.
+    pub fixated: u64,
+}
+
+impl FixationRegion {
+    /// Fixated per trial, `None` without trials.
+    pub fn rate(&self) -> Option<f64> {
+        (self.trials > 0).then(|| self.fixated as f64 / self.trials as f64)
+    }
+}
+
+/// The fixation rate of `trials` per region of the edges `[yaw, pitch]`
+/// (deg); targets outside every region are left out.
+pub fn fixation_by_region(trials: &[TrialRow], edges: &[Vec<f64>; 2]) -> Vec<FixationRegion> {
+    let bin = |e: &[f64], v: f64| {
+        let n = e.len().checked_sub(1)?;
+        (0..n).find(|&i| v >= e[i] && (v < e[i + 1] || (i + 1 == n && v <= e[i + 1])))
+    };
+    let [yaw, pitch] = edges;
+    let mut out: Vec<FixationRegion> = (0..yaw.len().saturating_sub(1))
+        .flat_map(|i| {
+            (0..pitch.len().saturating_sub(1)).map(move |j| FixationRegion {
+                yaw_deg: [yaw[i], yaw[i + 1]],
+                pitch_deg: [pitch[j], pitch[j + 1]],
+                trials: 0,
+                fixated: 0,
+            })
+        })
+        .collect();
+    let per_yaw = pitch.len().saturating_sub(1);
+    for r in trials {
+        let (Some(y), Some(p)) = (r.target_yaw_deg, r.target_pitch_deg) else {
+            continue;
+        };
+        if let (Some(i), Some(j)) = (bin(yaw, y), bin(pitch, p)) {
+            let region = &mut out[i * per_yaw + j];
+            region.trials += 1;
+            region.fixated += u64::from(r.outcome != "target_not_found");
+        }
+    }
+    out
 }
 
 /// Everything the experiment produced.
@@ -394,6 +468,14 @@ fn validate(s: &ReachableSpaceSettings) -> Result<(), ReachableSpaceError> {
     }
     if !(s.threshold > 0.0 && s.threshold < 1.0) {
         return bad("threshold", "must be in (0, 1)");
+    }
+    for e in &s.fixation_regions_deg {
+        if e.len() < 2 || e.iter().any(|v| !v.is_finite()) || e.windows(2).any(|w| w[0] >= w[1]) {
+            return bad(
+                "fixation_regions_deg",
+                "each axis needs >= 2 ascending finite edges",
+            );
+        }
     }
     Ok(())
 }
@@ -516,6 +598,7 @@ pub fn evaluate(
     let stats = agent.map_stats().reachable;
     let clean_labels = clean_label_scores(settings, &trials, &holdout);
     let calibration_error = stats::calibration_error(&calibration);
+    let fixation = fixation_by_region(&trials, &settings.fixation_regions_deg);
     let metrics = ReachableMetrics {
         accuracy: scores_all.accuracy,
         auc: scores_all.auc,
@@ -526,6 +609,12 @@ pub fn evaluate(
         target_not_found_rate: rate(&rows, &nf),
         target_not_found_rate_below_band: rate(&rows_below, &nf),
         target_not_found_rate_in_band: rate(&rows_in, &nf),
+        fixation_rate: 1.0 - rate(&rows, &nf),
+        fixation_rate_worst_region: fixation
+            .iter()
+            .filter_map(FixationRegion::rate)
+            .reduce(f64::min),
+        fixation_by_region: fixation,
         success_rate: rate(&rows, &|r| r.success),
         success_rate_reachable: rate(&reachable_rows, &|r| r.success),
         false_unreachable_label_rate: rate(&zero_labels, &|r| r.target_reachable == Some(true)),
@@ -651,6 +740,29 @@ pub fn write_outputs(
     })?;
     csv_out("reachable_calibration.csv", &mut |w| {
         rec.calibration.iter().try_for_each(|r| w.serialize(r))
+    })?;
+    csv_out("reachable_fixation.csv", &mut |w| {
+        w.write_record([
+            "yaw_lo_deg",
+            "yaw_hi_deg",
+            "pitch_lo_deg",
+            "pitch_hi_deg",
+            "trials",
+            "fixated",
+            "rate",
+        ])?;
+        rec.metrics.fixation_by_region.iter().try_for_each(|r| {
+            let rate = r.rate().map_or(String::new(), |v| v.to_string());
+            w.write_record([
+                r.yaw_deg[0].to_string(),
+                r.yaw_deg[1].to_string(),
+                r.pitch_deg[0].to_string(),
+                r.pitch_deg[1].to_string(),
+                r.trials.to_string(),
+                r.fixated.to_string(),
+                rate,
+            ])
+        })
     })?;
     csv_out("reachable_slices.csv", &mut |w| {
         w.write_record([

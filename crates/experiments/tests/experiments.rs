@@ -6,5 +6,6 @@ mod experiments {
     mod checkpoint;
     mod reachable_space;
     mod reproduce;
+    mod rotation_sweep;
     mod run;
 }

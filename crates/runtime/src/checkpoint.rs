@@ -54,7 +54,8 @@ pub const MAGIC: &[u8; 16] = b"autoreach-ckpt\0\0";
 /// 9, learner parameters and map configs hold `regress_on`.
 /// 10, full distance metrics store M, alpha, b and h as upper triangles.
 /// 11, the gaze controller may hold a learned image Jacobian map and the
-/// agent's config a fifth map (`maps.gaze`).
+/// agent's config a fifth map (`maps.gaze`); the experiments include
+/// `rotation-sweep`.
 pub const FORMAT_VERSION: u32 = 11;
 
 /// Longest excerpt of a file's own bytes an error quotes.

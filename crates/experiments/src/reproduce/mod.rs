@@ -22,6 +22,7 @@ use crate::probes_rotation::RotationRecords;
 use crate::reachable_space::{ReachableSpaceError, ReachableSpaceRecords};
 use crate::reaching::ReachingRecords;
 use crate::report;
+use crate::rotation_sweep::RotationSweepRecords;
 use crate::stats::mean_sd;
 use autoreach_runtime::checkpoint::{self, CheckpointError, Checkpointer};
 use autoreach_runtime::RunError;
@@ -92,14 +93,18 @@ pub enum ExperimentName {
     /// `reaching` with the nominal kinematic model and no learning (the
     /// analytic baseline the paper lacked).
     Analytic,
+    /// Visual rotations from -90 to 90 deg under eq. 1 and the learned
+    /// gaze law, [`crate::rotation_sweep`].
+    RotationSweep,
 }
 
 impl ExperimentName {
     /// Every registered experiment, in report order.
-    pub const ALL: [ExperimentName; 8] = [
+    pub const ALL: [ExperimentName; 9] = [
         ExperimentName::InitMap,
         ExperimentName::Reaching,
         ExperimentName::Rotation,
+        ExperimentName::RotationSweep,
         ExperimentName::ReachableSpace,
         ExperimentName::Babbling,
         ExperimentName::ReachingLwpr,
@@ -159,6 +164,8 @@ pub enum Records {
     ReachingIssgpr(ReachingRecords),
     /// `analytic`.
     Analytic(ReachingRecords),
+    /// `rotation-sweep`.
+    RotationSweep(Box<RotationSweepRecords>),
 }
 
 /// A progress report: `done` of `total` units of `experiment` for `seed`.

@@ -72,6 +72,15 @@ pub(super) fn reachable_outputs(
                     paper: "not measured".into(),
                     ours: fmt_ms(get("reachable.auc"), "", k),
                 },
+                Comparison {
+                    what: "targets fixated: whole box / worst 20 x 20 deg head region".into(),
+                    paper: "not measured".into(),
+                    ours: format!(
+                        "{} / {}",
+                        fmt_ms(get("reachable.fixation_rate"), "", k),
+                        fmt_ms(get("reachable.fixation_rate_worst_region"), "", k)
+                    ),
+                },
             ]
         } else {
             vec![]

@@ -12,7 +12,9 @@ use crate::probes::ProbeMovement;
 use crate::probes_init_map::InitMapRecords;
 use crate::probes_rotation::RotationRecords;
 use crate::report::{Comparison, Section};
+use crate::rotation_sweep::{law_name, RotationSweepRecords, SweepPoint};
 use crate::stats::mean_sd;
+use autoreach_behavior::config::GazeLaw;
 #[derive(Serialize)]
 struct MovementCsvRow<'a> {
     seed: u64,
@@ -367,5 +369,188 @@ pub(super) fn init_map_outputs(
                 ),
             },
         ],
+    }])
+}
+
+/// One row of `rotation_sweep_seed{s}.csv`.
+#[derive(Serialize)]
+struct SweepCsvRow {
+    seed: u64,
+    law: &'static str,
+    angle_deg: f64,
+    trials: u64,
+    successes: u64,
+    not_fixated: u64,
+    success_rate: f64,
+    straightness: Option<f64>,
+}
+
+/// Writes the `rotation-sweep` data and figure, and its metrics per law:
+/// `rotation_sweep.LAW.success_min` (the worst angle's success rate),
+/// `.success_at_90`, `.success_at_minus_90` and `.straightness_max` (the
+/// worst angle's median straightness), each a mean over the seeds.
+pub(super) fn rotation_sweep_outputs(
+    recs: &[&RotationSweepRecords],
+    data: &Path,
+    figs: &Path,
+    metrics: &mut BTreeMap<String, f64>,
+) -> Result<Vec<Section>, ExperimentError> {
+    let k = recs.len();
+    for r in recs {
+        write_csv(
+            &data.join(format!("rotation_sweep_seed{}.csv", r.seed)),
+            r.points.iter().map(|p| SweepCsvRow {
+                seed: r.seed,
+                law: law_name(p.law),
+                angle_deg: p.angle_deg,
+                trials: p.trials,
+                successes: p.successes,
+                not_fixated: p.not_fixated,
+                success_rate: p.success_rate(),
+                straightness: p.straightness,
+            }),
+        )?;
+    }
+    let first = recs[0];
+    let s = &first.settings;
+    let at = |r: &RotationSweepRecords, law, angle: f64| {
+        r.points
+            .iter()
+            .find(|p| p.law == law && (p.angle_deg - angle).abs() < 1e-9)
+            .cloned()
+    };
+    let mut success_series = Vec::new();
+    let mut straight_series = Vec::new();
+    let mut comparisons = Vec::new();
+    for (ci, &law) in s.laws.iter().enumerate() {
+        let name = law_name(law);
+        let label = match law {
+            GazeLaw::Diagonal => "eq. 1 (constant diagonal G)".to_string(),
+            GazeLaw::Learned => "learned image Jacobian".to_string(),
+            GazeLaw::Broyden => "Broyden, reset per object".to_string(),
+        };
+        let label = if k > 1 {
+            format!("{label} (mean +- s.d. over {k} seeds)")
+        } else {
+            label
+        };
+        let (mut sp, mut sb, mut tp, mut tb) = (vec![], vec![], vec![], vec![]);
+        for &a in &s.angles_deg {
+            let pts: Vec<SweepPoint> = recs.iter().filter_map(|r| at(r, law, a)).collect();
+            let rate: Vec<f64> = pts.iter().map(SweepPoint::success_rate).collect();
+            if let Some((m, sd)) = mean_sd(&rate) {
+                sp.push((a, m));
+                sb.push((a, (m - sd).max(0.0), (m + sd).min(1.0)));
+            }
+            let st: Vec<f64> = pts.iter().filter_map(|p| p.straightness).collect();
+            if let Some((m, sd)) = mean_sd(&st) {
+                tp.push((a, m));
+                tb.push((a, (m - sd).max(1.0), m + sd));
+            }
+        }
+        let band = |b: Vec<(f64, f64, f64)>| if k > 1 { b } else { vec![] };
+        success_series.push(Series::line(label.clone(), ci, sp).with_band(band(sb)));
+        straight_series.push(Series::line(label, ci, tp).with_band(band(tb)));
+        let per_seed = |f: &dyn Fn(&RotationSweepRecords) -> Option<f64>| -> Vec<Option<f64>> {
+            recs.iter().map(|r| f(r)).collect()
+        };
+        let min = put(
+            metrics,
+            &format!("rotation_sweep.{name}.success_min"),
+            per_seed(&|r| {
+                r.points
+                    .iter()
+                    .filter(|p| p.law == law)
+                    .map(SweepPoint::success_rate)
+                    .reduce(f64::min)
+            }),
+        );
+        let plus = put(
+            metrics,
+            &format!("rotation_sweep.{name}.success_at_90"),
+            per_seed(&|r| at(r, law, 90.0).map(|p| p.success_rate())),
+        );
+        let minus = put(
+            metrics,
+            &format!("rotation_sweep.{name}.success_at_minus_90"),
+            per_seed(&|r| at(r, law, -90.0).map(|p| p.success_rate())),
+        );
+        let worst = put(
+            metrics,
+            &format!("rotation_sweep.{name}.straightness_max"),
+            per_seed(&|r| {
+                r.points
+                    .iter()
+                    .filter(|p| p.law == law)
+                    .filter_map(|p| p.straightness)
+                    .reduce(f64::max)
+            }),
+        );
+        comparisons.push(Comparison {
+            what: format!("{name}: success at the worst angle / at 90 / at -90 deg"),
+            paper: "45 deg only".into(),
+            ours: format!(
+                "{} / {} / {}",
+                fmt_ms(min, "", k),
+                fmt_ms(plus, "", k),
+                fmt_ms(minus, "", k)
+            ),
+        });
+        comparisons.push(Comparison {
+            what: format!("{name}: straightness at the worst angle"),
+            paper: "\"almost straight\" once adapted".into(),
+            ours: fmt_ms(worst, "", k),
+        });
+    }
+    let x_range = s
+        .angles_deg
+        .iter()
+        .fold(None, |r: Option<(f64, f64)>, &a| {
+            Some(r.map_or((a, a), |(lo, hi)| (lo.min(a), hi.max(a))))
+        })
+        .map(|(lo, hi)| (lo - 5.0, hi + 5.0));
+    let fig = Figure {
+        name: "rotation_sweep".into(),
+        panels: vec![
+            Panel {
+                title: format!(
+                    "success over the {} trials after the rotation",
+                    s.trials_per_angle
+                ),
+                x_label: "rotation of the visual space (deg, counter-clockwise)".into(),
+                y_label: "success rate".into(),
+                series: success_series,
+                markers: vec![(45.0, "the paper's 45 deg".into())],
+                x_range,
+                y_range: Some((0.0, 1.05)),
+                legend: Legend::Clearest,
+                ..Panel::default()
+            },
+            Panel {
+                title: "median straightness of the test movement after them".into(),
+                x_label: "rotation of the visual space (deg, counter-clockwise)".into(),
+                y_label: "path length / straight distance".into(),
+                series: straight_series,
+                markers: vec![(45.0, "the paper's 45 deg".into())],
+                x_range,
+                // a movement of a lost hand wanders (straightness 5-50):
+                // cut off, so that the adapted ones can be compared
+                y_range: Some((1.0, 2.0)),
+                no_legend: true,
+                ..Panel::default()
+            },
+        ],
+        cols: 2,
+        panel_size: (520, 380),
+    };
+    Ok(vec![Section {
+        columns: None,
+        title: "Visual rotations from -90 to 90 deg: eq. 1 against the learned gaze law".into(),
+        svg: render(&fig, figs)?,
+        text: format!(
+            "Per gaze law, a newborn agent makes {} reaching trials; then, from a copy of it for each angle, the visual space is rotated and {} more trials follow with learning on (the same targets for every angle and law), and the closed-loop test movement is made, learning off. Eq. 1's diagonal gain turns with the image: beyond about 60 deg its loop loses the target. The learned law corrects its image Jacobian within the first fixations and keeps it.",
+            s.train_trials, s.trials_per_angle
+        ),
+        comparisons,
     }])
 }

@@ -14,7 +14,7 @@ use super::other_out::{
     babbling_outputs, comparison_outputs, reachable_outputs, ComparisonSpec, ANALYTIC_COMPARISON,
     ISSGPR_COMPARISON, LEARNER_COMPARISON,
 };
-use super::probes_out::{init_map_outputs, rotation_outputs};
+use super::probes_out::{init_map_outputs, rotation_outputs, rotation_sweep_outputs};
 use super::reaching_out::reaching_outputs;
 use super::{ExperimentError, ExperimentName, JobCheckpoints, Records};
 use crate::babbling::{babbling, BabblingSettings};
@@ -24,6 +24,7 @@ use crate::probes_rotation::{rotation_units, RotationJob, RotationSettings};
 use crate::reachable_space::{ReachableSpaceJob, ReachableSpaceSettings};
 use crate::reaching::{ReachingJob, ReachingRecords, ReachingSettings};
 use crate::report::Section;
+use crate::rotation_sweep::{RotationSweepJob, RotationSweepSettings};
 use crate::setup::Setup;
 
 /// One experiment of the registry.
@@ -119,6 +120,7 @@ impl ExperimentName {
             ExperimentName::InitMap => &InitMap,
             ExperimentName::Reaching => &REACHING,
             ExperimentName::Rotation => &Rotation,
+            ExperimentName::RotationSweep => &RotationSweep,
             ExperimentName::ReachableSpace => &ReachableSpace,
             ExperimentName::Babbling => &Babbling,
             ExperimentName::ReachingLwpr => &REACHING_LWPR,
@@ -345,6 +347,50 @@ impl Experiment for Rotation {
             _ => None,
         });
         rotation_outputs(&recs, out.data, out.figs, metrics)
+    }
+}
+
+fn rotation_sweep_settings(quick: bool) -> RotationSweepSettings {
+    if quick {
+        RotationSweepSettings::quick()
+    } else {
+        RotationSweepSettings::default()
+    }
+}
+
+/// `rotation-sweep`: rotations from -90 to 90 deg, eq. 1 against the
+/// learned gaze law.
+struct RotationSweep;
+
+impl Experiment for RotationSweep {
+    fn name(&self) -> &'static str {
+        "rotation-sweep"
+    }
+    fn help(&self) -> &'static str {
+        "visual rotations from -90 to 90 deg, eq. 1's gaze against the learned one"
+    }
+    fn units(&self, quick: bool) -> u64 {
+        rotation_sweep_settings(quick).units()
+    }
+    fn run(&self, job: JobRun<'_>) -> Result<Records, ExperimentError> {
+        let s = RotationSweepSettings {
+            setup: job.setup.clone(),
+            ..rotation_sweep_settings(job.quick)
+        };
+        let seed = job.seed;
+        let r = job.drive(|| RotationSweepJob::new(&s, seed))?.records();
+        Ok(Records::RotationSweep(Box::new(r)))
+    }
+    fn outputs(
+        &self,
+        out: &Outputs<'_>,
+        metrics: &mut BTreeMap<String, f64>,
+    ) -> Result<Vec<Section>, ExperimentError> {
+        let recs = out.of(ExperimentName::RotationSweep, |r| match r {
+            Records::RotationSweep(r) => Some(r.as_ref()),
+            _ => None,
+        });
+        rotation_sweep_outputs(&recs, out.data, out.figs, metrics)
     }
 }
 

@@ -153,3 +153,54 @@ fn a_resumed_reachable_space_run_gives_the_same_records() {
     assert_eq!(run(&settings, 4, None, &|_, _| {}), full);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn the_fixation_rate_is_counted_per_head_region() {
+    use autoreach_runtime::lifelong::TrialRow;
+    let row = |yaw: f64, pitch: f64, outcome: &str| TrialRow {
+        target_yaw_deg: Some(yaw),
+        target_pitch_deg: Some(pitch),
+        outcome: outcome.into(),
+        ..TrialRow::default()
+    };
+    let rows = [
+        row(15.0, 0.0, "reached"),
+        row(29.9, -5.0, "target_not_found"),
+        // an upper edge inside belongs to the next region, the last
+        // region's upper edge to the last region
+        row(30.0, 0.0, "timeout"),
+        row(50.0, 10.0, "skipped"),
+        row(50.0, 10.0, "target_not_found"),
+        // outside every region: left out
+        row(5.0, 0.0, "reached"),
+        row(20.0, 11.0, "reached"),
+        TrialRow::default(),
+    ];
+    let regions =
+        reachable_space::fixation_by_region(&rows, &[vec![10.0, 30.0, 50.0], vec![-10.0, 10.0]]);
+    let got: Vec<_> = regions
+        .iter()
+        .map(|r| (r.yaw_deg, r.pitch_deg, r.trials, r.fixated, r.rate()))
+        .collect();
+    assert_eq!(
+        got,
+        vec![
+            ([10.0, 30.0], [-10.0, 10.0], 2, 1, Some(0.5)),
+            ([30.0, 50.0], [-10.0, 10.0], 3, 2, Some(2.0 / 3.0)),
+        ]
+    );
+    // a region without trials has no rate
+    let empty =
+        reachable_space::fixation_by_region(&rows[..1], &[vec![40.0, 60.0], vec![0.0, 5.0]]);
+    assert_eq!(empty[0].rate(), None);
+}
+
+#[test]
+fn region_edges_that_do_not_ascend_are_refused() {
+    let s = ReachableSpaceSettings {
+        fixation_regions_deg: [vec![10.0, 30.0, 30.0], vec![-30.0, 30.0]],
+        ..ReachableSpaceSettings::quick()
+    };
+    let e = ReachableSpaceJob::new(&s, 1).err().expect("refused");
+    assert!(e.to_string().contains("fixation_regions_deg"), "{e}");
+}
