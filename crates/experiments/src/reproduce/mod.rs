@@ -307,14 +307,15 @@ pub struct Outcome {
 }
 
 /// The headline metrics, each with the experiment that measures it: one per
-/// quantitative claim of the paper's section 6 and the babbling ratio
+/// quantitative claim of the paper's section 6, the worst success of the
+/// learned gaze over the rotation sweep and the babbling ratio
 /// (docs/design.md, section Experiments). Keys that name a trial carry the
 /// protocol's own trial number: `ballistic.rmse_px_at_500` in the full
 /// protocol is `ballistic.rmse_px_at_125` with `quick` (the shift at trial
 /// 125 of 300). The wall time is not a result: it is printed and shown in
 /// the report, never written to `metrics.json` (whose bytes depend only on
 /// the options).
-pub fn metric_keys(quick: bool) -> [(String, &'static str); 9] {
+pub fn metric_keys(quick: bool) -> [(String, &'static str); 10] {
     let s = registry::reaching_settings(quick);
     [
         ("reaching.success_rate_after_25".into(), "reaching"),
@@ -323,6 +324,10 @@ pub fn metric_keys(quick: bool) -> [(String, &'static str); 9] {
         (s.rmse_at_end_key(), "reaching"),
         (s.straightness_at_end_key(), "reaching"),
         ("rotation.iterations_to_recover".into(), "rotation"),
+        (
+            "rotation_sweep.learned.success_min".into(),
+            "rotation-sweep",
+        ),
         ("reachable.accuracy".into(), "reachable-space"),
         ("reachable.auc".into(), "reachable-space"),
         ("babbling.movements_ratio".into(), "babbling"),

@@ -201,6 +201,6 @@ fn region_edges_that_do_not_ascend_are_refused() {
         fixation_regions_deg: [vec![10.0, 30.0, 30.0], vec![-30.0, 30.0]],
         ..ReachableSpaceSettings::quick()
     };
-    let e = ReachableSpaceJob::new(&s, 1).err().expect("refused");
+    let e = ReachableSpaceJob::new(&s, 1).expect_err("refused");
     assert!(e.to_string().contains("fixation_regions_deg"), "{e}");
 }

@@ -60,6 +60,7 @@ fn quick_reproduce_is_complete_deterministic_and_learns() {
         "fig6_forward_error",
         "fig7_closed_loop",
         "fig8_rotation",
+        "rotation_sweep",
         "reachable_fig9",
         "reachable_fig10",
         "babbling_curves",
