@@ -193,7 +193,11 @@ impl Agent {
             synergies: Synergies::new(&config.open_loop, body),
             inverter: Inverter::new(&config.open_loop),
             closed: ClosedLoopController::new(&config.closed_loop),
-            models: Models::new(&config.maps, config.closed_loop.fallback_rad_per_px)?,
+            models: Models::new(
+                &config.maps,
+                config.closed_loop.fallback_rad_per_px,
+                config.adapt.residual_forgetting,
+            )?,
             adapt: match config.adapt.enabled {
                 true => Some(Box::new([
                     MapAdapter::new(&config.adapt.forward, "forward")?,
@@ -651,7 +655,9 @@ impl Agent {
         }
         let (v, source) = self.closed_loop_command(&obs.q_arm, &obs.q_head, &x);
         let (lo, hi) = (&self.limits.arm_lo, &self.limits.arm_hi);
-        let v = respect_limits(self.models.forward_model(), &obs.q_arm, v, lo, hi);
+        let v = self
+            .models
+            .with_forward(|f| respect_limits(f, &obs.q_arm, v, lo, hi));
         let k = match source {
             Source::Inverse | Source::Nominal => 0,
             Source::Init => 1,

@@ -547,6 +547,13 @@ pub struct AdaptConfig {
     /// the time and its errors are heavy-tailed; 40 is at least 12 capped
     /// samples, two trials of a changed Jacobian), `forget_factor` 0.2.
     pub inverse: MapAdaptConfig,
+    /// The forward map's fast global correction (crate::residual): its
+    /// forgetting factor per trial, in (0, 1); none (the default) = off.
+    /// Independent of `enabled`. With 0.95 (seeds 1-10 of `reaching`) the
+    /// ballistic RMSE 50 trials after the marker shift is 15.9 instead of
+    /// 30.5 px, at 1200 6.6 instead of 13.8, at 500 3.4 instead of 3.2
+    /// (docs/design.md, section The maps' learners).
+    pub residual_forgetting: Option<f64>,
 }
 
 impl Default for AdaptConfig {
@@ -554,6 +561,7 @@ impl Default for AdaptConfig {
         let base = MapAdaptConfig::default();
         Self {
             enabled: false,
+            residual_forgetting: None,
             forward: MapAdaptConfig {
                 detector: ChangeParams {
                     warmup: 200.0,
@@ -935,6 +943,11 @@ impl AgentConfig {
                 .map_err(|e| BehaviorError::Toml(format!("{name}: {e}")))?;
         }
         let a = &self.adapt;
+        if let Some(l) = a.residual_forgetting {
+            if !(l > 0.0 && l < 1.0) {
+                return Err(range_err("adapt.residual_forgetting", "in (0, 1)", l));
+            }
+        }
         for (name, m, learner) in [
             ("adapt.forward", &a.forward, self.maps.forward.learner),
             ("adapt.inverse", &a.inverse, self.maps.inverse.learner),
@@ -985,6 +998,12 @@ mod tests {
             e.to_string(),
             "gaze.timeout_s must be in (0, 600] s, got 600.5"
         );
+        let e = AgentConfig::from_toml("[adapt]\nresidual_forgetting = 1.0\n").expect_err("1");
+        assert_eq!(
+            e.to_string(),
+            "adapt.residual_forgetting must be in (0, 1), got 1"
+        );
+        assert!(AgentConfig::from_toml("[adapt]\nresidual_forgetting = 0.95\n").is_ok());
         let e = AgentConfig::from_toml("[open_loop]\npeak_speed_deg_s = 0.5\n").expect_err("slow");
         assert!(e.to_string().contains("[1, 10000]"), "{e}");
     }

@@ -24,6 +24,8 @@
 //!   private module (`models`), the one place that tells the two apart;
 //! - [`adapt`]: change-aware forgetting of the forward and inverse maps
 //!   (an option, off by default);
+//! - [`residual`]: a fast global correction of the forward map (an
+//!   option, off by default);
 //! - [`analytic`]: the nominal kinematic model that replaces the learned
 //!   maps in the analytic baseline ([`Agent::analytic`]).
 
@@ -38,6 +40,7 @@ pub mod map;
 mod models;
 pub mod open_loop;
 pub mod reachable;
+pub mod residual;
 pub mod trial;
 
 pub use agent::Agent;

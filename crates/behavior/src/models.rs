@@ -15,6 +15,7 @@ use crate::error::Result;
 use crate::map::Map;
 use crate::open_loop::{ForwardModel, InversionStatus, Inverter};
 use crate::reachable::ReachableMap;
+use crate::residual::{Corrected, Residual};
 use crate::trial::AllMapStats;
 
 /// Learned maps or the nominal model.
@@ -58,17 +59,22 @@ pub(crate) struct Models {
     pub(crate) init: InitMap,
     /// The reachable-space map.
     pub(crate) reachable: ReachableMap,
+    /// The forward map's fast global correction (option).
+    pub(crate) residual: Option<Residual>,
     strategy: Strategy,
 }
 
 impl Models {
     /// Empty learned maps; `ones`: the entries of the all-ones fall-back.
-    pub(crate) fn new(m: &MapsConfig, ones: f64) -> Result<Self> {
+    /// `residual`: the forgetting of the forward map's correction, none
+    /// for none.
+    pub(crate) fn new(m: &MapsConfig, ones: f64, residual: Option<f64>) -> Result<Self> {
         Ok(Self {
             forward: Map::new(&m.forward, "forward")?,
             inverse: InverseMap::new(&m.inverse)?,
             init: InitMap::new(&m.init, ones)?,
             reachable: ReachableMap::new(&m.reachable)?,
+            residual: residual.map(Residual::new),
             strategy: Strategy::Learned,
         })
     }
@@ -91,11 +97,16 @@ impl Models {
         matches!(self.strategy, Strategy::Learned)
     }
 
-    /// The forward model `fwd(q_arm) -> q_head` in use.
-    pub(crate) fn forward_model(&self) -> &dyn ForwardModel {
-        match &self.strategy {
-            Strategy::Learned => &self.forward,
-            Strategy::Nominal(m) => &**m,
+    /// `f` of the forward model `fwd(q_arm) -> q_head` in use (the
+    /// learned map with its correction, if any, or the nominal model).
+    pub(crate) fn with_forward<R>(&self, f: impl FnOnce(&dyn ForwardModel) -> R) -> R {
+        match (&self.strategy, &self.residual) {
+            (Strategy::Learned, Some(residual)) => f(&Corrected {
+                map: &self.forward,
+                residual,
+            }),
+            (Strategy::Learned, None) => f(&self.forward),
+            (Strategy::Nominal(m), _) => f(&**m),
         }
     }
 
@@ -127,7 +138,8 @@ impl Models {
             }
             Strategy::Learned if self.forward.n_updates() == 0 => (qs, 1.0, None),
             Strategy::Learned => {
-                match inverter.invert_seeded(&self.forward, q_head, q_c, lo, hi, &[seed]) {
+                match self.with_forward(|f| inverter.invert_seeded(f, q_head, q_c, lo, hi, &[seed]))
+                {
                     Some(inv) => (qs * alpha + inv.q * (1.0 - alpha), alpha, Some(inv.status)),
                     None => (qs, 1.0, None),
                 }
@@ -170,7 +182,16 @@ impl Models {
                 }
                 let prior = self.forward.update(q_arm, q_head).ok().flatten();
                 let _ = self.reachable.train(q_head, true);
-                prior
+                match (&mut self.residual, prior) {
+                    // the correction learns the map's error, and the
+                    // robot's prior is the corrected one
+                    (Some(r), Some(p)) => {
+                        let used = if r.active() { p + r.value(q_arm) } else { p };
+                        r.update(q_arm, &(q_head - p));
+                        Some(used)
+                    }
+                    _ => prior,
+                }
             }
         };
         prior.map(|p| {

@@ -56,7 +56,9 @@ pub const MAGIC: &[u8; 16] = b"autoreach-ckpt\0\0";
 /// 11, the gaze controller may hold a learned image Jacobian map and the
 /// agent's config a fifth map (`maps.gaze`); the experiments include
 /// `rotation-sweep`.
-pub const FORMAT_VERSION: u32 = 11;
+/// 12, the agent's maps may hold the forward map's correction
+/// (`adapt.residual_forgetting`).
+pub const FORMAT_VERSION: u32 = 12;
 
 /// Longest excerpt of a file's own bytes an error quotes.
 const EXCERPT: usize = 60;

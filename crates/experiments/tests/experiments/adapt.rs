@@ -56,3 +56,62 @@ fn the_detectors_find_the_marker_shift_and_the_maps_relearn_faster() {
         "mean ballistic error from 25 trials after the shift: off {a:.2} px, on {b:.2} px"
     );
 }
+
+/// 550 trials of the run loop in the realistic default world, seed 1, the
+/// 6 cm marker shift before trial 500, the forward map's correction on
+/// (forgetting 0.95) or off: each trial's forward-map prior error (deg).
+fn forward_errors(corrected: bool) -> Vec<Option<f64>> {
+    use autoreach_behavior::{Agent, AgentConfig};
+    use autoreach_robot::{Body, SimHumanoid};
+    use autoreach_runtime::lifelong::{next_trial, RunProgress, RunSettings};
+    let mut config = AgentConfig::default();
+    config.adapt.residual_forgetting = corrected.then_some(0.95);
+    let mut body = SimHumanoid::james(1);
+    let mut agent = Agent::new(config, &body.info(), 1).expect("agent");
+    let schedule =
+        "[[perturbations]]\ntrial = 500\nkind = \"marker_shift\"\noffset_m = [0.0, 0.0, 0.06]\n";
+    let settings = RunSettings {
+        trials: 550,
+        seed: 1,
+        perturbations: autoreach_runtime::schedule::from_toml(schedule, 1).expect("schedule"),
+        ..RunSettings::default()
+    };
+    let mut p = RunProgress::new(settings, body.time());
+    (0..550)
+        .map(|_| {
+            next_trial(&mut body, &mut agent, &mut p, &mut Default::default())
+                .expect("trial")
+                .fwd_error_before_update_deg
+        })
+        .collect()
+}
+
+#[test]
+fn the_forward_correction_takes_the_marker_shift_faster_than_the_map() {
+    let (off, on) = (forward_errors(false), forward_errors(true));
+    let mean_of = |v: &[Option<f64>]| mean(&v.iter().flatten().copied().collect::<Vec<_>>());
+    // before the shift the gate keeps the correction mostly out of use:
+    // the last 100 trials' error within 25% of the map's alone (measured
+    // 0.43 against 0.39 deg: now and then the gate lets a fit to the
+    // young map's structure in)
+    let (a, b) = (
+        mean_of(&off[400..500]).expect("errors"),
+        mean_of(&on[400..500]).expect("errors"),
+    );
+    assert!(
+        b < 1.25 * a,
+        "before the shift: off {a:.2} deg, on {b:.2} deg"
+    );
+    // the 50 trials after it: the correction learns the shift's smooth
+    // part within a few dozen trials, the map's fields one sample each
+    // (measured 1.58 against 2.62 deg; 0.8 leaves room for another
+    // stream of targets)
+    let (a, b) = (
+        mean_of(&off[500..]).expect("errors"),
+        mean_of(&on[500..]).expect("errors"),
+    );
+    assert!(
+        b < 0.8 * a,
+        "after the shift: off {a:.2} deg, on {b:.2} deg"
+    );
+}
