@@ -44,6 +44,7 @@ use crate::map::Map;
 use crate::models::Models;
 use crate::open_loop::{alpha, InversionStatus, Inverter, MinJerk, Synergies};
 use crate::reachable::{shows_unreachable, ReachableMap};
+use crate::residual::Residual;
 use crate::trial::Trial;
 pub use crate::trial::{AllMapStats, Ending, MapStats, Phase, TrialOutcome};
 
@@ -264,12 +265,18 @@ impl Agent {
             .validate()
             .map_err(|e| format!("configuration: {e}"))?;
         let m = &self.models;
-        let maps: [(&str, &Learner, usize, usize); 4] = [
+        let mut maps: Vec<(&str, &Learner, usize, usize)> = vec![
             ("forward", m.forward.learner(), 4, 3),
             ("inverse", m.inverse.model.learner(), 10, 4),
             ("init", m.init.model.learner(), 4, 12),
             ("reachable", m.reachable.model.learner(), 3, 1),
         ];
+        if let Some(g) = self.gaze.learned_map() {
+            maps.push(("gaze", g.learner(), 3, 9));
+        }
+        if m.residual.as_ref().is_some_and(Residual::is_malformed) {
+            return Err("forward map's correction: not finite or out of range".into());
+        }
         for (name, m, n_in, n_out) in maps {
             m.check().map_err(|e| format!("{name} map: {e}"))?;
             if (m.n_in(), m.n_out()) != (n_in, n_out) {

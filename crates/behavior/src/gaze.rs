@@ -167,6 +167,11 @@ impl GazeController {
         Ok(self)
     }
 
+    /// The learned Jacobian map, `None` without one.
+    pub fn learned_map(&self) -> Option<&Map<3, 9>> {
+        self.map.as_ref()
+    }
+
     /// Samples and receptive fields of the learned Jacobian map, `None`
     /// without one.
     pub fn map_stats(&self) -> Option<MapStats> {

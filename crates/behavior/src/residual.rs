@@ -94,6 +94,16 @@ impl Residual {
         Matrix3x4::from_fn(|r, c| self.w[(c + 1, r)])
     }
 
+    /// Whether the state is usable (decoded from an edited file): every
+    /// value finite, the forgetting in (0, 1), the running errors >= 0.
+    pub fn is_malformed(&self) -> bool {
+        let in_range = self.lambda > 0.0
+            && self.lambda < 1.0
+            && self.err_map >= 0.0
+            && self.err_corrected >= 0.0;
+        !in_range || self.w.iter().chain(self.p.iter()).any(|v| !v.is_finite())
+    }
+
     /// Samples learned.
     pub fn samples(&self) -> u64 {
         self.n

@@ -228,3 +228,30 @@ fn a_frozen_inverse_map_learns_nothing_while_the_initialization_map_learns() {
     run_trials(&mut sim, &mut agent, 2);
     assert!(agent.map_stats().inverse.samples > 0);
 }
+
+#[test]
+fn an_edited_gaze_map_or_forward_correction_is_refused_by_the_check() {
+    let sim = SimHumanoid::james_ideal(2);
+    let config =
+        AgentConfig::from_toml("[gaze]\nlaw = \"learned\"\n[adapt]\nresidual_forgetting = 0.95\n")
+            .expect("config");
+    let agent = Agent::new(config, &sim.info(), 2).expect("agent");
+    assert_eq!(agent.check(), Ok(()));
+    let v = serde_json::to_value(&agent).expect("agent as JSON");
+    // the gaze map's input scales cut to one element
+    let mut gaze = v.clone();
+    *gaze
+        .pointer_mut("/gaze/map/rfwr/params/norm_in")
+        .expect("the gaze map's input scales") = serde_json::json!([1.0]);
+    let edited: Agent = serde_json::from_value(gaze).expect("still decodes");
+    let e = edited.check().expect_err("gaze map");
+    assert!(e.contains("gaze map"), "{e}");
+    // the correction's forgetting out of (0, 1)
+    let mut residual = v;
+    *residual
+        .pointer_mut("/models/residual/lambda")
+        .expect("the correction's forgetting") = serde_json::json!(1.5);
+    let edited: Agent = serde_json::from_value(residual).expect("still decodes");
+    let e = edited.check().expect_err("correction");
+    assert!(e.contains("correction"), "{e}");
+}
