@@ -45,6 +45,17 @@ pub enum GazeLaw {
     Learned,
 }
 
+impl GazeLaw {
+    /// The name in a configuration file (`diagonal`, `broyden`, `learned`).
+    pub fn name(self) -> &'static str {
+        match self {
+            GazeLaw::Diagonal => "diagonal",
+            GazeLaw::Broyden => "broyden",
+            GazeLaw::Learned => "learned",
+        }
+    }
+}
+
 /// Gaze controller (section 5.1, eq. 1): `qdot_head = -G x`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]

@@ -74,15 +74,6 @@ impl RotationSweepSettings {
     }
 }
 
-/// The name a law goes by in outputs and metrics.
-pub fn law_name(law: GazeLaw) -> &'static str {
-    match law {
-        GazeLaw::Diagonal => "diagonal",
-        GazeLaw::Broyden => "broyden",
-        GazeLaw::Learned => "learned",
-    }
-}
-
 /// One (law, angle) of the sweep.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SweepPoint {
@@ -117,6 +108,18 @@ pub struct RotationSweepRecords {
     pub settings: RotationSweepSettings,
     /// The points, law by law, angle by angle.
     pub points: Vec<SweepPoint>,
+}
+
+impl RotationSweepRecords {
+    /// The points of `law`, angle by angle.
+    pub fn of(&self, law: GazeLaw) -> impl Iterator<Item = &SweepPoint> {
+        self.points.iter().filter(move |p| p.law == law)
+    }
+
+    /// The point of `law` at `angle_deg`, if it was run.
+    pub fn at(&self, law: GazeLaw, angle_deg: f64) -> Option<&SweepPoint> {
+        self.of(law).find(|p| p.angle_deg == angle_deg)
+    }
 }
 
 /// Where the job stands.

@@ -12,7 +12,7 @@ use crate::probes::ProbeMovement;
 use crate::probes_init_map::InitMapRecords;
 use crate::probes_rotation::RotationRecords;
 use crate::report::{Comparison, Section};
-use crate::rotation_sweep::{law_name, RotationSweepRecords, SweepPoint};
+use crate::rotation_sweep::{RotationSweepRecords, SweepPoint};
 use crate::stats::mean_sd;
 use autoreach_behavior::config::GazeLaw;
 #[derive(Serialize)]
@@ -401,7 +401,7 @@ pub(super) fn rotation_sweep_outputs(
             &data.join(format!("rotation_sweep_seed{}.csv", r.seed)),
             r.points.iter().map(|p| SweepCsvRow {
                 seed: r.seed,
-                law: law_name(p.law),
+                law: p.law.name(),
                 angle_deg: p.angle_deg,
                 trials: p.trials,
                 successes: p.successes,
@@ -413,17 +413,11 @@ pub(super) fn rotation_sweep_outputs(
     }
     let first = recs[0];
     let s = &first.settings;
-    let at = |r: &RotationSweepRecords, law, angle: f64| {
-        r.points
-            .iter()
-            .find(|p| p.law == law && (p.angle_deg - angle).abs() < 1e-9)
-            .cloned()
-    };
     let mut success_series = Vec::new();
     let mut straight_series = Vec::new();
     let mut comparisons = Vec::new();
     for (ci, &law) in s.laws.iter().enumerate() {
-        let name = law_name(law);
+        let name = law.name();
         let label = match law {
             GazeLaw::Diagonal => "eq. 1 (constant diagonal G)".to_string(),
             GazeLaw::Learned => "learned image Jacobian".to_string(),
@@ -436,8 +430,8 @@ pub(super) fn rotation_sweep_outputs(
         };
         let (mut sp, mut sb, mut tp, mut tb) = (vec![], vec![], vec![], vec![]);
         for &a in &s.angles_deg {
-            let pts: Vec<SweepPoint> = recs.iter().filter_map(|r| at(r, law, a)).collect();
-            let rate: Vec<f64> = pts.iter().map(SweepPoint::success_rate).collect();
+            let pts: Vec<&SweepPoint> = recs.iter().filter_map(|r| r.at(law, a)).collect();
+            let rate: Vec<f64> = pts.iter().map(|p| p.success_rate()).collect();
             if let Some((m, sd)) = mean_sd(&rate) {
                 sp.push((a, m));
                 sb.push((a, (m - sd).max(0.0), (m + sd).min(1.0)));
@@ -454,37 +448,26 @@ pub(super) fn rotation_sweep_outputs(
         let per_seed = |f: &dyn Fn(&RotationSweepRecords) -> Option<f64>| -> Vec<Option<f64>> {
             recs.iter().map(|r| f(r)).collect()
         };
+        let key = |what: &str| format!("rotation_sweep.{name}.{what}");
         let min = put(
             metrics,
-            &format!("rotation_sweep.{name}.success_min"),
-            per_seed(&|r| {
-                r.points
-                    .iter()
-                    .filter(|p| p.law == law)
-                    .map(SweepPoint::success_rate)
-                    .reduce(f64::min)
-            }),
+            &key("success_min"),
+            per_seed(&|r| r.of(law).map(SweepPoint::success_rate).reduce(f64::min)),
         );
         let plus = put(
             metrics,
-            &format!("rotation_sweep.{name}.success_at_90"),
-            per_seed(&|r| at(r, law, 90.0).map(|p| p.success_rate())),
+            &key("success_at_90"),
+            per_seed(&|r| r.at(law, 90.0).map(SweepPoint::success_rate)),
         );
         let minus = put(
             metrics,
-            &format!("rotation_sweep.{name}.success_at_minus_90"),
-            per_seed(&|r| at(r, law, -90.0).map(|p| p.success_rate())),
+            &key("success_at_minus_90"),
+            per_seed(&|r| r.at(law, -90.0).map(SweepPoint::success_rate)),
         );
         let worst = put(
             metrics,
-            &format!("rotation_sweep.{name}.straightness_max"),
-            per_seed(&|r| {
-                r.points
-                    .iter()
-                    .filter(|p| p.law == law)
-                    .filter_map(|p| p.straightness)
-                    .reduce(f64::max)
-            }),
+            &key("straightness_max"),
+            per_seed(&|r| r.of(law).filter_map(|p| p.straightness).reduce(f64::max)),
         );
         comparisons.push(Comparison {
             what: format!("{name}: success at the worst angle / at 90 / at -90 deg"),

@@ -89,15 +89,19 @@ fn forward_errors(corrected: bool) -> Vec<Option<f64>> {
 #[test]
 fn the_forward_correction_takes_the_marker_shift_faster_than_the_map() {
     let (off, on) = (forward_errors(false), forward_errors(true));
-    let mean_of = |v: &[Option<f64>]| mean(&v.iter().flatten().copied().collect::<Vec<_>>());
+    // mean prior error over trials `r`, off and on
+    let window = |r: std::ops::Range<usize>| {
+        let m = |v: &[Option<f64>]| mean(&v.iter().flatten().copied().collect::<Vec<_>>());
+        (
+            m(&off[r.clone()]).expect("errors"),
+            m(&on[r]).expect("errors"),
+        )
+    };
     // before the shift the gate keeps the correction mostly out of use:
     // the last 100 trials' error within 25% of the map's alone (measured
     // 0.43 against 0.39 deg: now and then the gate lets a fit to the
     // young map's structure in)
-    let (a, b) = (
-        mean_of(&off[400..500]).expect("errors"),
-        mean_of(&on[400..500]).expect("errors"),
-    );
+    let (a, b) = window(400..500);
     assert!(
         b < 1.25 * a,
         "before the shift: off {a:.2} deg, on {b:.2} deg"
@@ -106,10 +110,7 @@ fn the_forward_correction_takes_the_marker_shift_faster_than_the_map() {
     // part within a few dozen trials, the map's fields one sample each
     // (measured 1.58 against 2.62 deg; 0.8 leaves room for another
     // stream of targets)
-    let (a, b) = (
-        mean_of(&off[500..]).expect("errors"),
-        mean_of(&on[500..]).expect("errors"),
-    );
+    let (a, b) = window(500..550);
     assert!(
         b < 0.8 * a,
         "after the shift: off {a:.2} deg, on {b:.2} deg"
