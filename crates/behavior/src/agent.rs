@@ -9,6 +9,9 @@
 //! square of both images or the ballistic motion ends with the hand
 //! visible -> success (|x| < tol), or failure (error grew too much, timeout,
 //! hand not visible after the ballistic motion) -> fixate the hand -> done.
+//! With `adapt.ballistic_sample_px` a ballistic motion that misses is
+//! followed by a fixation of the hand (a second forward-map sample) and the
+//! head's return to the target before the closed loop.
 //! Training, with no separate babbling phase: the inverse and initialization
 //! maps on every pair of consecutive frames with the hand visible during
 //! the open and closed loops; whenever the hand is fixated the forward map
@@ -58,6 +61,21 @@ const TRACK_GAIN: f64 = 10.0;
 /// longest a detection can be late (a frame period plus processing, about
 /// 0.15 s) with a wide margin.
 const HISTORY_S: f64 = 0.5;
+
+/// A forward-map sample needs the arm still: its encoders moved less than
+/// this (deg) over [`STILL_S`] before the frame (1 deg/s; the slowest
+/// joint's 60 ms lag has decayed a 40 deg/s motion below it in 0.2 s).
+const STILL_DEG: f64 = 0.1;
+
+/// The span of the stillness test (s).
+const STILL_S: f64 = 0.1;
+
+/// The head's return to a remembered fixation: proportional gain (1/s; a
+/// 0.1 s time constant, four times the neck's 25 ms lag) and the tolerance
+/// at the frame's exposure (deg; 0.05 deg is a fifth of a pixel's
+/// worth of gaze error, so the target is where the first fixation left it).
+const RETURN_GAIN: f64 = 10.0;
+const RETURN_TOL_DEG: f64 = 0.05;
 
 /// One encoder reading with the phase it was taken in.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -434,12 +452,26 @@ impl Agent {
                 // at the encoders' sampling time (late encoders)
                 let (q_ref, _) = trajectory.at(obs.encoder_time + self.limits.dt);
                 cmd.qdot_arm = v_ref + (q_ref - obs.q_arm) * TRACK_GAIN;
-                let in_square = self.hand_in_central_square(obs);
+                // sampling misses needs the motion's end: it is not cut
+                // short when the hand enters the central square
+                let sample = self
+                    .config
+                    .adapt
+                    .ballistic_sample_px
+                    .filter(|_| self.models.learns());
+                let in_square = sample.is_none() && self.hand_in_central_square(obs);
                 let over = trajectory.finished(t);
                 if (new_frame && in_square) || over {
                     match self.hand {
                         Sight::Stereo(x) => {
                             self.trial.ballistic_error_px = Some(x.norm());
+                            if sample.is_some_and(|px| x.norm() > px) {
+                                // the motion ended off the target: stop and
+                                // sample the forward map here
+                                self.gaze.reset();
+                                self.phase = Phase::FixateBallisticHand { since: t };
+                                return Command::default();
+                            }
                             self.phase = Phase::ClosedLoop {
                                 since: t,
                                 start_error: x.norm(),
@@ -456,6 +488,12 @@ impl Agent {
             }
             Phase::ClosedLoop { since, start_error } => {
                 return self.step_closed_loop(obs, t, since, start_error, new_frame)
+            }
+            Phase::FixateBallisticHand { since } => {
+                return self.step_fixate_ballistic_hand(obs, t, since, new_frame)
+            }
+            Phase::RefixateTarget { since } => {
+                return self.step_refixate_target(obs, t, since, new_frame)
             }
             Phase::FixateHand { since } => return self.step_fixate_hand(obs, t, since, new_frame),
         }
@@ -719,6 +757,98 @@ impl Agent {
             qdot_arm: Vector4::zeros(),
             qdot_head: v,
         })
+    }
+
+    /// After a missed ballistic motion (`adapt.ballistic_sample_px`): the
+    /// arm holds still, the head fixates the hand, and the forward and
+    /// reachable maps learn the posture once the arm is still at the
+    /// fixating frame's exposure. Then (or at the gaze timeout, without a
+    /// sample) the head goes back to the target.
+    fn step_fixate_ballistic_hand(
+        &mut self,
+        obs: &Observation,
+        t: f64,
+        since: f64,
+        new_frame: bool,
+    ) -> Command {
+        let sight = self.hand;
+        if new_frame && self.gaze.fixated(&sight) && self.arm_still_at_frame(obs) {
+            let (q_arm, q_head) = self.frame_q.unwrap_or((obs.q_arm, obs.q_head));
+            // no detector: it keeps the paper's one sample per trial, so
+            // that its alarm rate does not depend on how often reaches miss
+            let _ = self.models.learn_fixated_hand(
+                None,
+                &self.config.maps.forward.norm_out,
+                &q_arm,
+                &q_head,
+            );
+            self.gaze.reset();
+            self.phase = Phase::RefixateTarget { since: t };
+            return Command::default();
+        }
+        if t - since > self.config.gaze.timeout_s {
+            self.gaze.reset();
+            self.phase = Phase::RefixateTarget { since: t };
+            return Command::default();
+        }
+        let v = self.gaze_at(sight, &obs.q_head, new_frame);
+        self.clamp(Command {
+            qdot_arm: Vector4::zeros(),
+            qdot_head: v,
+        })
+    }
+
+    /// Back to the target after [`Self::step_fixate_ballistic_hand`], the
+    /// arm still: the head returns to the configuration that fixated the
+    /// target (joint space, no vision: the hand near the target may hide
+    /// it), and once a frame is exposed there the closed loop starts from
+    /// where the hand is. Not there within the gaze timeout (a head that
+    /// cannot follow its commands): `target_not_found`, the hand then
+    /// fixated as after any failure.
+    fn step_refixate_target(
+        &mut self,
+        obs: &Observation,
+        t: f64,
+        since: f64,
+        new_frame: bool,
+    ) -> Command {
+        let Some(goal) = self.trial.target_q_head else {
+            self.fail(Ending::TargetNotFound, t);
+            return Command::default();
+        };
+        let tol = RETURN_TOL_DEG.to_radians();
+        let exposed = self.frame_q.map(|(_, h)| h);
+        if new_frame && exposed.is_some_and(|h| (h - goal).amax() < tol) {
+            let Sight::Stereo(x) = self.hand else {
+                self.fail(Ending::HandNotVisible, t);
+                return Command::default();
+            };
+            self.phase = Phase::ClosedLoop {
+                since: t,
+                start_error: x.norm(),
+            };
+            return self.step_closed_loop(obs, t, t, x.norm(), false);
+        }
+        if t - since > self.config.gaze.timeout_s {
+            self.fail(Ending::TargetNotFound, t);
+            return Command::default();
+        }
+        self.clamp(Command {
+            qdot_arm: Vector4::zeros(),
+            qdot_head: (goal - obs.q_head) * RETURN_GAIN,
+        })
+    }
+
+    /// The arm was still at the latest frame's exposure: its encoders moved
+    /// less than [`STILL_DEG`] over the [`STILL_S`] before it.
+    fn arm_still_at_frame(&self, obs: &Observation) -> bool {
+        let Some(f) = obs.vision else {
+            return false;
+        };
+        match (self.history.at(f.time), self.history.at(f.time - STILL_S)) {
+            (Some(a), Some(b)) => (a.q_arm - b.q_arm).amax() < STILL_DEG.to_radians(),
+            _ => false,
+        }
     }
 
     /// Ends the trial; `fwd` is Some when the hand was fixated (with the

@@ -565,6 +565,16 @@ pub struct AdaptConfig {
     /// 30.5 px, at 1200 6.6 instead of 13.8, at 500 3.4 instead of 3.2
     /// (docs/design.md, section The maps' learners).
     pub residual_forgetting: Option<f64>,
+    /// A second forward-map sample in a trial whose ballistic motion
+    /// misses: when the hand ends more than this many px (|x|, the visual
+    /// state's norm) from the fixation point, the arm stops, the head
+    /// fixates the hand, and once the arm is still the forward map (and
+    /// the reachable map, with S = 1) learn that posture; then the head
+    /// fixates the target again and the closed loop corrects. The sample
+    /// bypasses the change detector, which keeps one sample per trial.
+    /// In (0, 1000] px; none (the default) = off, the paper's one sample
+    /// per trial.
+    pub ballistic_sample_px: Option<f64>,
 }
 
 impl Default for AdaptConfig {
@@ -573,6 +583,7 @@ impl Default for AdaptConfig {
         Self {
             enabled: false,
             residual_forgetting: None,
+            ballistic_sample_px: None,
             forward: MapAdaptConfig {
                 detector: ChangeParams {
                     warmup: 200.0,
@@ -668,7 +679,7 @@ impl AgentConfig {
     /// The longest body time (s) one trial can take under this
     /// configuration, on an arm whose widest joint range is `arm_span`
     /// rad: fixating the target and then the hand (`gaze.timeout_s`
-    /// each), the ballistic motion (the longer of
+    /// each; two more with `adapt.ballistic_sample_px`), the ballistic motion (the longer of
     /// `open_loop.min_duration_s` and a minimum-jerk move across
     /// `arm_span` at `open_loop.peak_speed_deg_s`) and the closed loop
     /// (`closed_loop.timeout_s`). The wait for a fresh frame before the
@@ -676,7 +687,13 @@ impl AgentConfig {
     pub fn max_trial_s(&self, arm_span: f64) -> f64 {
         let o = &self.open_loop;
         let ballistic = (1.875 * arm_span / o.peak_speed_deg_s.to_radians()).max(o.min_duration_s);
-        2.0 * self.gaze.timeout_s + ballistic + self.closed_loop.timeout_s
+        // two more fixations when a missed ballistic motion is sampled
+        let fixations = if self.adapt.ballistic_sample_px.is_some() {
+            4.0
+        } else {
+            2.0
+        };
+        fixations * self.gaze.timeout_s + ballistic + self.closed_loop.timeout_s
     }
 
     /// The maps' learners as a label (checkpoints name it): one name when
@@ -959,6 +976,15 @@ impl AgentConfig {
                 return Err(range_err("adapt.residual_forgetting", "in (0, 1)", l));
             }
         }
+        if let Some(px) = a.ballistic_sample_px {
+            if !(px > 0.0 && px <= 1000.0) {
+                return Err(range_err(
+                    "adapt.ballistic_sample_px",
+                    "in (0, 1000] px",
+                    px,
+                ));
+            }
+        }
         for (name, m, learner) in [
             ("adapt.forward", &a.forward, self.maps.forward.learner),
             ("adapt.inverse", &a.inverse, self.maps.inverse.learner),
@@ -1015,6 +1041,12 @@ mod tests {
             "adapt.residual_forgetting must be in (0, 1), got 1"
         );
         assert!(AgentConfig::from_toml("[adapt]\nresidual_forgetting = 0.95\n").is_ok());
+        let e = AgentConfig::from_toml("[adapt]\nballistic_sample_px = -2.0\n").expect_err("<0");
+        assert_eq!(
+            e.to_string(),
+            "adapt.ballistic_sample_px must be in (0, 1000] px, got -2"
+        );
+        assert!(AgentConfig::from_toml("[adapt]\nballistic_sample_px = 10.0\n").is_ok());
         let e = AgentConfig::from_toml("[open_loop]\npeak_speed_deg_s = 0.5\n").expect_err("slow");
         assert!(e.to_string().contains("[1, 10000]"), "{e}");
     }
@@ -1139,6 +1171,17 @@ mod tests {
         let own = own.with_learner(LearnerKind::Lwpr);
         assert_eq!(own.maps.forward.forgetting, Some([0.995, 0.995, 0.99999]));
         assert!(lwpr.validate().is_ok());
+    }
+
+    #[test]
+    fn the_shipped_lifelong_config_is_the_default_with_the_three_relearning_options() {
+        let text = include_str!("../../../configs/lifelong.toml");
+        let c = AgentConfig::from_toml(text).expect("configs/lifelong.toml parses");
+        let mut want = AgentConfig::default();
+        want.adapt.enabled = true;
+        want.adapt.residual_forgetting = Some(0.95);
+        want.adapt.ballistic_sample_px = Some(10.0);
+        assert_eq!(c, want);
     }
 
     #[test]

@@ -39,6 +39,19 @@ pub enum Phase {
         /// |x| when the closed loop started (px).
         start_error: f64,
     },
+    /// The arm stopped after a ballistic motion that missed by more than
+    /// `adapt.ballistic_sample_px`; gazing at the hand for a second
+    /// forward-map sample (an option).
+    FixateBallisticHand {
+        /// Start time (s).
+        since: f64,
+    },
+    /// Gazing back at the target before the closed loop (after
+    /// [`Phase::FixateBallisticHand`]).
+    RefixateTarget {
+        /// Start time (s).
+        since: f64,
+    },
     /// Gazing at (or searching for) the hand after the reach.
     FixateHand {
         /// Start time (s).

@@ -58,7 +58,9 @@ pub const MAGIC: &[u8; 16] = b"autoreach-ckpt\0\0";
 /// `rotation-sweep`.
 /// 12, the agent's maps may hold the forward map's correction
 /// (`adapt.residual_forgetting`).
-pub const FORMAT_VERSION: u32 = 12;
+/// 13, a trial may sample a missed ballistic motion
+/// (`adapt.ballistic_sample_px`: two more phases).
+pub const FORMAT_VERSION: u32 = 13;
 
 /// Longest excerpt of a file's own bytes an error quotes.
 const EXCERPT: usize = 60;

@@ -255,3 +255,67 @@ fn an_edited_gaze_map_or_forward_correction_is_refused_by_the_check() {
     let e = edited.check().expect_err("correction");
     assert!(e.contains("correction"), "{e}");
 }
+
+#[test]
+fn a_missed_ballistic_motion_gives_a_second_honest_forward_sample() {
+    let mut sim = realistic_sim(3);
+    let config = AgentConfig::from_toml("[adapt]\nballistic_sample_px = 10.0\n").expect("config");
+    let mut agent = Agent::new(config, &sim.info(), 3).expect("agent");
+    let targets = table1();
+    let mut out = Vec::new();
+    let mut samples = 0;
+    for k in 0..24 {
+        place(&mut sim, &targets[k % targets.len()]);
+        let mut before = agent.phase();
+        let mut sampled = 0;
+        let mut returned = None;
+        loop {
+            let obs = sim.sense();
+            let c = agent.step(&obs);
+            sim.act(&c).expect("finite command");
+            let now = agent.phase();
+            if matches!(before, Phase::FixateBallisticHand { .. })
+                && matches!(now, Phase::RefixateTarget { .. })
+                && agent.map_stats().forward.samples > samples
+            {
+                // the posture was sampled with the hand fixated: the 2 px
+                // tolerance on 0.5 px of detection noise, at a frame 75 ms
+                // old with the arm still (measured at most 1.7 px from the
+                // noiseless truth)
+                let x = sim.hand_visual_state().expect("hand in view");
+                assert!(x.norm() < 3.0, "trial {k}: hand at {x:?} px");
+                sampled += 1;
+            }
+            if matches!(before, Phase::RefixateTarget { .. })
+                && matches!(now, Phase::ClosedLoop { .. })
+            {
+                returned = Some(sim.sense().q_head);
+            }
+            before = now;
+            if let Some(o) = agent.take_outcome() {
+                // one sample at the motion's end when it missed by more
+                // than 10 px, one when the hand is fixated after the reach
+                let missed = o.ballistic_error_px.is_some_and(|e| e > 10.0);
+                assert_eq!(sampled, u64::from(missed), "trial {k}: {o:?}");
+                // and the closed loop started with the head back where it
+                // fixated the target: within the return's 0.05 deg
+                // (measured at most 0.013)
+                if let (Some(h), Some(q)) = (returned, o.target_q_head) {
+                    let off = (h - q).amax().to_degrees();
+                    assert!(off < 0.05, "trial {k}: head {off} deg off");
+                }
+                samples = o.maps.forward.samples;
+                out.push(o);
+                break;
+            }
+        }
+    }
+    // the young maps' reaches miss by more than 10 px (all 24 here): the
+    // detour is exercised
+    let missed = out
+        .iter()
+        .filter(|o| o.ballistic_error_px.is_some_and(|e| e > 10.0));
+    assert!(missed.count() >= 8, "{out:#?}");
+    // and learning to reach is not hurt: the same bar as without the option
+    assert_fixates_and_learns(&out, &agent);
+}

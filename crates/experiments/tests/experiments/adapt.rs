@@ -116,3 +116,47 @@ fn the_forward_correction_takes_the_marker_shift_faster_than_the_map() {
         "after the shift: off {a:.2} deg, on {b:.2} deg"
     );
 }
+
+/// The paper's protocol up to 25 trials after the 6 cm marker shift (no
+/// recalibrations), realistic default world, seed 1, a missed ballistic
+/// motion sampled (`adapt.ballistic_sample_px = 10`) or not.
+fn shifted(sampled: bool) -> ReachingRecords {
+    let mut s = ReachingSettings::paper();
+    s.trials = 525;
+    s.recalibrations.clear();
+    s.ballistic_stages = vec![500, 525];
+    s.closed_loop_stages.clear();
+    s.capture_trials.clear();
+    s.setup.agent.adapt.ballistic_sample_px = sampled.then_some(10.0);
+    let mut job = ReachingJob::new(&s, 1).expect("job");
+    while job.done() < job.total() {
+        job.step().expect("trial");
+    }
+    job.records()
+}
+
+#[test]
+fn sampling_missed_ballistic_motions_relearns_the_shift_faster_and_costs_nothing_before() {
+    let (off, on) = (shifted(false), shifted(true));
+    let rmse = |r: &ReachingRecords, stage: u64| {
+        r.probe(stage, false).and_then(|p| p.rmse()).expect("probe")
+    };
+    // before the shift the extra samples (the young maps' misses) leave
+    // the ballistic error where it was: measured 3.8 px against 4.5 (seeds
+    // 1-10: 3.22 against 3.23 on average)
+    let (a, b) = (rmse(&off, 500), rmse(&on, 500));
+    assert!(b < 1.25 * a, "RMSE at 500: off {a:.1} px, on {b:.1} px");
+    // 25 trials after it, the trials' misses have taught the forward map
+    // twice as often where it is wrong: measured 10.3 px against 33.7 (all
+    // of seeds 1-10 lower, 10-33 px against 26-64)
+    let (a, b) = (rmse(&off, 525), rmse(&on, 525));
+    assert!(b < 0.6 * a, "RMSE at 525: off {a:.1} px, on {b:.1} px");
+    // and the detour costs no reach
+    let rate = |r: &ReachingRecords| r.success_rate_from(25).expect("trials");
+    assert!(
+        rate(&on) >= rate(&off) - 0.01,
+        "success {} against {}",
+        rate(&on),
+        rate(&off)
+    );
+}
