@@ -662,11 +662,52 @@ fn within(name: &str, v: f64, lo: f64, hi: f64, range: &'static str) -> Result<(
     }
 }
 
+/// Writes `user` over `base`, table by table.
+fn merge(base: &mut toml::Table, user: toml::Table) {
+    for (k, v) in user {
+        match (base.get_mut(&k), v) {
+            (Some(toml::Value::Table(b)), toml::Value::Table(u)) => merge(b, u),
+            (_, v) => {
+                base.insert(k, v);
+            }
+        }
+    }
+}
+
 impl AgentConfig {
-    /// Parses TOML (unknown fields are errors) and validates it.
+    /// Parses TOML (unknown fields are errors) and validates it. A table
+    /// given in part keeps its own defaults for the fields it leaves out,
+    /// also `[adapt.forward]` and `[adapt.inverse]`, whose defaults differ
+    /// from [`MapAdaptConfig::default`] ([`Self::from_table`]).
     pub fn from_toml(text: &str) -> Result<Self> {
-        let c: Self =
+        // parsed straight first: its errors name the line
+        let _: Self =
             toml::from_str(text).map_err(|e| BehaviorError::Toml(toml_error(&e, text)))?;
+        let table: toml::Table =
+            toml::from_str(text).map_err(|e| BehaviorError::Toml(toml_error(&e, text)))?;
+        Self::from_table(table)
+    }
+
+    /// [`Self::from_toml`] from parsed TOML. `[adapt.forward]` and
+    /// `[adapt.inverse]` given in part are laid over those maps' defaults
+    /// (for the forward map a warm-up of 200 samples, threshold 12 and
+    /// `forget_factor` 0.05), not over [`MapAdaptConfig::default`]'s (20,
+    /// 8, 0.5): `min_support = 0.5` alone changes only that.
+    pub fn from_table(mut table: toml::Table) -> Result<Self> {
+        if let Some(toml::Value::Table(adapt)) = table.get_mut("adapt") {
+            let d = AdaptConfig::default();
+            for (name, default) in [("forward", d.forward), ("inverse", d.inverse)] {
+                if let Some(toml::Value::Table(user)) = adapt.get_mut(name) {
+                    let base = toml::Table::try_from(default)
+                        .map_err(|e| BehaviorError::Toml(e.to_string()))?;
+                    let given = std::mem::replace(user, base);
+                    merge(user, given);
+                }
+            }
+        }
+        let c: Self = toml::Value::Table(table)
+            .try_into()
+            .map_err(|e: toml::de::Error| BehaviorError::Toml(e.to_string()))?;
         c.validate()?;
         Ok(c)
     }
@@ -1174,6 +1215,38 @@ mod tests {
     }
 
     #[test]
+    fn a_partial_adapt_table_keeps_that_maps_defaults() {
+        let d = AdaptConfig::default();
+        let c = AgentConfig::from_toml("[adapt.forward]\nmin_support = 0.5\n").expect("toml");
+        assert_eq!(
+            c.adapt.forward,
+            MapAdaptConfig {
+                min_support: 0.5,
+                ..d.forward
+            }
+        );
+        assert_eq!(c.adapt.inverse, d.inverse);
+        // also one level down: the detector keeps the forward map's warm-up
+        let c =
+            AgentConfig::from_toml("[adapt.forward.detector]\nthreshold = 20.0\n").expect("toml");
+        assert_eq!(c.adapt.forward.detector.warmup, 200.0);
+        assert_eq!(c.adapt.forward.detector.threshold, 20.0);
+        assert_eq!(c.adapt.forward.forget_factor, 0.05);
+        // unknown fields are still errors, with the line when parsed from text
+        let e = AgentConfig::from_toml("[adapt.forward]\nmin_suport = 0.5\n").expect_err("typo");
+        assert!(
+            e.to_string().contains("min_suport") && e.to_string().contains("line 2"),
+            "{e}"
+        );
+        // the table form is the same parse
+        let t: toml::Table =
+            toml::from_str("[adapt.inverse]\nforget_factor = 0.3\n").expect("toml");
+        let c = AgentConfig::from_table(t).expect("table");
+        assert_eq!(c.adapt.inverse.detector, d.inverse.detector);
+        assert_eq!(c.adapt.inverse.forget_factor, 0.3);
+    }
+
+    #[test]
     fn the_shipped_lifelong_config_is_the_default_with_the_three_relearning_options() {
         let text = include_str!("../../../configs/lifelong.toml");
         let c = AgentConfig::from_toml(text).expect("configs/lifelong.toml parses");
@@ -1181,6 +1254,7 @@ mod tests {
         want.adapt.enabled = true;
         want.adapt.residual_forgetting = Some(0.95);
         want.adapt.ballistic_sample_px = Some(10.0);
+        want.adapt.forward.min_support = 0.5;
         assert_eq!(c, want);
     }
 

@@ -54,10 +54,7 @@ impl RunConfig {
         // Straight from the parsed tables: written back as text, a float
         // such as 1e308 becomes 300-odd digits, and parsing that again
         // took some 400 bytes of heap per byte of the file.
-        let agent: AgentConfig = toml::Value::Table(table)
-            .try_into()
-            .map_err(|e: toml::de::Error| BehaviorError::Toml(e.to_string()))?;
-        agent.validate()?;
+        let agent = AgentConfig::from_table(table)?;
         Ok(Self {
             agent,
             schedule_toml,
