@@ -563,7 +563,7 @@ impl Agent {
         let Sight::Stereo(x) = self.hand else {
             return (Command::default(), None);
         };
-        let (v, _) = self.closed_loop_command(&obs.q_arm, &obs.q_head, &(x - x_goal));
+        let (v, _) = self.closed_loop_command(false, &obs.q_arm, &obs.q_head, &(x - x_goal));
         (
             self.clamp(Command {
                 qdot_arm: v,
@@ -575,14 +575,17 @@ impl Agent {
 
     /// Eq. 9 (or 10) for visual error `x`, or the nominal law in the
     /// analytic baseline.
+    /// `stalled`: the initialization map's law alone
+    /// (`closed_loop.stall_s`).
     fn closed_loop_command(
         &self,
+        stalled: bool,
         q_arm: &Vector4<f64>,
         q_head: &Vector3<f64>,
         x: &Vector3<f64>,
     ) -> (Vector4<f64>, Source) {
         self.models
-            .closed_loop_command(&self.closed, q_arm, q_head, x)
+            .closed_loop_command(&self.closed, stalled, q_arm, q_head, x)
     }
 
     fn clamp(&self, mut c: Command) -> Command {
@@ -693,12 +696,22 @@ impl Agent {
                 self.fail(Ending::ErrorGrew, t);
                 return Command::default();
             }
+            // progress: a tenth off the best error so far
+            let best = &mut self.trial.best_error;
+            if t == since || err < 0.9 * best.0 {
+                *best = (err, t);
+            }
+            if let Some(stall) = c.stall_s {
+                if !self.trial.stalled && t - best.1 > stall {
+                    self.trial.stalled = true;
+                }
+            }
         }
         if t - since > c.timeout_s {
             self.fail(Ending::Timeout, t);
             return Command::default();
         }
-        let (v, source) = self.closed_loop_command(&obs.q_arm, &obs.q_head, &x);
+        let (v, source) = self.closed_loop_command(self.trial.stalled, &obs.q_arm, &obs.q_head, &x);
         let (lo, hi) = (&self.limits.arm_lo, &self.limits.arm_hi);
         let v = self
             .models

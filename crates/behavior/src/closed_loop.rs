@@ -237,6 +237,18 @@ impl ClosedLoopController {
         (self.scaled(&dq.0), dq.1)
     }
 
+    /// Eq. 10 alone, `K J_init(q_arm) (-x)` (the all-ones matrix when the
+    /// initialization map is null): a reach the inverse map stalled.
+    pub fn init_command(
+        &self,
+        init: &InitMap,
+        q_arm: &Vector4<f64>,
+        x: &Vector3<f64>,
+    ) -> (Vector4<f64>, Source) {
+        let (j, source) = init.matrix(q_arm);
+        (self.scaled(&(j * (-x))), source)
+    }
+
     /// `K dq`, scaled down as a whole to the joint speed cap.
     pub fn scaled(&self, dq: &Vector4<f64>) -> Vector4<f64> {
         let mut v = dq * self.gain;

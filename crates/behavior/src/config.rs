@@ -255,6 +255,12 @@ pub struct ClosedLoopConfig {
     pub min_pair_dq_deg: f64,
     /// ... or this many frames, whichever comes first. Default 15 (1 s).
     pub max_pair_frames: u64,
+    /// A stalled reach goes on with the initialization map: when |x| has
+    /// not fallen below 0.9 of its best value for this long (s) while the
+    /// visuo-arm inverse map drives, the rest of the reach follows eq. 10's
+    /// `J_init` (the Broyden estimate) instead. In (0, 600] s; none (the
+    /// default) = off, the paper's loop, which waits for the timeout.
+    pub stall_s: Option<f64>,
 }
 
 impl Default for ClosedLoopConfig {
@@ -273,6 +279,7 @@ impl Default for ClosedLoopConfig {
             broyden_min_dx_px: 2.0,
             min_pair_dq_deg: 2.5,
             max_pair_frames: 15,
+            stall_s: None,
         }
     }
 }
@@ -459,6 +466,12 @@ pub struct MapsConfig {
 /// LWPR's forgetting schedule (init, final, tau) for the inverse and the
 /// forward map under [`AgentConfig::with_learner`].
 const LWPR_FORGETTING: [f64; 3] = [0.98, 0.99999, 0.9999];
+
+/// `closed_loop.stall_s` under [`AgentConfig::with_learner`] for LWPR (s).
+/// Seeds 1-10 of `reaching-lwpr`: success after trial 25 0.978 with 1 s,
+/// 0.968 with 0.5 s, 0.977 with 2 s, 0.966 without. For RFWR it gains
+/// nothing (0.9962 with 1 s against 0.9972), so it is off there.
+const LWPR_STALL_S: f64 = 1.0;
 
 impl Default for MapsConfig {
     fn default() -> Self {
@@ -782,8 +795,14 @@ impl AgentConfig {
     ///   fields (inverse), the fields stayed rank 2 for 3 outputs. An
     ///   explicit `forgetting` is kept.
     ///
+    /// And the closed loop goes on with the initialization map after 1 s
+    /// without progress (`closed_loop.stall_s`, unless set): the young LWPR
+    /// inverse map's answer along some errors is almost zero, and such a
+    /// reach crept until its timeout.
+    ///
     /// Seeds 1-10 of `reaching-lwpr`, success after trial 25: 0.78 with the
-    /// parameters as they are, 0.966 with these (docs/design.md).
+    /// parameters as they are, 0.966 with the map settings, 0.978 with the
+    /// stall rule too (docs/design.md).
     pub fn with_learner(mut self, kind: LearnerKind) -> Self {
         if kind != LearnerKind::Rfwr {
             self.adapt.enabled = false;
@@ -813,6 +832,8 @@ impl AgentConfig {
             for m in [&mut self.maps.inverse, &mut self.maps.forward] {
                 m.forgetting = m.forgetting.or(Some(LWPR_FORGETTING));
             }
+            let c = &mut self.closed_loop;
+            c.stall_s = c.stall_s.or(Some(LWPR_STALL_S));
         }
         self
     }
@@ -957,6 +978,9 @@ impl AgentConfig {
         )?;
         positive("closed_loop.min_abort_px", c.min_abort_px)?;
         timeout("closed_loop.timeout_s", c.timeout_s)?;
+        if let Some(t) = c.stall_s {
+            timeout("closed_loop.stall_s", t)?;
+        }
         positive("closed_loop.max_speed_deg_s", c.max_speed_deg_s)?;
         positive("closed_loop.fallback_rad_per_px", c.fallback_rad_per_px)?;
         within(
@@ -1088,6 +1112,11 @@ mod tests {
             "adapt.ballistic_sample_px must be in (0, 1000] px, got -2"
         );
         assert!(AgentConfig::from_toml("[adapt]\nballistic_sample_px = 10.0\n").is_ok());
+        let e = AgentConfig::from_toml("[closed_loop]\nstall_s = 0.0\n").expect_err("0 s");
+        assert_eq!(
+            e.to_string(),
+            "closed_loop.stall_s must be in (0, 600] s, got 0"
+        );
         let e = AgentConfig::from_toml("[open_loop]\npeak_speed_deg_s = 0.5\n").expect_err("slow");
         assert!(e.to_string().contains("[1, 10000]"), "{e}");
     }

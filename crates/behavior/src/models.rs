@@ -152,11 +152,13 @@ impl Models {
     pub(crate) fn closed_loop_command(
         &self,
         closed: &ClosedLoopController,
+        stalled: bool,
         q_arm: &Vector4<f64>,
         q_head: &Vector3<f64>,
         x: &Vector3<f64>,
     ) -> (Vector4<f64>, Source) {
         match &self.strategy {
+            Strategy::Learned if stalled => closed.init_command(&self.init, q_arm, x),
             Strategy::Learned => closed.command(&self.inverse, &self.init, q_arm, q_head, x),
             Strategy::Nominal(m) => closed.nominal_command(m, q_arm, q_head, x),
         }

@@ -163,6 +163,11 @@ pub(crate) struct Trial {
     pub(crate) closed_loop_ticks: [u64; 3],
     /// An arm joint was at its range limit when the arm stopped.
     pub(crate) arm_at_limit: bool,
+    /// The closed loop's smallest |x| so far (px) and when it was seen (s).
+    pub(crate) best_error: (f64, f64),
+    /// The closed loop stalled and follows the initialization map
+    /// (`closed_loop.stall_s`).
+    pub(crate) stalled: bool,
 }
 
 impl Trial {
@@ -177,6 +182,9 @@ impl Trial {
             ending: None,
             closed_loop_ticks: [0; 3],
             arm_at_limit: false,
+            // finite: an agent serialises to JSON too
+            best_error: (f64::MAX, start),
+            stalled: false,
         }
     }
 

@@ -60,7 +60,9 @@ pub const MAGIC: &[u8; 16] = b"autoreach-ckpt\0\0";
 /// (`adapt.residual_forgetting`).
 /// 13, a trial may sample a missed ballistic motion
 /// (`adapt.ballistic_sample_px`: two more phases).
-pub const FORMAT_VERSION: u32 = 13;
+/// 14, a reach may go on with the initialization map when it stalls
+/// (`closed_loop.stall_s`; the trial keeps its best error).
+pub const FORMAT_VERSION: u32 = 14;
 
 /// Longest excerpt of a file's own bytes an error quotes.
 const EXCERPT: usize = 60;

@@ -319,3 +319,62 @@ fn a_missed_ballistic_motion_gives_a_second_honest_forward_sample() {
     // and learning to reach is not hurt: the same bar as without the option
     assert_fixates_and_learns(&out, &agent);
 }
+
+/// 24 trials over Table 1 (ideal world, seed 3), then the inverse map
+/// replaced by one that answers no motion wherever the arm went (and
+/// frozen): 8 more trials. `stall_s` as given. Returns the 8 outcomes.
+fn reaches_with_a_dead_inverse_map(stall_s: Option<f64>) -> Vec<TrialOutcome> {
+    use autoreach_behavior::closed_loop::InverseMap;
+    let mut sim = SimHumanoid::james_ideal(3);
+    let mut config = AgentConfig::default();
+    config.closed_loop.stall_s = stall_s;
+    let mut agent = Agent::new(config.clone(), &sim.info(), 3).expect("agent");
+    // the postures the reaches visit
+    let targets = table1();
+    let mut visited = Vec::new();
+    for k in 0..24 {
+        place(&mut sim, &targets[k % targets.len()]);
+        loop {
+            let obs = sim.sense();
+            let c = agent.step(&obs);
+            sim.act(&c).expect("finite command");
+            if matches!(agent.phase(), Phase::ClosedLoop { .. }) {
+                visited.push((obs.q_arm, obs.q_head));
+            }
+            if agent.take_outcome().is_some() {
+                break;
+            }
+        }
+    }
+    let mut dead = InverseMap::new(&config.maps.inverse).expect("map");
+    for (i, (q_arm, q_head)) in visited.iter().enumerate().step_by(3) {
+        // dx over +-20 px, dq = 0: a map that is sure nothing moves the hand
+        let f = |k: usize| ((i * 7 + k * 13) % 41) as f64 - 20.0;
+        let dx = Vector3::new(f(0), f(1), f(2) / 4.0);
+        dead.train(q_arm, q_head, &dx, &nalgebra::Vector4::zeros())
+            .expect("sample");
+    }
+    *agent.maps_mut().1 = dead;
+    agent.freeze_inverse_map(true);
+    run_trials(&mut sim, &mut agent, 8)
+}
+
+#[test]
+fn a_stalled_reach_goes_on_with_the_initialization_map() {
+    // the paper's loop follows the dead map's zero answer to the timeout
+    // (measured: all 8)
+    let off = reaches_with_a_dead_inverse_map(None);
+    let reached = |v: &[TrialOutcome]| v.iter().filter(|o| o.success).count();
+    assert!(reached(&off) <= 1, "{off:#?}");
+    // with the stall rule, 1 s without progress hands the reach to the
+    // initialization map, which reaches as it did for the newborn
+    // (measured: 7 of 8 within the 8 s timeout)
+    let on = reaches_with_a_dead_inverse_map(Some(1.0));
+    assert!(reached(&on) >= 6, "{on:#?}");
+    for o in on.iter().filter(|o| o.success) {
+        assert!(
+            o.closed_loop_ticks[0] > 0 && o.closed_loop_ticks[1] > 0,
+            "{o:?}"
+        );
+    }
+}
