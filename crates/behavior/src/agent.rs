@@ -609,6 +609,20 @@ impl Agent {
             .is_some_and(|f| inside(&f.hand.left) && inside(&f.hand.right))
     }
 
+    /// The arm held still, the head gazing at (or searching for) `sight`.
+    fn gaze_with_arm_still(
+        &mut self,
+        sight: Sight,
+        q_head: &Vector3<f64>,
+        new_frame: bool,
+    ) -> Command {
+        let v = self.gaze_at(sight, q_head, new_frame);
+        self.clamp(Command {
+            qdot_arm: Vector4::zeros(),
+            qdot_head: v,
+        })
+    }
+
     fn gaze_at(&mut self, sight: Sight, q_head: &Vector3<f64>, new_frame: bool) -> Vector3<f64> {
         if new_frame {
             // the image pairs with the head as it was at the exposure
@@ -663,11 +677,7 @@ impl Agent {
             self.finish(Ending::TargetNotFound, t, None);
             return Command::default();
         }
-        let v = self.gaze_at(sight, &obs.q_head, new_frame);
-        self.clamp(Command {
-            qdot_arm: Vector4::zeros(),
-            qdot_head: v,
-        })
+        self.gaze_with_arm_still(sight, &obs.q_head, new_frame)
     }
 
     fn step_closed_loop(
@@ -765,11 +775,7 @@ impl Agent {
             self.finish(ending, t, None);
             return Command::default();
         }
-        let v = self.gaze_at(sight, &obs.q_head, new_frame);
-        self.clamp(Command {
-            qdot_arm: Vector4::zeros(),
-            qdot_head: v,
-        })
+        self.gaze_with_arm_still(sight, &obs.q_head, new_frame)
     }
 
     /// After a missed ballistic motion (`adapt.ballistic_sample_px`): the
@@ -785,7 +791,8 @@ impl Agent {
         new_frame: bool,
     ) -> Command {
         let sight = self.hand;
-        if new_frame && self.gaze.fixated(&sight) && self.arm_still_at_frame(obs) {
+        let fixated = new_frame && self.gaze.fixated(&sight) && self.arm_still_at_frame(obs);
+        if fixated {
             let (q_arm, q_head) = self.frame_q.unwrap_or((obs.q_arm, obs.q_head));
             // no detector: it keeps the paper's one sample per trial, so
             // that its alarm rate does not depend on how often reaches miss
@@ -795,20 +802,13 @@ impl Agent {
                 &q_arm,
                 &q_head,
             );
+        }
+        if fixated || t - since > self.config.gaze.timeout_s {
             self.gaze.reset();
             self.phase = Phase::RefixateTarget { since: t };
             return Command::default();
         }
-        if t - since > self.config.gaze.timeout_s {
-            self.gaze.reset();
-            self.phase = Phase::RefixateTarget { since: t };
-            return Command::default();
-        }
-        let v = self.gaze_at(sight, &obs.q_head, new_frame);
-        self.clamp(Command {
-            qdot_arm: Vector4::zeros(),
-            qdot_head: v,
-        })
+        self.gaze_with_arm_still(sight, &obs.q_head, new_frame)
     }
 
     /// Back to the target after [`Self::step_fixate_ballistic_hand`], the

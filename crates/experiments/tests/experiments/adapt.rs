@@ -6,6 +6,15 @@ use autoreach_experiments::job::Job;
 use autoreach_experiments::reaching::{ReachingJob, ReachingRecords, ReachingSettings};
 use autoreach_experiments::stats::mean;
 
+/// The records of a whole job on seed 1.
+fn records(s: &ReachingSettings) -> ReachingRecords {
+    let mut job = ReachingJob::new(s, 1).expect("job");
+    while job.done() < job.total() {
+        job.step().expect("trial");
+    }
+    job.records()
+}
+
 fn run(adapt: bool) -> ReachingRecords {
     let mut s = ReachingSettings::quick();
     s.setup.agent.adapt.enabled = adapt;
@@ -15,11 +24,7 @@ fn run(adapt: bool) -> ReachingRecords {
     // and the threshold of ChangeParams' own default (8): the default 12
     // guards 1200 unperturbed trials, a quarter of them need less
     s.setup.agent.adapt.forward.detector.threshold = 8.0;
-    let mut job = ReachingJob::new(&s, 1).expect("job");
-    while job.done() < job.total() {
-        job.step().expect("trial");
-    }
-    job.records()
+    records(&s)
 }
 
 #[test]
@@ -128,11 +133,7 @@ fn shifted(sampled: bool) -> ReachingRecords {
     s.closed_loop_stages.clear();
     s.capture_trials.clear();
     s.setup.agent.adapt.ballistic_sample_px = sampled.then_some(10.0);
-    let mut job = ReachingJob::new(&s, 1).expect("job");
-    while job.done() < job.total() {
-        job.step().expect("trial");
-    }
-    job.records()
+    records(&s)
 }
 
 #[test]
