@@ -1288,6 +1288,19 @@ mod tests {
     }
 
     #[test]
+    fn the_shipped_lwpr_reaching_config_samples_misses_from_5_px() {
+        let text = include_str!("../../../configs/lwpr-reaching.toml");
+        let c = AgentConfig::from_toml(text).expect("configs/lwpr-reaching.toml parses");
+        let mut want = AgentConfig::default();
+        want.adapt.ballistic_sample_px = Some(5.0);
+        assert_eq!(c, want);
+        // with LWPR's own settings on top, the stall rule too
+        let l = c.with_learner(LearnerKind::Lwpr);
+        assert_eq!(l.closed_loop.stall_s, Some(1.0));
+        assert_eq!(l.adapt.ballistic_sample_px, Some(5.0));
+    }
+
+    #[test]
     fn the_shipped_all_inputs_config_is_the_default_inverse_map_as_the_paper_has_it() {
         let text = include_str!("../../../configs/inverse-all-inputs.toml");
         let c = AgentConfig::from_toml(text).expect("configs/inverse-all-inputs.toml parses");
