@@ -757,15 +757,8 @@ impl Agent {
         self.trial.arm_at_limit = at_limit(&obs.q_arm, &self.limits.arm_lo, &self.limits.arm_hi);
         if new_frame && self.gaze.fixated(&sight) {
             // Hand fixated: the forward map and the reachable map learn (the
-            // analytic baseline only measures its model's error), with the
-            // joints as they were when the fixating frame was exposed.
-            let (q_arm, q_head) = self.frame_q.unwrap_or((obs.q_arm, obs.q_head));
-            let err = self.models.learn_fixated_hand(
-                self.adapt.as_deref_mut().map(|a| &mut a[0]),
-                &self.config.maps.forward.norm_out,
-                &q_arm,
-                &q_head,
-            );
+            // analytic baseline only measures its model's error).
+            let err = self.learn_hand_at_frame(obs, true);
             let ending = self.trial.ending.unwrap_or(Ending::Timeout);
             self.finish(ending, t, Some(err));
             return Command::default();
@@ -793,15 +786,9 @@ impl Agent {
         let sight = self.hand;
         let fixated = new_frame && self.gaze.fixated(&sight) && self.arm_still_at_frame(obs);
         if fixated {
-            let (q_arm, q_head) = self.frame_q.unwrap_or((obs.q_arm, obs.q_head));
             // no detector: it keeps the paper's one sample per trial, so
             // that its alarm rate does not depend on how often reaches miss
-            let _ = self.models.learn_fixated_hand(
-                None,
-                &self.config.maps.forward.norm_out,
-                &q_arm,
-                &q_head,
-            );
+            let _ = self.learn_hand_at_frame(obs, false);
         }
         if fixated || t - since > self.config.gaze.timeout_s {
             self.gaze.reset();
@@ -850,6 +837,20 @@ impl Agent {
             qdot_arm: Vector4::zeros(),
             qdot_head: (goal - obs.q_head) * RETURN_GAIN,
         })
+    }
+
+    /// The fixated hand teaches the forward and reachable maps, with the
+    /// joints as they were when the fixating frame was exposed; `detect`:
+    /// the forward map's change detector (if on) sees the sample too.
+    /// Returns the forward model's prior error (deg).
+    fn learn_hand_at_frame(&mut self, obs: &Observation, detect: bool) -> Option<f64> {
+        let (q_arm, q_head) = self.frame_q.unwrap_or((obs.q_arm, obs.q_head));
+        let adapt = match detect {
+            true => self.adapt.as_deref_mut().map(|a| &mut a[0]),
+            false => None,
+        };
+        self.models
+            .learn_fixated_hand(adapt, &self.config.maps.forward.norm_out, &q_arm, &q_head)
     }
 
     /// The arm was still at the latest frame's exposure: its encoders moved

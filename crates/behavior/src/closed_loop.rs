@@ -229,10 +229,7 @@ impl ClosedLoopController {
             },
             Some(dq) => (dq, Source::Inverse),
             // the initialization map only where the inverse map is null
-            None => {
-                let (j, source) = init.matrix(q_arm);
-                (j * (-x), source)
-            }
+            None => return self.init_command(init, q_arm, x),
         };
         (self.scaled(&dq.0), dq.1)
     }

@@ -116,16 +116,15 @@ impl Residual {
             return;
         }
         let x = Self::features(q);
-        let corrected = e - self.value(q);
+        // the corrected error is also the least-squares innovation
+        let corrected = e - self.w.transpose() * x;
         let l = self.lambda;
         self.err_map = l * self.err_map + (1.0 - l) * e.norm_squared();
         self.err_corrected = l * self.err_corrected + (1.0 - l) * corrected.norm_squared();
         let px = self.p * x;
-        let denom = self.lambda + x.dot(&px);
-        let k = px / denom;
-        let err = e - self.w.transpose() * x;
-        let w = self.w + k * err.transpose();
-        let mut p = (self.p - k * px.transpose()) / self.lambda;
+        let k = px / (l + x.dot(&px));
+        let w = self.w + k * corrected.transpose();
+        let mut p = (self.p - k * px.transpose()) / l;
         let scale = SVector::<f64, F>::from_fn(|i, _| (PRIOR_VAR[i] / p[(i, i)]).sqrt().min(1.0));
         for r in 0..F {
             for c in 0..F {
