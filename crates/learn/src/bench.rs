@@ -406,6 +406,10 @@ pub fn measure(
         ),
         _ => Learner::new(kind, params.clone()).map_err(invalid)?,
     };
+    // The prediction an update returns is not used; a buffer of its own
+    // keeps the allocation of a returned vector out of the timing (the
+    // reference writes it into the caller's array too).
+    let mut before = vec![0.0; model.n_out()];
     let (preds, targets, update_total, predict_total): (Vec<_>, Vec<&[f64]>, f64, f64) =
         if test.is_empty() {
             // Predict, then update. The calls alternate, so each one is
@@ -424,10 +428,12 @@ pub fn measure(
                         source,
                     })?;
                 let t1 = thread_cpu_us();
-                model.update(x, y).map_err(|source| BenchError::Update {
-                    sample: i + 1,
-                    source,
-                })?;
+                model
+                    .update_into_slice(x, y, &mut before)
+                    .map_err(|source| BenchError::Update {
+                        sample: i + 1,
+                        source,
+                    })?;
                 let t2 = thread_cpu_us();
                 predict_total += t1 - t0 - read_cost;
                 update_total += t2 - t1 - read_cost;
@@ -449,10 +455,12 @@ pub fn measure(
         } else {
             let t0 = thread_cpu_us();
             stream.for_each(|i, (x, y)| {
-                model.update(x, y).map_err(|source| BenchError::Update {
-                    sample: i + 1,
-                    source,
-                })?;
+                model
+                    .update_into_slice(x, y, &mut before)
+                    .map_err(|source| BenchError::Update {
+                        sample: i + 1,
+                        source,
+                    })?;
                 Ok(())
             })?;
             let update_total = thread_cpu_us() - t0;

@@ -163,6 +163,9 @@ impl OnlineRegressor for Learner {
     fn update(&mut self, x: &[f64], y: &[f64]) -> Result<Option<Vec<f64>>> {
         self.inner_mut().update(x, y)
     }
+    fn update_into_slice(&mut self, x: &[f64], y: &[f64], before: &mut [f64]) -> Result<bool> {
+        self.inner_mut().update_into_slice(x, y, before)
+    }
     fn predict(&self, x: &[f64]) -> Result<Option<Vec<f64>>> {
         self.inner().predict(x)
     }

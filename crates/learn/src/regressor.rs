@@ -36,6 +36,22 @@ pub trait OnlineRegressor: Send + Sync {
     /// *before* learning it (prequential), `None` if it had none.
     fn update(&mut self, x: &[f64], y: &[f64]) -> Result<Option<Vec<f64>>>;
 
+    /// [`OnlineRegressor::update`] with the prediction before the update
+    /// written into `before` (length n_out): `Ok(true)` with it written,
+    /// `Ok(false)` if there was none (`before` unspecified; the sample is
+    /// learned all the same). The same model afterwards, bit for bit. LWPR
+    /// allocates nothing here; the default goes through `update`.
+    fn update_into_slice(&mut self, x: &[f64], y: &[f64], before: &mut [f64]) -> Result<bool> {
+        check_sample_len("before", before.len(), self.n_out())?;
+        Ok(match self.update(x, y)? {
+            Some(v) => {
+                before.copy_from_slice(&v);
+                true
+            }
+            None => false,
+        })
+    }
+
     /// Predicts y at x, or `None` (null output).
     fn predict(&self, x: &[f64]) -> Result<Option<Vec<f64>>>;
 

@@ -229,8 +229,14 @@ impl OnlineRegressor for Lwpr {
     /// Learns one sample; the returned prediction is the model's before the
     /// update (None if any output had no trustworthy field above the cutoff).
     fn update(&mut self, x: &[f64], y: &[f64]) -> Result<Option<Vec<f64>>> {
+        let mut before = vec![0.0; self.params.n_out];
+        Ok(self.update_into_slice(x, y, &mut before)?.then_some(before))
+    }
+
+    fn update_into_slice(&mut self, x: &[f64], y: &[f64], before: &mut [f64]) -> Result<bool> {
         self.check_x(x)?;
         check_sample("y", y, self.params.n_out)?;
+        check_sample_len("before", before.len(), self.params.n_out)?;
         let Self {
             params,
             subs,
@@ -250,7 +256,7 @@ impl OnlineRegressor for Lwpr {
             s.metric_buf.resize(Metric::full_scratch(n), 0.0);
         }
         let q_skip = q_skip.0;
-        let mut before = Some(Vec::with_capacity(params.n_out));
+        let mut all = true;
         for (o, sub) in subs.iter_mut().enumerate() {
             let yo = match n {
                 1 if !full => Self::update_output::<1, false>(params, sub, o, s, q_skip),
@@ -267,16 +273,15 @@ impl OnlineRegressor for Lwpr {
                 10 => Self::update_output::<10, true>(params, sub, o, s, q_skip),
                 _ => Self::update_output::<0, false>(params, sub, o, s, q_skip),
             };
-            before = match (before, yo) {
-                (Some(mut v), Some(yo)) => {
-                    v.push(yo * params.norm_out[o]);
-                    Some(v)
-                }
-                _ => None,
-            };
+            // Every output is updated; the prediction before is whole only
+            // if each output had one.
+            match yo {
+                Some(yo) => before[o] = yo * params.norm_out[o],
+                None => all = false,
+            }
         }
         self.n_updates += 1;
-        Ok(before)
+        Ok(all)
     }
 
     fn predict(&self, x: &[f64]) -> Result<Option<Vec<f64>>> {

@@ -1,5 +1,6 @@
 //! `predict_into` / `jacobian_into` (fixed-size, no allocation for RFWR)
-//! give the numbers of `predict` / `predict_with_jacobian` bit for bit.
+//! give the numbers of `predict` / `predict_with_jacobian` bit for bit, and
+//! `update_into_slice` those of `update`.
 
 use autoreach_learn::workloads::SplitMix64;
 use autoreach_learn::{Learner, LearnerKind, OnlineRegressor, Params};
@@ -101,4 +102,58 @@ fn a_fixed_size_of_the_wrong_dimension_is_an_error() {
     // A non-finite input is an error too.
     let x = SVector::<f64, 2>::new(f64::NAN, 0.0);
     assert!(m.predict_into(&x, &mut y).is_err());
+}
+
+#[test]
+fn update_into_a_slice_learns_and_answers_as_update_bit_for_bit() {
+    for kind in LearnerKind::ALL {
+        let (mut a, mut b) = (trained::<3, 2>(kind), trained::<3, 2>(kind));
+        let mut rng = SplitMix64::new(11);
+        let (mut some, mut none) = (0, 0);
+        for k in 0..400 {
+            // now and then far outside the trained region: no prediction
+            // before the update, a new field for the local learners
+            let scale = if k % 7 == 0 { 30.0 } else { 1.0 };
+            let x: Vec<f64> = (0..3).map(|_| scale * rng.range(-1.0, 1.0)).collect();
+            let y = [x[0].sin(), x[1] * x[2]];
+            let want = a.update(&x, &y).expect("sample");
+            let mut before = [f64::NAN; 2];
+            let got = b.update_into_slice(&x, &y, &mut before).expect("sample");
+            assert_eq!(got, want.is_some(), "{kind} prediction before, sample {k}");
+            match want {
+                Some(w) => {
+                    some += 1;
+                    assert_eq!(bits(&before), bits(&w), "{kind} sample {k}");
+                }
+                None => none += 1,
+            }
+        }
+        assert!(some > 100, "{kind}: {some} predictions, {none} none");
+        // the models are the same afterwards
+        let x = [0.3, -0.2, 0.1];
+        let (pa, pb) = (a.predict(&x).expect("x"), b.predict(&x).expect("x"));
+        assert_eq!(pa.map(|v| bits(&v)), pb.map(|v| bits(&v)), "{kind}");
+        assert_eq!(a.n_receptive_fields(), b.n_receptive_fields(), "{kind}");
+        assert_eq!(a.n_updates(), b.n_updates(), "{kind}");
+    }
+}
+
+#[test]
+fn update_into_a_slice_of_the_wrong_length_is_an_error_and_learns_nothing() {
+    for kind in LearnerKind::ALL {
+        let mut m = trained::<2, 1>(kind);
+        let n = m.n_updates();
+        let mut before = [0.0; 2];
+        let e = m
+            .update_into_slice(&[0.1, 0.2], &[0.3], &mut before)
+            .expect_err("2 values for 1 output");
+        assert!(e.to_string().contains("before"), "{kind}: {e}");
+        assert_eq!(m.n_updates(), n, "{kind}");
+        // so is a non-finite sample
+        let mut before = [0.0; 1];
+        assert!(m
+            .update_into_slice(&[f64::NAN, 0.2], &[0.3], &mut before)
+            .is_err());
+        assert_eq!(m.n_updates(), n, "{kind}");
+    }
 }
