@@ -394,7 +394,11 @@ macro_rules! learner_tests {
             }
 
             proptest! {
-                #![proptest_config(ProptestConfig::with_cases(48))]
+                #![proptest_config(ProptestConfig {
+                    // the same cases on every run, as every other test
+                    rng_seed: proptest::test_runner::RngSeed::Fixed(1),
+                    ..ProptestConfig::with_cases(48)
+                })]
                 #[test]
                 fn jacobian_matches_finite_differences(
                     x1 in -0.9f64..0.9,
@@ -434,8 +438,17 @@ macro_rules! learner_tests {
                             };
                             for o in 0..2 {
                                 let fd = (ya[o] - yb[o]) / (2.0 * h);
+                                // A field's activation crossing the cutoff within
+                                // the window is a jump of about cutoff x (its
+                                // answer - the blend), which no derivative
+                                // describes: there the one-sided differences
+                                // disagree by jump / h (smooth: by h y'' ~ 1e-6).
+                                let (fwd, bwd) = ((ya[o] - p[o]) / h, (p[o] - yb[o]) / h);
+                                if (fwd - bwd).abs() > 1e-2 * (1.0 + fd.abs()) {
+                                    continue;
+                                }
                                 // Central differences: O(h^2) truncation plus about
-                                // 1e-10 / h rounding; a cutoff crossing would be a jump.
+                                // 1e-10 / h rounding.
                                 prop_assert!(
                                     (fd - j[(o, k)]).abs() < 1e-4 * (1.0 + fd.abs()),
                                     "d y{o} / d x{k}: analytic {} vs fd {fd}", j[(o, k)]

@@ -65,7 +65,11 @@ fn vergence_range_must_stay_physical() {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(200))]
+    #![proptest_config(ProptestConfig {
+        // the same cases on every run
+        rng_seed: proptest::test_runner::RngSeed::Fixed(1),
+        ..ProptestConfig::with_cases(200)
+    })]
     /// Any single-line corruption gives Ok or a typed error, never a panic.
     #[test]
     fn corrupted_files_never_panic(line in 0usize..200, junk in prop::sample::select(vec![

@@ -15,7 +15,11 @@ fn velocity() -> impl Strategy<Value = f64> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(64))]
+    #![proptest_config(ProptestConfig {
+        // the same cases on every run
+        rng_seed: proptest::test_runner::RngSeed::Fixed(1),
+        ..ProptestConfig::with_cases(64)
+    })]
     /// Commands (including huge and non-finite ones) never move a joint
     /// outside its range or faster than its velocity limit.
     #[test]
