@@ -215,7 +215,15 @@ impl Agent {
             models: Models::new(
                 &config.maps,
                 config.closed_loop.fallback_rad_per_px,
-                config.adapt.residual_forgetting,
+                config.adapt.residual_forgetting.map(|l| {
+                    let centre = (limits.arm_lo + limits.arm_hi) * 0.5;
+                    let r = Residual::polynomial(l, config.adapt.residual_degree, centre);
+                    if config.adapt.residual_keep {
+                        r.keeping()
+                    } else {
+                        r
+                    }
+                }),
             )?,
             adapt: match config.adapt.enabled {
                 true => Some(Box::new([

@@ -578,6 +578,18 @@ pub struct AdaptConfig {
     /// 30.5 px, at 1200 6.6 instead of 13.8, at 500 3.4 instead of 3.2
     /// (docs/design.md, section The maps' learners).
     pub residual_forgetting: Option<f64>,
+    /// The correction's degree in the arm posture: 1 (the default), an
+    /// offset and a slope; 2 adds the quadratic terms and 3 the cubic
+    /// ones. Of a 6 cm marker shift an affine fit leaves 1.1 deg, a
+    /// quadratic one 0.54 and a cubic one 0.21 (crate::residual). 1, 2 or
+    /// 3; used only with `residual_forgetting`.
+    pub residual_degree: u8,
+    /// While the correction is in use, the forward map learns its target
+    /// minus the correction, so that the correction keeps the smooth part
+    /// of a change and the map learns only the rest; off (the default), the
+    /// map relearns the whole change and the correction hands its share
+    /// back. Used only with `residual_forgetting`.
+    pub residual_keep: bool,
     /// A second forward-map sample in a trial whose ballistic motion
     /// misses: when the hand ends more than this many px (|x|, the visual
     /// state's norm) from the fixation point, the arm stops, the head
@@ -596,6 +608,8 @@ impl Default for AdaptConfig {
         Self {
             enabled: false,
             residual_forgetting: None,
+            residual_degree: 1,
+            residual_keep: false,
             ballistic_sample_px: None,
             forward: MapAdaptConfig {
                 detector: ChangeParams {
@@ -1041,6 +1055,13 @@ impl AgentConfig {
                 return Err(range_err("adapt.residual_forgetting", "in (0, 1)", l));
             }
         }
+        if !(1..=3).contains(&a.residual_degree) {
+            return Err(range_err(
+                "adapt.residual_degree",
+                "1, 2 or 3",
+                f64::from(a.residual_degree),
+            ));
+        }
         if let Some(px) = a.ballistic_sample_px {
             if !(px > 0.0 && px <= 1000.0) {
                 return Err(range_err(
@@ -1106,6 +1127,12 @@ mod tests {
             "adapt.residual_forgetting must be in (0, 1), got 1"
         );
         assert!(AgentConfig::from_toml("[adapt]\nresidual_forgetting = 0.95\n").is_ok());
+        let e = AgentConfig::from_toml("[adapt]\nresidual_degree = 4\n").expect_err("4");
+        assert_eq!(
+            e.to_string(),
+            "adapt.residual_degree must be 1, 2 or 3, got 4"
+        );
+        assert!(AgentConfig::from_toml("[adapt]\nresidual_degree = 2\n").is_ok());
         let e = AgentConfig::from_toml("[adapt]\nballistic_sample_px = -2.0\n").expect_err("<0");
         assert_eq!(
             e.to_string(),
@@ -1281,7 +1308,9 @@ mod tests {
         let c = AgentConfig::from_toml(text).expect("configs/lifelong.toml parses");
         let mut want = AgentConfig::default();
         want.adapt.enabled = true;
-        want.adapt.residual_forgetting = Some(0.95);
+        want.adapt.residual_forgetting = Some(0.97);
+        want.adapt.residual_degree = 2;
+        want.adapt.residual_keep = true;
         want.adapt.ballistic_sample_px = Some(10.0);
         want.adapt.forward.min_support = 0.5;
         assert_eq!(c, want);

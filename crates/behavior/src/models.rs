@@ -66,15 +66,14 @@ pub(crate) struct Models {
 
 impl Models {
     /// Empty learned maps; `ones`: the entries of the all-ones fall-back.
-    /// `residual`: the forgetting of the forward map's correction, none
-    /// for none.
-    pub(crate) fn new(m: &MapsConfig, ones: f64, residual: Option<f64>) -> Result<Self> {
+    /// `residual`: the forward map's correction, none for none.
+    pub(crate) fn new(m: &MapsConfig, ones: f64, residual: Option<Residual>) -> Result<Self> {
         Ok(Self {
             forward: Map::new(&m.forward, "forward")?,
             inverse: InverseMap::new(&m.inverse)?,
             init: InitMap::new(&m.init, ones)?,
             reachable: ReachableMap::new(&m.reachable)?,
-            residual: residual.map(Residual::new),
+            residual,
             strategy: Strategy::Learned,
         })
     }
@@ -179,10 +178,16 @@ impl Models {
         let prior = match &self.strategy {
             Strategy::Nominal(m) => m.head_for_arm(q_arm),
             Strategy::Learned => {
+                // a keeping correction leaves the map only what it does
+                // not take itself
+                let target = match &self.residual {
+                    Some(r) => r.map_target(q_arm, q_head),
+                    None => *q_head,
+                };
                 if let Some(a) = adapt {
-                    a.before_update(&mut self.forward, q_arm, q_head, norm_out);
+                    a.before_update(&mut self.forward, q_arm, &target, norm_out);
                 }
-                let prior = self.forward.update(q_arm, q_head).ok().flatten();
+                let prior = self.forward.update(q_arm, &target).ok().flatten();
                 let _ = self.reachable.train(q_head, true);
                 match (&mut self.residual, prior) {
                     // the correction learns the map's error, and the

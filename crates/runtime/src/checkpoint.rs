@@ -62,7 +62,9 @@ pub const MAGIC: &[u8; 16] = b"autoreach-ckpt\0\0";
 /// (`adapt.ballistic_sample_px`: two more phases).
 /// 14, a reach may go on with the initialization map when it stalls
 /// (`closed_loop.stall_s`; the trial keeps its best error).
-pub const FORMAT_VERSION: u32 = 14;
+/// 15, the forward map's correction may be quadratic
+/// (`adapt.residual_degree`).
+pub const FORMAT_VERSION: u32 = 15;
 
 /// Longest excerpt of a file's own bytes an error quotes.
 const EXCERPT: usize = 60;

@@ -2,6 +2,7 @@
 //! protocol (300 trials, the 6 cm marker shift before trial 125,
 //! recalibrations before 200 and 250), realistic default world, seed 1.
 
+use autoreach_behavior::AgentConfig;
 use autoreach_experiments::job::Job;
 use autoreach_experiments::reaching::{ReachingJob, ReachingRecords, ReachingSettings};
 use autoreach_experiments::stats::mean;
@@ -62,27 +63,27 @@ fn the_detectors_find_the_marker_shift_and_the_maps_relearn_faster() {
     );
 }
 
-/// 550 trials of the run loop in the realistic default world, seed 1, the
-/// 6 cm marker shift before trial 500, the forward map's correction on
-/// (forgetting 0.95) or off: each trial's forward-map prior error (deg).
-fn forward_errors(corrected: bool) -> Vec<Option<f64>> {
-    use autoreach_behavior::{Agent, AgentConfig};
+/// `trials` trials of the run loop in the realistic default world, seed 1,
+/// the 6 cm marker shift before trial 500, the agent's config set by
+/// `configure`: each trial's forward-map prior error (deg).
+fn forward_errors(trials: u64, configure: impl Fn(&mut AgentConfig)) -> Vec<Option<f64>> {
+    use autoreach_behavior::Agent;
     use autoreach_robot::{Body, SimHumanoid};
     use autoreach_runtime::lifelong::{next_trial, RunProgress, RunSettings};
     let mut config = AgentConfig::default();
-    config.adapt.residual_forgetting = corrected.then_some(0.95);
+    configure(&mut config);
     let mut body = SimHumanoid::james(1);
     let mut agent = Agent::new(config, &body.info(), 1).expect("agent");
     let schedule =
         "[[perturbations]]\ntrial = 500\nkind = \"marker_shift\"\noffset_m = [0.0, 0.0, 0.06]\n";
     let settings = RunSettings {
-        trials: 550,
+        trials,
         seed: 1,
         perturbations: autoreach_runtime::schedule::from_toml(schedule, 1).expect("schedule"),
         ..RunSettings::default()
     };
     let mut p = RunProgress::new(settings, body.time());
-    (0..550)
+    (0..trials)
         .map(|_| {
             next_trial(&mut body, &mut agent, &mut p, &mut Default::default())
                 .expect("trial")
@@ -91,17 +92,17 @@ fn forward_errors(corrected: bool) -> Vec<Option<f64>> {
         .collect()
 }
 
+/// The mean of the errors there are.
+fn mean_of(v: &[Option<f64>]) -> f64 {
+    mean(&v.iter().flatten().copied().collect::<Vec<_>>()).expect("errors")
+}
+
 #[test]
 fn the_forward_correction_takes_the_marker_shift_faster_than_the_map() {
-    let (off, on) = (forward_errors(false), forward_errors(true));
+    let off = forward_errors(550, |_| {});
+    let on = forward_errors(550, |c| c.adapt.residual_forgetting = Some(0.95));
     // mean prior error over trials `r`, off and on
-    let window = |r: std::ops::Range<usize>| {
-        let m = |v: &[Option<f64>]| mean(&v.iter().flatten().copied().collect::<Vec<_>>());
-        (
-            m(&off[r.clone()]).expect("errors"),
-            m(&on[r]).expect("errors"),
-        )
-    };
+    let window = |r: std::ops::Range<usize>| (mean_of(&off[r.clone()]), mean_of(&on[r]));
     // before the shift the gate keeps the correction mostly out of use:
     // the last 100 trials' error within 25% of the map's alone (measured
     // 0.43 against 0.39 deg: now and then the gate lets a fit to the
@@ -120,6 +121,41 @@ fn the_forward_correction_takes_the_marker_shift_faster_than_the_map() {
         b < 0.8 * a,
         "after the shift: off {a:.2} deg, on {b:.2} deg"
     );
+}
+
+#[test]
+fn a_quadratic_correction_that_keeps_its_part_leaves_the_map_less_to_relearn() {
+    // the lifelong config's correction (forgetting 0.97, the quadratic
+    // terms, the map learning what the correction leaves) against the
+    // affine one that hands its part back, both with the same forgetting
+    let handing_back = forward_errors(650, |c| c.adapt.residual_forgetting = Some(0.97));
+    let keeping = forward_errors(650, |c| {
+        c.adapt.residual_forgetting = Some(0.97);
+        c.adapt.residual_degree = 2;
+        c.adapt.residual_keep = true;
+    });
+    let w = |r: std::ops::Range<usize>| (mean_of(&handing_back[r.clone()]), mean_of(&keeping[r]));
+    // before the shift both are mostly out of use; the keeping one, when
+    // the gate lets it in, moves the map's targets a little (measured 0.45
+    // against 0.40 deg over the last 100 trials)
+    let (a, b) = w(400..500);
+    assert!(
+        b < 1.25 * a,
+        "before the shift: {a:.2} deg handing back, {b:.2} keeping"
+    );
+    // once the corrections are in use (10 trials after the shift), the
+    // map that keeps learning the whole change drags the sum along; the
+    // one left with only the rest does not (measured 1.03 against 1.52
+    // deg up to trial 550, 0.50 against 0.67 over the next 100; seeds 1-10
+    // of `reaching` with the other lifelong options: ballistic RMSE 6.1
+    // against 12.2 px at 550)
+    for r in [510..550, 550..650] {
+        let (a, b) = w(r.clone());
+        assert!(
+            b < 0.85 * a,
+            "trials {r:?}: {a:.2} deg handing back, {b:.2} keeping"
+        );
+    }
 }
 
 /// The paper's protocol up to 25 trials after the 6 cm marker shift (no
