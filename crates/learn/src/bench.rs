@@ -354,6 +354,18 @@ pub fn measure_workload(
     )
 }
 
+/// One timed update of training sample `i` (0-based); the prediction it
+/// returns goes to `before`, a buffer of the bench's own.
+fn learn(model: &mut Learner, i: u64, (x, y): &Sample, before: &mut [f64]) -> Result<()> {
+    model
+        .update_into_slice(x, y, before)
+        .map(|_| ())
+        .map_err(|source| BenchError::Update {
+            sample: i + 1,
+            source,
+        })
+}
+
 /// [`measure`] `repeat` times: the fastest update and predict times, and a
 /// check that every run learned the same model (same nMSE and field count).
 pub fn measure_fastest(
@@ -419,7 +431,8 @@ pub fn measure(
             let mut preds = Vec::with_capacity(stream.samples.len());
             let mut targets = Vec::with_capacity(stream.samples.len());
             let (mut update_total, mut predict_total) = (0.0, 0.0);
-            stream.for_each(|i, (x, y)| {
+            stream.for_each(|i, sample| {
+                let (x, y) = sample;
                 let t0 = thread_cpu_us();
                 let p = model
                     .predict(x)
@@ -428,12 +441,7 @@ pub fn measure(
                         source,
                     })?;
                 let t1 = thread_cpu_us();
-                model
-                    .update_into_slice(x, y, &mut before)
-                    .map_err(|source| BenchError::Update {
-                        sample: i + 1,
-                        source,
-                    })?;
+                learn(&mut model, i, sample, &mut before)?;
                 let t2 = thread_cpu_us();
                 predict_total += t1 - t0 - read_cost;
                 update_total += t2 - t1 - read_cost;
@@ -454,15 +462,7 @@ pub fn measure(
             )
         } else {
             let t0 = thread_cpu_us();
-            stream.for_each(|i, (x, y)| {
-                model
-                    .update_into_slice(x, y, &mut before)
-                    .map_err(|source| BenchError::Update {
-                        sample: i + 1,
-                        source,
-                    })?;
-                Ok(())
-            })?;
+            stream.for_each(|i, sample| learn(&mut model, i, sample, &mut before))?;
             let update_total = thread_cpu_us() - t0;
             let mut preds = Vec::with_capacity(test.len());
             let t1 = thread_cpu_us();
