@@ -582,13 +582,13 @@ pub struct AdaptConfig {
     /// offset and a slope; 2 adds the quadratic terms and 3 the cubic
     /// ones. Of a 6 cm marker shift an affine fit leaves 1.1 deg, a
     /// quadratic one 0.54 and a cubic one 0.21 (crate::residual). 1, 2 or
-    /// 3; used only with `residual_forgetting`.
+    /// 3; other than 1 only with `residual_forgetting` (else an error).
     pub residual_degree: u8,
     /// While the correction is in use, the forward map learns its target
     /// minus the correction, so that the correction keeps the smooth part
     /// of a change and the map learns only the rest; off (the default), the
     /// map relearns the whole change and the correction hands its share
-    /// back. Used only with `residual_forgetting`.
+    /// back. Only with `residual_forgetting` (else an error).
     pub residual_keep: bool,
     /// A second forward-map sample in a trial whose ballistic motion
     /// misses: when the hand ends more than this many px (|x|, the visual
@@ -1062,6 +1062,20 @@ impl AgentConfig {
                 f64::from(a.residual_degree),
             ));
         }
+        // the correction's shape without the correction would be ignored
+        if a.residual_forgetting.is_none() {
+            for (set, key) in [
+                (a.residual_degree != 1, "adapt.residual_degree"),
+                (a.residual_keep, "adapt.residual_keep"),
+            ] {
+                if set {
+                    return Err(BehaviorError::Toml(format!(
+                        "{key} applies to the forward map's correction: set \
+                         adapt.residual_forgetting too"
+                    )));
+                }
+            }
+        }
         if let Some(px) = a.ballistic_sample_px {
             if !(px > 0.0 && px <= 1000.0) {
                 return Err(range_err(
@@ -1127,12 +1141,21 @@ mod tests {
             "adapt.residual_forgetting must be in (0, 1), got 1"
         );
         assert!(AgentConfig::from_toml("[adapt]\nresidual_forgetting = 0.95\n").is_ok());
-        let e = AgentConfig::from_toml("[adapt]\nresidual_degree = 4\n").expect_err("4");
+        let with = "[adapt]\nresidual_forgetting = 0.97\n";
+        let e = AgentConfig::from_toml(&format!("{with}residual_degree = 4\n")).expect_err("4");
         assert_eq!(
             e.to_string(),
             "adapt.residual_degree must be 1, 2 or 3, got 4"
         );
-        assert!(AgentConfig::from_toml("[adapt]\nresidual_degree = 2\n").is_ok());
+        assert!(AgentConfig::from_toml(&format!("{with}residual_degree = 2\n")).is_ok());
+        // without the correction its shape would do nothing: an error
+        for line in ["residual_degree = 2", "residual_keep = true"] {
+            let e = AgentConfig::from_toml(&format!("[adapt]\n{line}\n")).expect_err(line);
+            assert!(
+                e.to_string().contains("set adapt.residual_forgetting too"),
+                "{e}"
+            );
+        }
         let e = AgentConfig::from_toml("[adapt]\nballistic_sample_px = -2.0\n").expect_err("<0");
         assert_eq!(
             e.to_string(),
