@@ -720,9 +720,7 @@ impl Agent {
                 *best = (err, t);
             }
             if let Some(stall) = c.stall_s {
-                if !self.trial.stalled && t - best.1 > stall {
-                    self.trial.stalled = true;
-                }
+                self.trial.stalled |= t - best.1 > stall;
             }
         }
         if t - since > c.timeout_s {

@@ -182,13 +182,21 @@ impl Residual {
         self.n >= MIN_SAMPLES && self.err_corrected < GATE * self.err_map
     }
 
+    /// The products in use, each with the centred joints `q - c` they
+    /// multiply (a fifth entry 1 stands for "no factor"); none for the
+    /// affine correction.
+    fn products(&self, q: &Vector4<f64>) -> Option<(&'static [[usize; 3]], Vector5<f64>)> {
+        let (c, _) = self.centre.as_ref()?;
+        let d = Vector5::new(q[0] - c[0], q[1] - c[1], q[2] - c[2], q[3] - c[3], 1.0);
+        Some((&MONOMIALS[..self.n_features() - AFFINE], d))
+    }
+
     fn features(&self, q: &Vector4<f64>) -> SVector<f64, F> {
         let mut x = SVector::<f64, F>::zeros();
         x[0] = 1.0;
         x.fixed_rows_mut::<4>(1).copy_from(q);
-        if let Some((c, _)) = &self.centre {
-            let d = Vector5::new(q[0] - c[0], q[1] - c[1], q[2] - c[2], q[3] - c[3], 1.0);
-            for (k, m) in MONOMIALS[..self.n_features() - AFFINE].iter().enumerate() {
+        if let Some((monomials, d)) = self.products(q) {
+            for (k, m) in monomials.iter().enumerate() {
                 x[AFFINE + k] = d[m[0]] * d[m[1]] * d[m[2]];
             }
         }
@@ -197,18 +205,23 @@ impl Residual {
 
     /// `r(q)` (rad).
     pub fn value(&self, q: &Vector4<f64>) -> Vector3<f64> {
-        match self.centre {
-            None => self.w.fixed_view::<AFFINE, 3>(0, 0).transpose() * self.head::<AFFINE>(q),
-            Some(_) => self.w.transpose() * self.features(q),
+        match self.n_features() {
+            AFFINE => self.value_k::<AFFINE>(q),
+            QUADRATIC => self.value_k::<QUADRATIC>(q),
+            _ => self.value_k::<F>(q),
         }
+    }
+
+    /// `r(q)` over the first K features, the ones in use.
+    fn value_k<const K: usize>(&self, q: &Vector4<f64>) -> Vector3<f64> {
+        self.w.fixed_view::<K, 3>(0, 0).transpose() * self.head::<K>(q)
     }
 
     /// `d r / d q` at `q` (3x4; the same everywhere for the affine one).
     pub fn jacobian(&self, q: &Vector4<f64>) -> Matrix3x4<f64> {
         let mut j = Matrix3x4::from_fn(|r, c| self.w[(c + 1, r)]);
-        if let Some((c, _)) = &self.centre {
-            let d = Vector5::new(q[0] - c[0], q[1] - c[1], q[2] - c[2], q[3] - c[3], 1.0);
-            for (k, m) in MONOMIALS[..self.n_features() - AFFINE].iter().enumerate() {
+        if let Some((monomials, d)) = self.products(q) {
+            for (k, m) in monomials.iter().enumerate() {
                 // the product rule: each joint factor in turn differentiated
                 for f in 0..3 {
                     if m[f] == 4 {

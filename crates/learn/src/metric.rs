@@ -961,7 +961,8 @@ pub(crate) fn exp_meta(b: f64) -> f64 {
     let t = b * std::f64::consts::LOG2_E + ROUND;
     let k = t - ROUND;
     let r = (b - k * LN2_HI) - k * LN2_LO;
-    let (r2, r4) = (r * r, r * r * (r * r));
+    let r2 = r * r;
+    let r4 = r2 * r2;
     let q0 = (C[0] + C[1] * r) + (C[2] + C[3] * r) * r2;
     let q1 = (C[4] + C[5] * r) + (C[6] + C[7] * r) * r2;
     let q2 = (C[8] + C[9] * r) + (C[10] + C[11] * r) * r2;
