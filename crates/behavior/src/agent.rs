@@ -38,9 +38,9 @@ use std::collections::VecDeque;
 use crate::adapt::MapAdapter;
 use crate::analytic::NominalModel;
 use crate::closed_loop::{
-    at_limit, respect_limits, ClosedLoopController, InitMap, InverseMap, Source,
+    respect_limits, stopped_at_wall, ClosedLoopController, InitMap, InverseMap, Source,
 };
-use crate::config::AgentConfig;
+use crate::config::{AgentConfig, ZeroLabels};
 use crate::error::{BehaviorError, Result};
 use crate::gaze::{GazeController, Sight};
 use crate::map::Map;
@@ -760,11 +760,20 @@ impl Agent {
     ) -> Command {
         let sight = self.hand;
         // the arm holds still while the hand is fixated: where it stopped
-        self.trial.arm_at_limit = at_limit(&obs.q_arm, &self.limits.arm_lo, &self.limits.arm_hi);
+        // (a question for the reachable-space map's evidence rule only)
+        if self.config.reachable.zero_labels == ZeroLabels::Evidence {
+            let (lo, hi) = (&self.limits.arm_lo, &self.limits.arm_hi);
+            self.trial.arm_at_wall = self
+                .models
+                .with_forward(|f| stopped_at_wall(f, &obs.q_arm, lo, hi));
+        }
         if new_frame && self.gaze.fixated(&sight) {
             // Hand fixated: the forward map and the reachable map learn (the
-            // analytic baseline only measures its model's error).
-            let err = self.learn_hand_at_frame(obs, true);
+            // analytic baseline only measures its model's error); after a
+            // failed reach the reachable map only if so configured.
+            let reached = matches!(self.trial.ending, None | Some(Ending::Reached));
+            let label = reached || self.config.reachable.label_hand_after_failure;
+            let err = self.learn_hand_at_frame(obs, true, label);
             let ending = self.trial.ending.unwrap_or(Ending::Timeout);
             self.finish(ending, t, Some(err));
             return Command::default();
@@ -794,7 +803,7 @@ impl Agent {
         if fixated {
             // no detector: it keeps the paper's one sample per trial, so
             // that its alarm rate does not depend on how often reaches miss
-            let _ = self.learn_hand_at_frame(obs, false);
+            let _ = self.learn_hand_at_frame(obs, false, true);
         }
         if fixated || t - since > self.config.gaze.timeout_s {
             self.gaze.reset();
@@ -849,14 +858,24 @@ impl Agent {
     /// joints as they were when the fixating frame was exposed; `detect`:
     /// the forward map's change detector (if on) sees the sample too.
     /// Returns the forward model's prior error (deg).
-    fn learn_hand_at_frame(&mut self, obs: &Observation, detect: bool) -> Option<f64> {
+    fn learn_hand_at_frame(
+        &mut self,
+        obs: &Observation,
+        detect: bool,
+        reachable: bool,
+    ) -> Option<f64> {
         let (q_arm, q_head) = self.frame_q.unwrap_or((obs.q_arm, obs.q_head));
         let adapt = match detect {
             true => self.adapt.as_deref_mut().map(|a| &mut a[0]),
             false => None,
         };
-        self.models
-            .learn_fixated_hand(adapt, &self.config.maps.forward.norm_out, &q_arm, &q_head)
+        self.models.learn_fixated_hand(
+            adapt,
+            &self.config.maps.forward.norm_out,
+            &q_arm,
+            &q_head,
+            reachable,
+        )
     }
 
     /// The arm was still at the latest frame's exposure: its encoders moved
@@ -878,11 +897,12 @@ impl Agent {
             self.config.reachable.zero_labels,
             ending,
             self.trial.inversion,
-            self.trial.arm_at_limit,
+            self.trial.arm_at_wall,
         );
-        if let (true, Some(q)) = (zero_label, self.trial.target_q_head) {
-            self.models.learn_unreachable(&q);
-        }
+        self.trial.zero_label = match (zero_label, self.trial.target_q_head) {
+            (true, Some(q)) => self.models.learn_unreachable(&q),
+            _ => false,
+        };
         let alarms = self.adapt.as_ref().map(|a| [a[0].alarms(), a[1].alarms()]);
         self.outcome =
             Some(

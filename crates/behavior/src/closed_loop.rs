@@ -21,6 +21,13 @@ pub const LIMIT_MARGIN_DEG: f64 = 0.5;
 /// of its norm to be used (else it would need a huge correction).
 const NULL_COMPONENT_MIN: f64 = 0.2;
 
+/// A joint at its limit is a wall of the workspace when the arm's
+/// self-motion moves it inwards by at most this fraction of the motion's
+/// norm. Measured on seeds 1-4 of `reachable-space` (timeouts at a limit,
+/// ground truth): with 0.1, 7% of those so classed were reachable against
+/// 35% of the rest; 0.05 and 0.2 trade the two and label worse.
+pub const WALL_NULL_COMPONENT: f64 = 0.1;
+
 /// Which model produced a closed-loop command.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Source {
@@ -291,6 +298,50 @@ pub fn at_limit(q: &Vector4<f64>, lo: &Vector4<f64>, hi: &Vector4<f64>) -> bool 
     (0..4).any(|i| q[i] <= lo[i] + margin || q[i] >= hi[i] - margin)
 }
 
+/// Whether the arm stopped at posture `q` against a wall of its workspace
+/// (what [`ZeroLabels::Evidence`](crate::config::ZeroLabels::Evidence)
+/// asks of a timeout): a joint within [`LIMIT_MARGIN_DEG`] of its range
+/// [`lo`, `hi`] that the arm's self-motion (the null space of the forward
+/// map's Jacobian, motions that keep the hand where it is) cannot move
+/// inwards by more than [`WALL_NULL_COMPONENT`] of the motion. The elbow
+/// at full extension is one (no self-motion bends it); the shoulder at
+/// its limit is often not (another posture holds the hand at the same
+/// point with the shoulder off its limit, and may reach on). Without a
+/// forward-map answer every limit counts as a wall.
+pub fn stopped_at_wall<M: ForwardModel + ?Sized>(
+    forward: &M,
+    q: &Vector4<f64>,
+    lo: &Vector4<f64>,
+    hi: &Vector4<f64>,
+) -> bool {
+    let margin = LIMIT_MARGIN_DEG.to_radians();
+    // +1: the joint may only increase, -1: only decrease, 0: free
+    let inward = Vector4::from_fn(|i, _| {
+        if q[i] <= lo[i] + margin {
+            1.0
+        } else if q[i] >= hi[i] - margin {
+            -1.0
+        } else {
+            0.0
+        }
+    });
+    if inward.iter().all(|&d| d == 0.0) {
+        return false;
+    }
+    let n = match forward.forward_with_jacobian(q.as_slice()) {
+        Some((_, j)) => null_vector(&j),
+        None => return true,
+    };
+    let norm = n.norm();
+    if !(norm.is_finite() && norm > 0.0) {
+        return true;
+    }
+    let frees = |sign: f64| {
+        (0..4).all(|i| inward[i] == 0.0 || sign * n[i] * inward[i] > WALL_NULL_COMPONENT * norm)
+    };
+    !(frees(1.0) || frees(-1.0))
+}
+
 /// Redundancy at the joint limits: a closed-loop velocity `v` at arm
 /// posture `q` that pushes a joint against its limit in [`lo`, `hi`]
 /// (which the body would clamp, stalling the reach) is corrected along the
@@ -331,6 +382,51 @@ pub fn respect_limits<M: ForwardModel + ?Sized>(
 mod tests {
     use super::*;
     use crate::config::MapsConfig;
+
+    /// A linear forward model `fwd(q) = J q` (None: no answer anywhere).
+    struct Linear(Option<Matrix3x4<f64>>);
+
+    impl ForwardModel for Linear {
+        fn forward_with_jacobian(&self, q: &[f64]) -> Option<crate::open_loop::Eval> {
+            let j = self.0?;
+            Some((j * Vector4::from_column_slice(q), j))
+        }
+    }
+
+    #[test]
+    fn a_wall_is_a_limit_that_self_motion_cannot_leave() {
+        let (lo, hi) = (Vector4::repeat(-1.0), Vector4::repeat(1.0));
+        // self-motion along joint 3 alone
+        let along_3 = Linear(Some(Matrix3x4::new(
+            1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0,
+        )));
+        let free = Vector4::zeros();
+        assert!(
+            !stopped_at_wall(&along_3, &free, &lo, &hi),
+            "no joint at a limit"
+        );
+        // joint 3 at either limit: self-motion moves it off, not a wall
+        for end in [-1.0, 1.0] {
+            let q = Vector4::new(0.0, 0.0, 0.0, end);
+            assert!(!stopped_at_wall(&along_3, &q, &lo, &hi), "joint 3 at {end}");
+        }
+        // joint 0 at a limit: no self-motion moves it, a wall
+        let q = Vector4::new(-1.0, 0.0, 0.0, 0.0);
+        assert!(stopped_at_wall(&along_3, &q, &lo, &hi));
+        // no forward-map answer: every limit is a wall, no limit none
+        assert!(stopped_at_wall(&Linear(None), &q, &lo, &hi));
+        assert!(!stopped_at_wall(&Linear(None), &free, &lo, &hi));
+        // self-motion moves joints 0 and 1 together: both at their lower
+        // limits it frees them (one direction raises both); one at its
+        // lower, the other at its upper, no direction frees both
+        let together = Linear(Some(Matrix3x4::new(
+            1.0, -1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0,
+        )));
+        let both_low = Vector4::new(-1.0, -1.0, 0.0, 0.0);
+        assert!(!stopped_at_wall(&together, &both_low, &lo, &hi));
+        let opposite = Vector4::new(-1.0, 1.0, 0.0, 0.0);
+        assert!(stopped_at_wall(&together, &opposite, &lo, &hi));
+    }
 
     #[test]
     fn broyden_update_learns_a_constant_jacobian() {

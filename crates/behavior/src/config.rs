@@ -294,17 +294,18 @@ pub enum ZeroLabels {
     EveryFailure,
     /// Only a failed reach that shows the target is out of the arm's reach
     /// (crate::reachable::shows_unreachable): the open loop's inversion
-    /// had to fall back to the closest point of the forward map, and the
-    /// closed loop ran out of time with an arm joint held at its range
-    /// limit. Reaches that fail for control reasons (the hand left the
-    /// images, the error grew, the loop timed out with the arm free) teach
-    /// nothing. A deviation from the paper: about a fifth of its 0-labels
-    /// fall on reachable targets, throughout learning rather than only at
-    /// its start, so forgetting does not wash them out (section 5.5).
-    /// Option, off by default: on seeds 1-3 of `reachable-space` the false
-    /// 0-label rate falls from 0.214 / 0.190 / 0.199 to 0.166 / 0.150 /
-    /// 0.138, but dropping a quarter of the true 0-labels with them leaves
-    /// accuracy where it was (+0.014 / -0.010 / +0.002).
+    /// had to fall back to the closest point of the forward map, and then
+    /// either the image error grew or the closed loop ran out of time with
+    /// the arm against a wall of its workspace (a joint at its limit that
+    /// the arm's self-motion cannot move off,
+    /// crate::closed_loop::stopped_at_wall). Reaches that fail for control
+    /// reasons (the hand left the images, the model thought the target
+    /// reachable, the loop timed out with the arm free or at a limit
+    /// another posture would leave) teach nothing. A deviation from the
+    /// paper: about a fifth of its 0-labels fall on reachable targets,
+    /// throughout learning rather than only at its start, so forgetting
+    /// does not wash them out (section 5.5). Option, off by default
+    /// (`configs/reachable-evidence.toml` sets it with its companions).
     Evidence,
 }
 
@@ -322,6 +323,14 @@ pub struct ReachableConfig {
     /// Which failed reaches give `(target, 0)`: `every_failure` (default,
     /// the paper's rule) or `evidence` (see [`ZeroLabels::Evidence`]).
     pub zero_labels: ZeroLabels,
+    /// Whether the hand's fixation after a failed reach also teaches
+    /// `(hand, 1)`. Default true, the paper's rule (every hand fixation).
+    /// False: a trial teaches the map once, at its target (1 when reached,
+    /// 0 when `zero_labels` says so, else nothing). The hand stops of
+    /// failed reaches lie at the edge of the workspace, one for every
+    /// failure towards an unreachable target, and that crowd of 1-labels
+    /// just inside the edge pushes the map's 0.5 crossing outwards.
+    pub label_hand_after_failure: bool,
 }
 
 impl Default for ReachableConfig {
@@ -331,6 +340,7 @@ impl Default for ReachableConfig {
             threshold: 0.5,
             min_samples: 200,
             zero_labels: ZeroLabels::EveryFailure,
+            label_hand_after_failure: true,
         }
     }
 }
@@ -1336,6 +1346,21 @@ mod tests {
         want.adapt.residual_keep = true;
         want.adapt.ballistic_sample_px = Some(10.0);
         want.adapt.forward.min_support = 0.5;
+        assert_eq!(c, want);
+    }
+
+    #[test]
+    fn the_shipped_reachable_evidence_config_changes_only_the_reachable_map() {
+        let text = include_str!("../../../configs/reachable-evidence.toml");
+        let c = AgentConfig::from_toml(text).expect("configs/reachable-evidence.toml parses");
+        let mut want = AgentConfig::default();
+        want.reachable.zero_labels = ZeroLabels::Evidence;
+        want.reachable.label_hand_after_failure = false;
+        let r = &mut want.maps.reachable;
+        r.norm_in = vec![0.1, 1.0, 1.0];
+        r.init_d = vec![100.0; 3];
+        r.w_gen = 0.2;
+        r.max_rfs = Some(300);
         assert_eq!(c, want);
     }
 

@@ -164,8 +164,8 @@ impl Models {
     }
 
     /// The hand fixated at arm and head encoders `(q_arm, q_head)`: the
-    /// forward map (after `adapt`, if on) and the reachable map learn; the
-    /// nominal model only answers. Returns the forward model's error
+    /// forward map (after `adapt`, if on) and, when `reachable`, the
+    /// reachable map learn; the nominal model only answers. Returns the forward model's error
     /// before the update (mean absolute over the 3 head joints, deg),
     /// `None` without a prediction.
     pub(crate) fn learn_fixated_hand(
@@ -174,6 +174,7 @@ impl Models {
         norm_out: &[f64],
         q_arm: &Vector4<f64>,
         q_head: &Vector3<f64>,
+        reachable: bool,
     ) -> Option<f64> {
         let prior = match &self.strategy {
             Strategy::Nominal(m) => m.head_for_arm(q_arm),
@@ -188,7 +189,9 @@ impl Models {
                     a.before_update(&mut self.forward, q_arm, &target, norm_out);
                 }
                 let prior = self.forward.update(q_arm, &target).ok().flatten();
-                let _ = self.reachable.train(q_head, true);
+                if reachable {
+                    let _ = self.reachable.train(q_head, true);
+                }
                 match (&mut self.residual, prior) {
                     // the correction learns the map's error, and the
                     // robot's prior is the corrected one
@@ -245,10 +248,8 @@ impl Models {
 
     /// A target at head configuration `q_head` shown out of reach: the
     /// reachable map learns `(q_head, 0)`.
-    pub(crate) fn learn_unreachable(&mut self, q_head: &Vector3<f64>) {
-        if self.learns() {
-            let _ = self.reachable.train(q_head, false);
-        }
+    pub(crate) fn learn_unreachable(&mut self, q_head: &Vector3<f64>) -> bool {
+        self.learns() && self.reachable.train(q_head, false).is_ok()
     }
 
     /// Samples and receptive fields of every map.

@@ -15,21 +15,25 @@ use crate::trial::Ending;
 
 /// Whether a failed reach of a fixated target teaches `(target, S = 0)`
 /// under `rule`: the trial's `ending`, how the open loop's inversion ended
-/// (`None`: no forward map yet or a null answer) and whether an arm joint
-/// was held at its range limit when the arm stopped.
+/// (`None`: no forward map yet or a null answer) and whether the arm
+/// stopped against a wall of its workspace
+/// ([`stopped_at_wall`](crate::closed_loop::stopped_at_wall)).
 ///
-/// [`ZeroLabels::Evidence`] asks for two signs of the arm's own limits: the
-/// forward map put the target beyond every posture it knows (the inversion
-/// fell back to the closest point, eqs. 4-5 relaxed), and the closed loop
-/// pushed a joint into its limit without zeroing the error. Without the
-/// first the robot's model thinks the target reachable, so the failure is
-/// one of control (or of the model); without the second the arm stopped
-/// while free to move on, which says nothing about the workspace.
+/// [`ZeroLabels::Evidence`] asks for two signs of the arm's own limits.
+/// First, the forward map put the target beyond every posture it knows
+/// (the inversion fell back to the closest point, eqs. 4-5 relaxed):
+/// without it the robot's model thinks the target reachable, so the
+/// failure is one of control (or of the model). Second, the reach ended
+/// on the workspace's edge: the image error grew (the hand was driven
+/// along the edge, away from the target), or the closed loop ran out of
+/// time with the arm against a wall. A timeout with the arm free, or at a
+/// limit that another posture holding the hand would leave, says nothing
+/// about the workspace.
 pub fn shows_unreachable(
     rule: ZeroLabels,
     ending: Ending,
     inversion: Option<InversionStatus>,
-    arm_at_limit: bool,
+    arm_at_wall: bool,
 ) -> bool {
     let failed = !matches!(
         ending,
@@ -38,9 +42,8 @@ pub fn shows_unreachable(
     match rule {
         ZeroLabels::EveryFailure => failed,
         ZeroLabels::Evidence => {
-            ending == Ending::Timeout
-                && matches!(inversion, Some(InversionStatus::Relaxed(_)))
-                && arm_at_limit
+            matches!(inversion, Some(InversionStatus::Relaxed(_)))
+                && (ending == Ending::ErrorGrew || (ending == Ending::Timeout && arm_at_wall))
         }
     }
 }
@@ -93,19 +96,26 @@ mod tests {
         let exact = Some(InversionStatus::Exact);
         let ev = |e, inv, lim| shows_unreachable(ZeroLabels::Evidence, e, inv, lim);
         let paper = |e, inv, lim| shows_unreachable(ZeroLabels::EveryFailure, e, inv, lim);
-        // the closed loop stalled at a joint limit, the model put the target
+        // the closed loop stalled against a wall, the model put the target
         // out of reach: a 0-label under both rules
         assert!(ev(Ending::Timeout, relaxed, true));
         assert!(paper(Ending::Timeout, relaxed, true));
-        // a timeout with the arm free, the model thinking it reachable, or
-        // no model at all: the paper's rule labels 0, the evidence rule not
+        // a timeout with the arm free (or at a limit it could leave), the
+        // model thinking it reachable, or no model at all: the paper's rule
+        // labels 0, the evidence rule not
         assert!(!ev(Ending::Timeout, relaxed, false));
         assert!(!ev(Ending::Timeout, exact, true));
         assert!(!ev(Ending::Timeout, None, true));
         assert!(paper(Ending::Timeout, exact, false));
-        // the hand lost or the error growing: control failures
+        // the error grew towards a target the model puts out of reach: the
+        // hand ran along the workspace's edge, a 0-label wherever the arm is
+        for wall in [true, false] {
+            assert!(ev(Ending::ErrorGrew, relaxed, wall));
+            assert!(!ev(Ending::ErrorGrew, exact, wall));
+        }
+        // the hand lost: a control failure
+        assert!(!ev(Ending::HandNotVisible, relaxed, true));
         for e in [Ending::ErrorGrew, Ending::HandNotVisible] {
-            assert!(!ev(e, relaxed, true));
             assert!(paper(e, relaxed, true));
         }
         // never a 0-label without a reach

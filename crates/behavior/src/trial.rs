@@ -148,6 +148,10 @@ pub struct TrialOutcome {
     /// Change-aware forgetting (when on): the alarms of the forward and the
     /// inverse map's detectors so far.
     pub alarms: Option<[u64; 2]>,
+    /// The reachable-space map learned `(target, S = 0)` from this trial
+    /// (a failed reach, under `reachable.zero_labels`).
+    #[serde(default)]
+    pub zero_label: bool,
 }
 
 /// The trial in progress.
@@ -161,10 +165,13 @@ pub(crate) struct Trial {
     pub(crate) inversion: Option<InversionStatus>,
     pub(crate) ending: Option<Ending>,
     pub(crate) closed_loop_ticks: [u64; 3],
-    /// An arm joint was at its range limit when the arm stopped.
-    pub(crate) arm_at_limit: bool,
+    /// The arm stopped against a wall of its workspace
+    /// ([`crate::closed_loop::stopped_at_wall`]).
+    pub(crate) arm_at_wall: bool,
     /// The closed loop's smallest |x| so far (px) and when it was seen (s).
     pub(crate) best_error: (f64, f64),
+    /// The reachable-space map learned `(target, S = 0)` at the end.
+    pub(crate) zero_label: bool,
     /// The closed loop stalled and follows the initialization map
     /// (`closed_loop.stall_s`).
     pub(crate) stalled: bool,
@@ -181,7 +188,8 @@ impl Trial {
             inversion: None,
             ending: None,
             closed_loop_ticks: [0; 3],
-            arm_at_limit: false,
+            arm_at_wall: false,
+            zero_label: false,
             // finite: an agent serialises to JSON too
             best_error: (f64::MAX, start),
             stalled: false,
@@ -215,6 +223,7 @@ impl Trial {
             closed_loop_ticks: self.closed_loop_ticks,
             maps,
             alarms,
+            zero_label: self.zero_label,
         }
     }
 }

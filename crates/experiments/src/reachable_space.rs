@@ -633,20 +633,9 @@ pub fn evaluate(
     }
 }
 
-/// The trials that taught the map `(target, S = 0)`: the reachable map
-/// learned one sample more than the forward map in them (every hand
-/// fixation trains both once; the agent's labelling rule,
-/// `reachable.zero_labels`, decides the rest).
+/// The trials that taught the map `(target, S = 0)`.
 fn zero_labelled(trials: &[TrialRow]) -> Vec<&TrialRow> {
-    let mut prev = (0u64, 0u64);
-    trials
-        .iter()
-        .filter(|r| {
-            let d = (r.reach_samples - prev.0).saturating_sub(r.fwd_samples - prev.1);
-            prev = (r.reach_samples, r.fwd_samples);
-            d == 1
-        })
-        .collect()
+    trials.iter().filter(|r| r.zero_label).collect()
 }
 
 /// The clean-label diagnostic of [`ReachableMetrics::clean_labels`].

@@ -64,7 +64,9 @@ pub const MAGIC: &[u8; 16] = b"autoreach-ckpt\0\0";
 /// (`closed_loop.stall_s`; the trial keeps its best error).
 /// 15, the forward map's correction may be quadratic
 /// (`adapt.residual_degree`).
-pub const FORMAT_VERSION: u32 = 15;
+/// 16, the agent's config says whether a failed reach's hand labels the
+/// reachable-space map, and rows record the trial's 0-label.
+pub const FORMAT_VERSION: u32 = 16;
 
 /// Longest excerpt of a file's own bytes an error quotes.
 const EXCERPT: usize = 60;

@@ -200,6 +200,8 @@ pub struct TrialRow {
     pub cl_ticks_init: u64,
     /// Closed-loop ticks on the all-ones matrix.
     pub cl_ticks_ones: u64,
+    /// The reachable-space map learned `(target, S = 0)` from this trial.
+    pub zero_label: bool,
 }
 
 /// `summary.json`.
@@ -398,6 +400,7 @@ pub fn row<B: Body + ?Sized>(
         cl_ticks_inverse: o.closed_loop_ticks[0],
         cl_ticks_init: o.closed_loop_ticks[1],
         cl_ticks_ones: o.closed_loop_ticks[2],
+        zero_label: o.zero_label,
     }
 }
 

@@ -3,6 +3,7 @@
 //! configurations on a held-out grid, its scores are computed right, and
 //! its outputs are written.
 
+use autoreach_behavior::AgentConfig;
 use autoreach_experiments::job;
 use autoreach_experiments::reachable_space::{
     self, HoldoutPoint, ReachableSpaceJob, ReachableSpaceRecords, ReachableSpaceSettings,
@@ -123,6 +124,43 @@ fn quick_reachable_space_map_matches_ground_truth_and_writes_outputs() {
         assert!(svg.contains("P(reachable)") && svg.contains("truly unreachable"));
     }
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn honest_labels_put_fewer_zeros_on_reachable_targets_and_label_each_trial_once() {
+    let paper = ReachableSpaceSettings::quick();
+    let mut honest = paper.clone();
+    honest.setup.agent =
+        AgentConfig::from_toml(include_str!("../../../../configs/reachable-evidence.toml"))
+            .expect("configs/reachable-evidence.toml");
+    let runs = [&paper, &honest].map(|s| run(s, 1, None, &|_, _| {}));
+    for (rec, once) in runs.iter().zip([false, true]) {
+        let mut prev = (0, 0);
+        for r in &rec.trials {
+            let d_reach = r.reach_samples - prev.0;
+            let d_fwd = r.fwd_samples - prev.1;
+            prev = (r.reach_samples, r.fwd_samples);
+            // a 0-label only for a failed reach of a fixated target
+            if r.zero_label {
+                assert!(!r.success && r.outcome != "target_not_found", "{r:?}");
+            }
+            // the hand's fixation (a forward-map sample) labels 1 in every
+            // trial under the paper's rule, only in reached ones otherwise
+            let hand = if once {
+                d_fwd * u64::from(r.success)
+            } else {
+                d_fwd
+            };
+            assert_eq!(d_reach, hand + u64::from(r.zero_label), "{r:?}");
+        }
+    }
+    let [p, h] = [0, 1].map(|i| runs[i].metrics.false_unreachable_label_rate);
+    // seed 1 measured 0.28 under the paper's rule and 0.064 with the
+    // evidence rule (seeds 1-4: 0.28-0.35 against 0.06-0.13): at least
+    // halved, and it must not get there by giving no 0-label at all
+    assert!(h < 0.5 * p, "false 0-label rate {h} against {p}");
+    let zeros = runs[1].trials.iter().filter(|r| r.zero_label).count();
+    assert!(zeros >= 30, "{zeros} 0-labels");
 }
 
 #[test]
