@@ -44,6 +44,9 @@ pub struct Page<'a> {
     pub experiments: &'a [&'static str],
     /// Wall time (s).
     pub wall_s: f64,
+    /// The agent's configuration against the default
+    /// ([`crate::setup::Setup::agent_changes`]).
+    pub agent_changes: &'a BTreeMap<String, serde_json::Value>,
     /// Sections in order.
     pub sections: &'a [Section],
     /// metrics.json.
@@ -67,6 +70,15 @@ fn inline_svg(s: &str) -> &str {
         Some(i) => &s[i..],
         None => s,
     }
+}
+
+/// The agent's configuration in a line: the default, or what changed.
+fn agent_text(changes: &BTreeMap<String, serde_json::Value>) -> String {
+    if changes.is_empty() {
+        return "the default (the paper's)".to_string();
+    }
+    let list: Vec<String> = changes.iter().map(|(k, v)| format!("{k} = {v}")).collect();
+    format!("changed from the default: {}", list.join("; "))
 }
 
 /// The HTML text of `page`.
@@ -93,6 +105,7 @@ pub fn html(page: &Page) -> String {
                 "the paper's".to_string()
             },
         ),
+        ("agent", agent_text(page.agent_changes)),
         ("wall time", format!("{:.1} s", page.wall_s)),
     ] {
         h.push_str(&format!("<tr><th>{k}</th><td>{}</td></tr>\n", esc(&v)));

@@ -9,6 +9,8 @@ use autoreach_learn::LearnerKind;
 use autoreach_robot::{Body, BodyDescription, SimHumanoid};
 use autoreach_runtime::{schedule, RunError, ScheduledPerturbation};
 use serde::{Deserialize, Serialize};
+use serde_json::Value;
+use std::collections::BTreeMap;
 
 /// Body, agent and schedule of an experiment.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -35,6 +37,20 @@ impl Default for Setup {
 }
 
 impl Setup {
+    /// What the agent's configuration changes from the default, leaf by
+    /// leaf: dotted keys (`maps.reachable.init_d`) and their values, as
+    /// `metrics.json` and the report state them. Empty for the default.
+    pub fn agent_changes(&self) -> BTreeMap<String, serde_json::Value> {
+        let mut out = BTreeMap::new();
+        if let (Ok(ours), Ok(default)) = (
+            serde_json::to_value(&self.agent),
+            serde_json::to_value(AgentConfig::default()),
+        ) {
+            diff("", &ours, &default, &mut out);
+        }
+        out
+    }
+
     /// The user's schedule for a run seeded `seed`, if one was given.
     pub fn schedule(&self, seed: u64) -> Result<Option<Vec<ScheduledPerturbation>>, RunError> {
         if self.schedule_toml.trim().is_empty() {
@@ -67,5 +83,27 @@ impl Setup {
         }
         .map_err(RunError::Agent)?;
         Ok((sim, agent))
+    }
+}
+
+/// The leaves of `ours` that differ from `default` into `out`, under
+/// `prefix`. Objects are compared key by key; anything else (numbers,
+/// arrays, an option set where the default has none) as a whole.
+fn diff(prefix: &str, ours: &Value, default: &Value, out: &mut BTreeMap<String, Value>) {
+    match (ours, default) {
+        (Value::Object(a), Value::Object(b)) => {
+            for (k, v) in a {
+                let key = if prefix.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{prefix}.{k}")
+                };
+                diff(&key, v, b.get(k).unwrap_or(&Value::Null), out);
+            }
+        }
+        _ if ours != default => {
+            out.insert(prefix.to_string(), ours.clone());
+        }
+        _ => {}
     }
 }

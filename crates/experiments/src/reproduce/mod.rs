@@ -353,6 +353,10 @@ pub struct MetricsFile {
     pub body: String,
     /// See [`MetricsFile::body`].
     pub vision: String,
+    /// What the agent's configuration (`--config`) changes from the
+    /// default ([`Setup::agent_changes`]); empty for the paper's agent.
+    #[serde(default)]
+    pub agent_changes: BTreeMap<String, serde_json::Value>,
     /// The metrics.
     pub metrics: BTreeMap<String, f64>,
 }
@@ -501,6 +505,7 @@ fn run_all(
             autoreach_robot::VisionMode::Oracle => "oracle",
         }
         .to_string(),
+        agent_changes: opts.setup.agent_changes(),
         metrics: outcome.metrics.clone(),
     };
     let text = serde_json::to_string_pretty(&file).map_err(|e| io(&mpath, e))?;
@@ -515,6 +520,7 @@ fn run_all(
             .map(|e| e.name())
             .collect::<Vec<_>>(),
         wall_s,
+        agent_changes: &file.agent_changes,
         sections: &sections,
         metrics: &outcome.metrics,
         not_measured: &outcome.not_measured,

@@ -161,6 +161,25 @@ fn honest_labels_put_fewer_zeros_on_reachable_targets_and_label_each_trial_once(
     assert!(h < 0.5 * p, "false 0-label rate {h} against {p}");
     let zeros = runs[1].trials.iter().filter(|r| r.zero_label).count();
     assert!(zeros >= 30, "{zeros} 0-labels");
+
+    // metrics.json and the report name what the config changed, leaf by
+    // leaf; nothing for the default agent
+    assert!(paper.setup.agent_changes().is_empty());
+    let changes = honest.setup.agent_changes();
+    let keys: Vec<&str> = changes.keys().map(String::as_str).collect();
+    assert_eq!(
+        keys,
+        [
+            "maps.reachable.init_d",
+            "maps.reachable.max_rfs",
+            "maps.reachable.norm_in",
+            "maps.reachable.w_gen",
+            "reachable.label_hand_after_failure",
+            "reachable.zero_labels",
+        ]
+    );
+    assert_eq!(changes["reachable.zero_labels"], "evidence");
+    assert_eq!(changes["maps.reachable.w_gen"], 0.2);
 }
 
 #[test]
