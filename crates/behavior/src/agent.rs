@@ -771,7 +771,7 @@ impl Agent {
             // Hand fixated: the forward map and the reachable map learn (the
             // analytic baseline only measures its model's error); after a
             // failed reach the reachable map only if so configured.
-            let reached = matches!(self.trial.ending, None | Some(Ending::Reached));
+            let reached = self.trial.ending == Some(Ending::Reached);
             let label = reached || self.config.reachable.label_hand_after_failure;
             let err = self.learn_hand_at_frame(obs, true, label);
             let ending = self.trial.ending.unwrap_or(Ending::Timeout);

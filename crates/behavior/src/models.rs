@@ -165,9 +165,9 @@ impl Models {
 
     /// The hand fixated at arm and head encoders `(q_arm, q_head)`: the
     /// forward map (after `adapt`, if on) and, when `reachable`, the
-    /// reachable map learn; the nominal model only answers. Returns the forward model's error
-    /// before the update (mean absolute over the 3 head joints, deg),
-    /// `None` without a prediction.
+    /// reachable map learn; the nominal model only answers. Returns the
+    /// forward model's error before the update (mean absolute over the 3
+    /// head joints, deg), `None` without a prediction.
     pub(crate) fn learn_fixated_hand(
         &mut self,
         adapt: Option<&mut MapAdapter>,

@@ -40,7 +40,7 @@ impl Setup {
     /// What the agent's configuration changes from the default, leaf by
     /// leaf: dotted keys (`maps.reachable.init_d`) and their values, as
     /// `metrics.json` and the report state them. Empty for the default.
-    pub fn agent_changes(&self) -> BTreeMap<String, serde_json::Value> {
+    pub fn agent_changes(&self) -> BTreeMap<String, Value> {
         let mut out = BTreeMap::new();
         if let (Ok(ours), Ok(default)) = (
             serde_json::to_value(&self.agent),
