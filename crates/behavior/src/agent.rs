@@ -759,31 +759,38 @@ impl Agent {
         new_frame: bool,
     ) -> Command {
         let sight = self.hand;
-        // the arm holds still while the hand is fixated: where it stopped
-        // (a question for the reachable-space map's evidence rule only)
-        if self.config.reachable.zero_labels == ZeroLabels::Evidence {
-            let (lo, hi) = (&self.limits.arm_lo, &self.limits.arm_hi);
-            self.trial.arm_at_wall = self
-                .models
-                .with_forward(|f| stopped_at_wall(f, &obs.q_arm, lo, hi));
-        }
         if new_frame && self.gaze.fixated(&sight) {
             // Hand fixated: the forward map and the reachable map learn (the
             // analytic baseline only measures its model's error); after a
             // failed reach the reachable map only if so configured.
             let reached = self.trial.ending == Some(Ending::Reached);
             let label = reached || self.config.reachable.label_hand_after_failure;
+            self.note_where_the_arm_stopped(&obs.q_arm);
             let err = self.learn_hand_at_frame(obs, true, label);
             let ending = self.trial.ending.unwrap_or(Ending::Timeout);
             self.finish(ending, t, Some(err));
             return Command::default();
         }
         if t - since > self.config.gaze.timeout_s {
+            self.note_where_the_arm_stopped(&obs.q_arm);
             let ending = self.trial.ending.unwrap_or(Ending::Timeout);
             self.finish(ending, t, None);
             return Command::default();
         }
         self.gaze_with_arm_still(sight, &obs.q_head, new_frame)
+    }
+
+    /// Whether the arm, held still since the reach ended at `q_arm`,
+    /// stands against a wall of its workspace: asked once, as the trial
+    /// ends (before the forward map learns the posture), and only by the
+    /// reachable-space map's evidence rule.
+    fn note_where_the_arm_stopped(&mut self, q_arm: &Vector4<f64>) {
+        if self.config.reachable.zero_labels == ZeroLabels::Evidence {
+            let (lo, hi) = (&self.limits.arm_lo, &self.limits.arm_hi);
+            self.trial.arm_at_wall = self
+                .models
+                .with_forward(|f| stopped_at_wall(f, q_arm, lo, hi));
+        }
     }
 
     /// After a missed ballistic motion (`adapt.ballistic_sample_px`): the
