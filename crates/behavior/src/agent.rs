@@ -316,6 +316,9 @@ impl Agent {
         if self.synergies.is_malformed() {
             return Err("motor synergies: none, mismatched or not finite".into());
         }
+        if self.gaze.is_malformed() {
+            return Err("gaze controller: a back-off of a joint other than neck yaw or pitch, or a value not finite".into());
+        }
         Ok(())
     }
 

@@ -104,7 +104,41 @@ pub struct GazeController {
     /// Learned law: the next stereo frame starts a new object's fixation
     /// (the estimate is taken from the map there).
     fresh: bool,
+    /// Progress of the current fixation (Broyden and learned laws): the
+    /// smallest |x| so far (px) and the frames seen since it last fell by
+    /// a tenth.
+    #[serde(default)]
+    progress: Option<(f64, u32)>,
+    /// A neck joint backing off its range limit after a stall, the encoder
+    /// angle (rad) at which it stops and the frames it has taken so far
+    /// ([`Self::observe`]).
+    #[serde(default)]
+    escape: Option<(usize, f64, u32)>,
 }
+
+/// Frames without progress, with a neck joint at a range limit, before
+/// that joint backs off (about 0.5 s at 15 fps).
+const STALL_FRAMES: u32 = 8;
+
+/// How far a stalled neck joint backs off its limit (rad). Near neck yaw
+/// 90 deg the pitch barely moves the line of sight (the axes line up):
+/// the law centres the target horizontally with the yaw pressed against
+/// its limit and is left with a few pixels of vertical error that the
+/// pitch cannot remove. Backing off lets the law approach the fixation
+/// again from inside the range, and the motion gives the estimate the yaw
+/// column it cannot learn while the joint is held. Measured on
+/// `reachable-space` with the learned law (seeds 1-10, fixation rate over
+/// the box): 2 deg 0.977, 4 deg 0.983, 8 deg 0.990, 10 deg 0.993, 12 deg
+/// 0.992, 16 deg 0.991; none 0.974.
+const BACKOFF: f64 = 10.0 * std::f64::consts::PI / 180.0;
+
+/// Frames a back-off may take before the law takes the joint back (a head
+/// that does not follow its commands); 10 deg at [`BACKOFF_SPEED`] takes
+/// 0.33 s, about 5 frames.
+const BACKOFF_FRAMES: u32 = 15;
+
+/// Speed of the back-off (rad/s).
+const BACKOFF_SPEED: f64 = 30.0 * std::f64::consts::PI / 180.0;
 
 impl GazeController {
     /// From the configuration (degrees converted to radians) for `body`:
@@ -145,6 +179,8 @@ impl GazeController {
             anchor: None,
             map: None,
             fresh: true,
+            progress: None,
+            escape: None,
             gain: Vector3::from_fn(|i, _| sign[i] * c.bandwidth[i] / c.focal_px),
             tol: c.fixation_tol_px,
             frames: c.fixation_frames,
@@ -223,6 +259,7 @@ impl GazeController {
             self.anchor = None;
             return;
         };
+        self.watch_progress(x.norm(), q_head);
         let Some((qa, xa)) = self.anchor else {
             if self.fresh {
                 if let Some(j) = self.learned_jacobian(q_head) {
@@ -251,6 +288,59 @@ impl GazeController {
         self.anchor = Some((*q_head, *x));
     }
 
+    /// Whether the fixation state is unusable (decoded from an edited
+    /// file): a back-off of a joint that is not a neck joint, or a
+    /// non-finite angle or error.
+    pub fn is_malformed(&self) -> bool {
+        let escape_bad = self
+            .escape
+            .is_some_and(|(k, goal, _)| !(1..3).contains(&k) || !goal.is_finite());
+        let progress_bad = self.progress.is_some_and(|(best, _)| best.is_nan());
+        escape_bad || progress_bad
+    }
+
+    /// Tracks the fixation's progress at a new frame (|x| = `err`, head at
+    /// `q_head`): ends a back-off that has reached its angle, and starts
+    /// one when the error has not fallen by a tenth for [`STALL_FRAMES`]
+    /// frames with a neck joint at a range limit.
+    fn watch_progress(&mut self, err: f64, q_head: &Vector3<f64>) {
+        if let Some((k, goal, frames)) = self.escape {
+            let (lo, hi) = self.ranges[k];
+            let there = match q_head[k] > 0.5 * (lo + hi) {
+                true => q_head[k] <= goal,
+                false => q_head[k] >= goal,
+            };
+            if !there && frames < BACKOFF_FRAMES {
+                self.escape = Some((k, goal, frames + 1));
+                return;
+            }
+            self.escape = None;
+            self.progress = None;
+        }
+        let (best, stale) = match self.progress {
+            Some((best, n)) if err >= 0.9 * best => (best, n + 1),
+            _ => (err, 0),
+        };
+        self.progress = Some((best, stale));
+        if stale < STALL_FRAMES || err < self.tol {
+            return;
+        }
+        let at_limit = (1..3).find_map(|k| {
+            let (lo, hi) = self.ranges[k];
+            if q_head[k] >= hi - LIMIT_MARGIN {
+                Some((k, hi - BACKOFF, 0))
+            } else if q_head[k] <= lo + LIMIT_MARGIN {
+                Some((k, lo + BACKOFF, 0))
+            } else {
+                None
+            }
+        });
+        if at_limit.is_some() {
+            self.escape = at_limit;
+            self.progress = None;
+        }
+    }
+
     /// Head velocity for a sight at head encoders `q_head` under the
     /// configured law; `None` when lost. Diagonal: [`Self::velocity_for`].
     /// Broyden: `J^+ (-B x)` by damped least squares over the joints not
@@ -271,6 +361,12 @@ impl GazeController {
         // desired image velocity: eq. 1's per-axis bandwidth, -B x
         let b = Vector3::from_fn(|i, _| (self.gain[i] * self.j0[(i, i)]).abs());
         let xdot = -b.component_mul(&x);
+        // a stalled joint backing off its limit leaves the image to the
+        // others
+        let backoff = self.escape.filter(|_| matches!(sight, Sight::Stereo(_)));
+        if let Some((k, _, _)) = backoff {
+            free[k] = false;
+        }
         let mut v = Vector3::zeros();
         for _ in 0..3 {
             v = self.dls(&xdot, rows, free);
@@ -287,6 +383,9 @@ impl GazeController {
             for k in blocked {
                 free[k] = false;
             }
+        }
+        if let Some((k, goal, _)) = backoff {
+            v[k] = (goal - q_head[k]).signum() * BACKOFF_SPEED;
         }
         Some(v)
     }
@@ -330,6 +429,8 @@ impl GazeController {
         }
         self.fresh = true;
         self.anchor = None;
+        self.progress = None;
+        self.escape = None;
     }
 
     /// Search pattern (section 5.1): head velocity that moves the neck
@@ -360,8 +461,8 @@ impl GazeController {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use autoreach_robot::{Body, SimHumanoid};
-    use nalgebra::Matrix3;
+    use autoreach_robot::{Body, Command, SimHumanoid};
+    use nalgebra::{Matrix3, Vector4};
 
     fn james() -> BodyInfo {
         SimHumanoid::james(0).info()
@@ -539,6 +640,94 @@ mod tests {
         assert_eq!(v[1], 0.0);
         // pitch up reduces x1 (J[1][2] < 0)
         assert!(v[2] > 0.0 && (g.jacobian * v)[1] < 0.0, "{v}");
+    }
+
+    #[test]
+    fn a_fixation_stalled_at_a_limit_backs_the_joint_off_and_then_resumes() {
+        // the estimate says more yaw would centre the target, the yaw is at
+        // its limit and the pitch cannot help: no progress, frame after frame
+        let c = GazeConfig {
+            law: GazeLaw::Broyden,
+            ..GazeConfig::default()
+        };
+        let r = 90f64.to_radians();
+        let mut g = GazeController::with_ranges(&c, &james(), [(-r, r), (-r, r), (-r, r)]);
+        let f = 257.34;
+        g.jacobian = Matrix3::new(f, 0.0, 0.0, 0.0, -f, 0.0, 0.0, 0.0, 0.0);
+        let x = Sight::Stereo(Vector3::new(0.0, 3.0, 0.0));
+        let at_limit = Vector3::new(0.0, r, 0.0);
+        let inside = Vector3::new(0.0, r - 0.3, 0.0);
+        // away from a limit a stall is left to the law
+        let mut free = g.clone();
+        for _ in 0..3 * STALL_FRAMES {
+            free.observe(&x, &inside);
+        }
+        assert!(free.command(&x, &inside).expect("seen")[1] > 0.0);
+        for _ in 0..STALL_FRAMES {
+            g.observe(&x, &at_limit);
+            assert_eq!(g.command(&x, &at_limit).expect("seen")[1], 0.0);
+        }
+        g.observe(&x, &at_limit);
+        let v = g.command(&x, &at_limit).expect("seen");
+        assert_eq!(v[1], -BACKOFF_SPEED, "{v}");
+        // still backing off short of the angle, the law again beyond it
+        let short = Vector3::new(0.0, r - 0.5 * BACKOFF, 0.0);
+        g.observe(&x, &short);
+        assert_eq!(g.command(&x, &short).expect("seen")[1], -BACKOFF_SPEED);
+        let past = Vector3::new(0.0, r - 1.1 * BACKOFF, 0.0);
+        g.observe(&x, &past);
+        assert!(g.escape.is_none());
+        assert_ne!(g.command(&x, &past).expect("seen")[1], -BACKOFF_SPEED);
+        // a new object starts without a back-off
+        g.escape = Some((1, r - BACKOFF, 0));
+        g.reset();
+        assert_eq!(g.command(&x, &at_limit).expect("seen")[1], 0.0);
+    }
+
+    #[test]
+    fn the_learning_laws_fixate_next_to_neck_yaw_90() {
+        // james's head (ideal world: no latency) starts where eq. 1's
+        // estimate stalls for a target at neck yaw 84.8 deg: the yaw at its
+        // 90 deg limit, the target centred horizontally, a few pixels off
+        // vertically that the pitch cannot remove there
+        let target = Vector3::new(0.6f64, 84.8, 16.7).map(f64::to_radians);
+        let start = Vector3::new(0.8f64, 90.0, 6.0).map(f64::to_radians);
+        let fixate = |law: GazeLaw| {
+            let mut sim = SimHumanoid::james_ideal(0);
+            assert!(sim.world_mut().expect("a world").place_target(&target));
+            sim.set_head(&start);
+            let c = GazeConfig {
+                law,
+                ..GazeConfig::default()
+            };
+            let info = sim.info();
+            let mut g = GazeController::for_body(&c, &info)
+                .with_learned_map(&crate::config::MapsConfig::default().gaze)
+                .expect("valid map");
+            let (mut last, mut sight) = (None, Sight::Lost);
+            // the agent's gaze timeout, 8 s
+            for _ in 0..(8.0 / info.control_dt) as usize {
+                let obs = sim.sense();
+                if let Some(frame) = obs.vision.filter(|f| Some(f.seq) != last) {
+                    last = Some(frame.seq);
+                    sight = Sight::of(&frame.target);
+                    if g.fixated(&sight) {
+                        return true;
+                    }
+                    g.observe(&sight, &obs.q_head);
+                }
+                let v = g.command(&sight, &obs.q_head).unwrap_or_default();
+                sim.act(&Command {
+                    qdot_arm: Vector4::zeros(),
+                    qdot_head: v,
+                })
+                .expect("finite command");
+            }
+            false
+        };
+        // (without the back-off neither fixates within the timeout)
+        assert!(fixate(GazeLaw::Broyden));
+        assert!(fixate(GazeLaw::Learned));
     }
 
     #[test]

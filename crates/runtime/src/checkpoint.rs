@@ -66,7 +66,9 @@ pub const MAGIC: &[u8; 16] = b"autoreach-ckpt\0\0";
 /// (`adapt.residual_degree`).
 /// 16, the agent's config says whether a failed reach's hand labels the
 /// reachable-space map, and rows record the trial's 0-label.
-pub const FORMAT_VERSION: u32 = 16;
+/// 17, the gaze controller tracks a fixation's progress and may be
+/// backing a stalled neck joint off its limit.
+pub const FORMAT_VERSION: u32 = 17;
 
 /// Longest excerpt of a file's own bytes an error quotes.
 const EXCERPT: usize = 60;

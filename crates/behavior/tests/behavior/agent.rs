@@ -230,7 +230,7 @@ fn a_frozen_inverse_map_learns_nothing_while_the_initialization_map_learns() {
 }
 
 #[test]
-fn an_edited_gaze_map_or_forward_correction_is_refused_by_the_check() {
+fn an_edited_gaze_map_back_off_or_forward_correction_is_refused_by_the_check() {
     let sim = SimHumanoid::james_ideal(2);
     let config =
         AgentConfig::from_toml("[gaze]\nlaw = \"learned\"\n[adapt]\nresidual_forgetting = 0.95\n")
@@ -247,13 +247,21 @@ fn an_edited_gaze_map_or_forward_correction_is_refused_by_the_check() {
     let e = edited.check().expect_err("gaze map");
     assert!(e.contains("gaze map"), "{e}");
     // the correction's forgetting out of (0, 1)
-    let mut residual = v;
+    let mut residual = v.clone();
     *residual
         .pointer_mut("/models/residual/lambda")
         .expect("the correction's forgetting") = serde_json::json!(1.5);
     let edited: Agent = serde_json::from_value(residual).expect("still decodes");
     let e = edited.check().expect_err("correction");
     assert!(e.contains("correction"), "{e}");
+    // a gaze back-off of joint 7 would index past the head's three joints
+    let mut backoff = v;
+    *backoff
+        .pointer_mut("/gaze/escape")
+        .expect("the gaze's back-off") = serde_json::json!([7, 1.4, 0]);
+    let edited: Agent = serde_json::from_value(backoff).expect("still decodes");
+    let e = edited.check().expect_err("back-off");
+    assert!(e.contains("gaze controller"), "{e}");
 }
 
 #[test]
