@@ -1365,6 +1365,15 @@ mod tests {
     }
 
     #[test]
+    fn the_shipped_learned_gaze_config_changes_only_the_gaze_law() {
+        let text = include_str!("../../../configs/learned-gaze.toml");
+        let c = AgentConfig::from_toml(text).expect("configs/learned-gaze.toml parses");
+        let mut want = AgentConfig::default();
+        want.gaze.law = GazeLaw::Learned;
+        assert_eq!(c, want);
+    }
+
+    #[test]
     fn the_shipped_lwpr_reaching_config_samples_misses_from_5_px() {
         let text = include_str!("../../../configs/lwpr-reaching.toml");
         let c = AgentConfig::from_toml(text).expect("configs/lwpr-reaching.toml parses");
