@@ -327,17 +327,28 @@ impl GazeController {
         }
         let at_limit = (1..3).find_map(|k| {
             let (lo, hi) = self.ranges[k];
-            if q_head[k] >= hi - LIMIT_MARGIN {
-                Some((k, hi - BACKOFF, 0))
-            } else if q_head[k] <= lo + LIMIT_MARGIN {
-                Some((k, lo + BACKOFF, 0))
-            } else {
-                None
+            match self.limit_side(k, q_head) {
+                1 => Some((k, hi - BACKOFF, 0)),
+                -1 => Some((k, lo + BACKOFF, 0)),
+                _ => None,
             }
         });
         if at_limit.is_some() {
             self.escape = at_limit;
             self.progress = None;
+        }
+    }
+
+    /// Which range limit joint `k` is held at, within [`LIMIT_MARGIN`]: 1
+    /// the upper, -1 the lower, 0 none.
+    fn limit_side(&self, k: usize, q_head: &Vector3<f64>) -> i8 {
+        let (lo, hi) = self.ranges[k];
+        if q_head[k] >= hi - LIMIT_MARGIN {
+            1
+        } else if q_head[k] <= lo + LIMIT_MARGIN {
+            -1
+        } else {
+            0
         }
     }
 
@@ -371,11 +382,7 @@ impl GazeController {
         for _ in 0..3 {
             v = self.dls(&xdot, rows, free);
             let blocked: Vec<usize> = (0..3)
-                .filter(|&k| {
-                    free[k]
-                        && ((q_head[k] <= self.ranges[k].0 + LIMIT_MARGIN && v[k] < 0.0)
-                            || (q_head[k] >= self.ranges[k].1 - LIMIT_MARGIN && v[k] > 0.0))
-                })
+                .filter(|&k| free[k] && f64::from(self.limit_side(k, q_head)) * v[k] > 0.0)
                 .collect();
             if blocked.is_empty() {
                 break;
