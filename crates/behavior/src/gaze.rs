@@ -381,14 +381,17 @@ impl GazeController {
         let mut v = Vector3::zeros();
         for _ in 0..3 {
             v = self.dls(&xdot, rows, free);
-            let blocked: Vec<usize> = (0..3)
-                .filter(|&k| free[k] && f64::from(self.limit_side(k, q_head)) * v[k] > 0.0)
-                .collect();
-            if blocked.is_empty() {
-                break;
+            // each joint's test reads only its own flag: freeze in place,
+            // no allocation on the per-tick path
+            let mut blocked = false;
+            for k in 0..3 {
+                if free[k] && f64::from(self.limit_side(k, q_head)) * v[k] > 0.0 {
+                    free[k] = false;
+                    blocked = true;
+                }
             }
-            for k in blocked {
-                free[k] = false;
+            if !blocked {
+                break;
             }
         }
         if let Some((k, goal, _)) = backoff {
